@@ -1,0 +1,359 @@
+"""Rigid transforms, quaternions and Euler angles, batched over any leading shape.
+
+Conventions (stated once, used everywhere in the core):
+
+* Matrices act on column vectors: ``p' = M @ p``. A homogeneous transform is
+  ``[[R, d], [0, 1]]`` and acts on points ``[p; 1]`` and vectors ``[v; 0]``.
+  ``A @ B`` applies ``B`` first.
+* Quaternions are w-first ``(w, x, y, z)``, unit length, shape ``(..., 4)``.
+  ``q`` and ``-q`` are the same rotation; functions return whichever sign their
+  formula gives unless they say otherwise.
+* Euler orders use Blender's names: order ``'XYZ'`` rotates about X first, then Y,
+  then Z, i.e. ``R = Rz @ Ry @ Rx``. Angles are radians, shape ``(..., 3)``, stored
+  as (x, y, z) whatever the order, like ``PoseBone.rotation_euler``.
+* Axis-angle is ``(angle, x, y, z)`` like ``PoseBone.rotation_axis_angle``.
+
+Every function accepts arrays with any number of leading batch dimensions and
+raises ``ValueError`` naming the expected trailing shape.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+EULER_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
+
+# Blender's EulerOrderInfo (rotation.cc): axis permutation and parity per order.
+_EULER_AXES = {
+    "XYZ": ((0, 1, 2), 0), "XZY": ((0, 2, 1), 1), "YXZ": ((1, 0, 2), 1),
+    "YZX": ((1, 2, 0), 0), "ZXY": ((2, 0, 1), 0), "ZYX": ((2, 1, 0), 1),
+}
+_FLT_EPSILON = 1.1920928955078125e-07
+
+
+def _check(a, tail, name):
+    a = np.asarray(a, dtype=np.float64)
+    if a.shape[-len(tail):] != tail or a.ndim < len(tail):
+        raise ValueError(f"{name} must have shape (..., {', '.join(map(str, tail))}), got {a.shape}")
+    return a
+
+
+# --------------------------------------------------------------------------- 4x4 transforms
+
+def make_transform(rotation=None, translation=None):
+    """Homogeneous ``[R d; 0 1]`` from a (..., 3, 3) rotation and a (..., 3) translation."""
+    if rotation is None and translation is None:
+        return np.eye(4)
+    r = np.eye(3) if rotation is None else _check(rotation, (3, 3), "rotation")
+    d = np.zeros(3) if translation is None else _check(translation, (3,), "translation")
+    shape = np.broadcast_shapes(r.shape[:-2], d.shape[:-1])
+    out = np.zeros(shape + (4, 4))
+    out[..., :3, :3] = r
+    out[..., :3, 3] = d
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def rigid_inverse(m):
+    """Inverse of a rigid ``[R d; 0 1]``: ``[R^T, -R^T d; 0 1]``."""
+    m = _check(m, (4, 4), "transform")
+    rt = np.swapaxes(m[..., :3, :3], -1, -2)
+    return make_transform(rt, -np.einsum("...ij,...j->...i", rt, m[..., :3, 3]))
+
+
+def affine_inverse(m):
+    """Inverse of an affine ``[A d; 0 1]`` (A may scale or shear)."""
+    m = _check(m, (4, 4), "transform")
+    ai = np.linalg.inv(m[..., :3, :3])
+    return make_transform(ai, -np.einsum("...ij,...j->...i", ai, m[..., :3, 3]))
+
+
+def transform_points(m, p):
+    """Apply (..., 4, 4) transforms to (..., 3) points (w = 1)."""
+    m = _check(m, (4, 4), "transform")
+    p = _check(p, (3,), "points")
+    return np.einsum("...ij,...j->...i", m[..., :3, :3], p) + m[..., :3, 3]
+
+
+def transform_vectors(m, v):
+    """Apply (..., 4, 4) transforms to (..., 3) direction vectors (w = 0)."""
+    m = _check(m, (4, 4), "transform")
+    return np.einsum("...ij,...j->...i", m[..., :3, :3], _check(v, (3,), "vectors"))
+
+
+def rotation_about_axis(axis, angle):
+    """3x3 rotation about 'X', 'Y' or 'Z' by ``angle`` radians (batched over angle)."""
+    a = np.asarray(angle, dtype=np.float64)
+    c, s = np.cos(a), np.sin(a)
+    i = "XYZ".index(axis.upper())
+    j, k = (i + 1) % 3, (i + 2) % 3
+    out = np.zeros(a.shape + (3, 3))
+    out[..., i, i] = 1.0
+    out[..., j, j] = c
+    out[..., k, k] = c
+    out[..., j, k] = -s
+    out[..., k, j] = s
+    return out
+
+
+# --------------------------------------------------------------------------- quaternions
+
+def quat_identity(shape=()):
+    q = np.zeros(tuple(np.atleast_1d(shape)) + (4,) if shape != () else (4,))
+    q[..., 0] = 1.0
+    return q
+
+
+def quat_normalize(q):
+    q = _check(q, (4,), "quaternion")
+    n = np.linalg.norm(q, axis=-1, keepdims=True)
+    if np.any(n == 0):
+        raise ValueError("cannot normalize a zero quaternion")
+    return q / n
+
+
+def quat_multiply(a, b):
+    """Hamilton product ``a * b`` (apply ``b`` first, then ``a``)."""
+    a = _check(a, (4,), "quaternion")
+    b = _check(b, (4,), "quaternion")
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack([
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    ], axis=-1)
+
+
+def quat_conjugate(q):
+    q = _check(q, (4,), "quaternion")
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quat_inverse(q):
+    """Inverse of any non-zero quaternion (the conjugate for unit ones)."""
+    q = _check(q, (4,), "quaternion")
+    return quat_conjugate(q) / np.sum(q * q, axis=-1, keepdims=True)
+
+
+def quat_to_matrix(q):
+    """(..., 4) quaternions (normalized first) to (..., 3, 3) rotation matrices."""
+    w, x, y, z = np.moveaxis(quat_normalize(q), -1, 0)
+    out = np.empty(w.shape + (3, 3))
+    out[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    out[..., 0, 1] = 2 * (x * y - w * z)
+    out[..., 0, 2] = 2 * (x * z + w * y)
+    out[..., 1, 0] = 2 * (x * y + w * z)
+    out[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    out[..., 1, 2] = 2 * (y * z - w * x)
+    out[..., 2, 0] = 2 * (x * z - w * y)
+    out[..., 2, 1] = 2 * (y * z + w * x)
+    out[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return out
+
+
+def matrix_to_quat(m):
+    """(..., 3, 3) rotation matrices to unit quaternions with w >= 0.
+
+    Each element uses the stable branch of its largest quaternion component.
+    """
+    m = _check(m, (3, 3), "rotation matrix")
+    m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
+    s21, s02, s10 = m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]
+    a01, a02, a12 = m[..., 0, 1] + m[..., 1, 0], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1]
+    # Four candidates, each scaled by 4 * (its largest component); normalizing fixes the scale.
+    cand = np.stack([
+        np.stack([1 + m00 + m11 + m22, s21, s02, s10], -1),
+        np.stack([s21, 1 + m00 - m11 - m22, a01, a02], -1),
+        np.stack([s02, a01, 1 - m00 + m11 - m22, a12], -1),
+        np.stack([s10, a02, a12, 1 - m00 - m11 + m22], -1),
+    ], -2)
+    best = np.argmax(np.stack([m00 + m11 + m22, m00, m11, m22], -1), axis=-1)
+    q = np.take_along_axis(cand, best[..., None, None], axis=-2)[..., 0, :]
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return np.where(q[..., :1] < 0, -q, q)
+
+
+def quat_hemisphere_continuity(q, axis=0):
+    """Flip signs along ``axis`` so consecutive quaternions have a non-negative dot.
+
+    Blender interpolates quaternion F-curves component-wise, so keys must stay in one
+    hemisphere or playback takes the long way round between them.
+    """
+    q = _check(q, (4,), "quaternion")
+    q = np.moveaxis(q, axis, 0).copy()
+    if len(q) < 2:
+        return np.moveaxis(q, 0, axis)
+    flips = np.sum(q[1:] * q[:-1], axis=-1) < 0
+    sign = np.where(np.cumsum(flips, axis=0) % 2 == 1, -1.0, 1.0)
+    q[1:] *= sign[..., None]
+    return np.moveaxis(q, 0, axis)
+
+
+def quat_slerp(a, b, u):
+    """Shortest-path spherical interpolation from ``a`` (u=0) to ``b`` (u=1).
+
+    ``u`` broadcasts against the batch shape. Exactly ``a`` at u=0 and ``b`` (or -b) at u=1.
+    """
+    a = quat_normalize(a)
+    b = quat_normalize(b)
+    u = np.asarray(u, dtype=np.float64)[..., None]
+    dot = np.sum(a * b, axis=-1, keepdims=True)
+    b = np.where(dot < 0, -b, b)
+    dot = np.abs(dot)
+    theta = np.arccos(np.clip(dot, -1.0, 1.0))
+    sin_theta = np.sin(theta)
+    close = sin_theta < 1e-9
+    safe = np.where(close, 1.0, sin_theta)
+    wa = np.where(close, 1.0 - u, np.sin((1.0 - u) * theta) / safe)
+    wb = np.where(close, u, np.sin(u * theta) / safe)
+    out = wa * a + wb * b
+    out = out / np.linalg.norm(out, axis=-1, keepdims=True)
+    # Make the end points exact (sin ratios are not bit-exact at u = 0 or 1).
+    out = np.where(u == 0, a, out)
+    return np.where(u == 1, b, out)
+
+
+def quat_angle(a, b):
+    """Angle in radians of the rotation taking ``a`` to ``b`` (0..pi)."""
+    d = np.abs(np.sum(quat_normalize(a) * quat_normalize(b), axis=-1))
+    return 2.0 * np.arccos(np.clip(d, 0.0, 1.0))
+
+
+# --------------------------------------------------------------------------- axis-angle
+
+def axis_angle_to_quat(aa):
+    """(..., 4) ``(angle, x, y, z)`` to quaternions; a zero axis gives the identity."""
+    aa = _check(aa, (4,), "axis-angle")
+    axis = aa[..., 1:]
+    n = np.linalg.norm(axis, axis=-1, keepdims=True)
+    unit = np.where(n > 0, axis / np.where(n > 0, n, 1.0), np.array([0.0, 1.0, 0.0]))
+    half = 0.5 * aa[..., :1]
+    q = np.concatenate([np.cos(half), np.sin(half) * unit], axis=-1)
+    return np.where(n > 0, q, quat_identity() * np.ones_like(q))
+
+
+def quat_to_axis_angle(q):
+    """Quaternions to ``(angle, x, y, z)`` with angle in [0, 2pi); identity gives axis Y."""
+    q = quat_normalize(q)
+    w = np.clip(q[..., :1], -1.0, 1.0)
+    s = np.linalg.norm(q[..., 1:], axis=-1, keepdims=True)
+    angle = 2.0 * np.arctan2(s, w)
+    axis = np.where(s > 1e-12, q[..., 1:] / np.where(s > 1e-12, s, 1.0), np.array([0.0, 1.0, 0.0]))
+    return np.concatenate([angle, axis], axis=-1)
+
+
+# --------------------------------------------------------------------------- Euler angles
+
+def _order(order):
+    try:
+        return _EULER_AXES[order]
+    except KeyError:
+        raise ValueError(f"Euler order must be one of {', '.join(EULER_ORDERS)}, got {order!r}") from None
+
+
+def euler_to_matrix(e, order="XYZ"):
+    """(..., 3) Euler angles (x, y, z) to rotation matrices; 'XYZ' gives Rz @ Ry @ Rx."""
+    e = _check(e, (3,), "Euler angles")
+    _order(order)
+    m = None
+    for axis in order:
+        r = rotation_about_axis(axis, e[..., "XYZ".index(axis)])
+        m = r if m is None else r @ m
+    return m
+
+
+def euler_to_quat(e, order="XYZ"):
+    e = _check(e, (3,), "Euler angles")
+    _order(order)
+    q = None
+    for axis in order:
+        half = 0.5 * e[..., "XYZ".index(axis)]
+        r = np.zeros(half.shape + (4,))
+        r[..., 0] = np.cos(half)
+        r[..., 1 + "XYZ".index(axis)] = np.sin(half)
+        q = r if q is None else quat_multiply(r, q)
+    return q
+
+
+def _matrix_to_euler_two(m, order):
+    """Blender's mat3_normalized_to_eulo2: both solutions, (..., 3) each."""
+    (i, j, k), parity = _order(order)
+    # Blender indexes mat[col][row]; numpy M[row, col]. So C m[a][b] == M[..., b, a].
+    def c(a, b):
+        return m[..., b, a]
+    cy = np.hypot(c(i, i), c(i, j))
+    e1 = np.empty(m.shape[:-2] + (3,))
+    e2 = np.empty_like(e1)
+    regular = cy > 16.0 * _FLT_EPSILON
+    e1[..., i] = np.where(regular, np.arctan2(c(j, k), c(k, k)), np.arctan2(-c(k, j), c(j, j)))
+    e1[..., j] = np.arctan2(-c(i, k), cy)
+    e1[..., k] = np.where(regular, np.arctan2(c(i, j), c(i, i)), 0.0)
+    e2[..., i] = np.where(regular, np.arctan2(-c(j, k), -c(k, k)), e1[..., i])
+    e2[..., j] = np.where(regular, np.arctan2(-c(i, k), -cy), e1[..., j])
+    e2[..., k] = np.where(regular, np.arctan2(-c(i, j), -c(i, i)), e1[..., k])
+    if parity:
+        e1, e2 = -e1, -e2
+    return e1, e2
+
+
+def matrix_to_euler(m, order="XYZ"):
+    """Rotation matrices to Euler angles, Blender's choice of the two solutions.
+
+    Blender picks the solution with the smaller sum of absolute angles.
+    """
+    m = _orthonormal(_check(m, (3, 3), "rotation matrix"))
+    e1, e2 = _matrix_to_euler_two(m, order)
+    pick1 = np.sum(np.abs(e1), axis=-1) <= np.sum(np.abs(e2), axis=-1)
+    return np.where(pick1[..., None], e1, e2)
+
+
+def _wrap_toward(e, ref):
+    """Add multiples of 2pi to each angle so it is within pi of ``ref``."""
+    return e + 2.0 * np.pi * np.round((ref - e) / (2.0 * np.pi))
+
+
+def matrix_to_euler_compatible(m, order="XYZ", reference=None):
+    """Euler angles for a sequence (axis 0 = time), continuous from frame to frame.
+
+    Follows Blender's ``to_euler(order, compat)`` applied frame after frame: of the
+    two solutions, each wrapped to within pi of the previous frame's angles, the one
+    closer to it (sum of absolute differences) wins. ``reference`` (3,) seeds the
+    first frame; by default the first frame is Blender's plain decomposition.
+    """
+    m = _orthonormal(_check(m, (3, 3), "rotation matrix"))
+    e1, e2 = _matrix_to_euler_two(m, order)
+    if len(m) == 0:
+        return e1
+    first = matrix_to_euler(m[0], order) if reference is None else np.asarray(reference, float)
+    # Fast path: stay on the branch chosen for the first frame and unwrap. It is
+    # Blender's answer unless the motion crosses gimbal lock, which the check detects.
+    on_e1 = np.sum(np.abs(_wrap_toward(e1[0], first) - first)) <= np.sum(np.abs(_wrap_toward(e2[0], first) - first))
+    base, other = (e1, e2) if on_e1 else (e2, e1)
+    seq = np.concatenate([first[None], base], axis=0)
+    out = np.unwrap(seq, axis=0)[1:]
+    prev = np.concatenate([first[None], out[:-1]], axis=0)
+    alt = _wrap_toward(other, prev)
+    cost_out = np.sum(np.abs(out - prev), axis=-1)
+    cost_alt = np.sum(np.abs(alt - prev), axis=-1)
+    switch = np.flatnonzero(cost_alt < cost_out)
+    if switch.size == 0:
+        return out
+    # Slow path from the first branch switch on: Blender's greedy rule, frame by frame.
+    f0 = int(switch[0])
+    p = prev[f0]
+    for f in range(f0, len(m)):
+        a, b = _wrap_toward(e1[f], p), _wrap_toward(e2[f], p)
+        p = a if np.sum(np.abs(a - p)) <= np.sum(np.abs(b - p)) else b
+        out[f] = p
+    return out
+
+
+def _orthonormal(m):
+    """Remove scale from rotation-like matrices (columns normalized)."""
+    n = np.linalg.norm(m, axis=-2, keepdims=True)
+    return m / np.where(n == 0, 1.0, n)
+
+
+def quat_to_euler(q, order="XYZ"):
+    return matrix_to_euler(quat_to_matrix(q), order)

@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Create (once) a virtualenv with the pinned bpy module from PyPI, numpy and pytest.
+# Usage: scripts/setup.sh [BPY_VERSION]     (prints the venv's python on the last line)
+# Venvs live outside the checkout so fresh clones reuse them:
+#   $MOTION_TOOLKIT_VENVS (default ~/.cache/motion-toolkit/venvs)/bpy-<version>
+set -euo pipefail
+BPY_VERSION="${1:-${MOTION_TOOLKIT_BPY:-5.0.1}}"
+ROOT="${MOTION_TOOLKIT_VENVS:-$HOME/.cache/motion-toolkit/venvs}"
+VENV="$ROOT/bpy-$BPY_VERSION"
+PYTHON="${MOTION_TOOLKIT_PYTHON:-python3.11}"
+command -v "$PYTHON" >/dev/null 2>&1 || PYTHON=python3
+if [ ! -f "$VENV/.ready" ]; then
+    echo "setup: creating $VENV (bpy $BPY_VERSION; the first time downloads ~400 MB)" >&2
+    rm -rf "$VENV"
+    mkdir -p "$ROOT"
+    "$PYTHON" -m venv "$VENV"
+    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check \
+        "bpy==$BPY_VERSION" "pytest>=8" >&2
+    "$VENV/bin/python" -c "import bpy, numpy; print('setup: bpy', bpy.app.version_string, 'numpy', numpy.__version__)" >&2
+    touch "$VENV/.ready"
+fi
+echo "$VENV/bin/python"

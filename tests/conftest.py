@@ -1,0 +1,47 @@
+"""Test settings shared by every test.
+
+bpy is optional: core tests run anywhere; tests that need it use the ``bpy``
+fixture (skipped with a reason when the module is absent). ``../shared/mocap`` is
+needed by the real-mocap tests: under CI=true its absence fails them.
+"""
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+# No user config may be read or written by tests (set before bpy is imported).
+os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="motion-toolkit-user-"))
+
+try:
+    import bpy as _bpy  # noqa: E402
+except ImportError:
+    _bpy = None
+
+SHARED_MOCAP = Path(os.environ.get("MOTION_TOOLKIT_MOCAP", REPO.parent / "shared" / "mocap"))
+
+
+def in_ci():
+    return os.environ.get("CI", "").lower() in ("1", "true", "yes")
+
+
+@pytest.fixture(scope="session")
+def mocap_dir():
+    if not (SHARED_MOCAP / "cmu_12_01_walk.bvh").is_file():
+        msg = f"real mocap not found at {SHARED_MOCAP} (set MOTION_TOOLKIT_MOCAP or check out ../shared)"
+        if in_ci():
+            pytest.fail(msg + "; CI must have it")
+        pytest.skip(msg)
+    return SHARED_MOCAP
+
+
+@pytest.fixture
+def bpy():
+    if _bpy is None:
+        pytest.skip("the bpy module is not installed in this Python (run scripts/setup.sh)")
+    _bpy.ops.wm.read_factory_settings(use_empty=True)
+    return _bpy
