@@ -19,18 +19,19 @@
 # except PATH (reset to the chroot's standard one) and PYTHONHOME/LD_PRELOAD/
 # LD_LIBRARY_PATH (dropped: host values would break the chroot's Python/libs).
 #
-# GUI (Xvfb + Mesa llvmpipe software GL) -- this invocation is verified to work:
+# GUI (Xvfb + Mesa llvmpipe software GL, no env vars needed) -- verified to work:
 #   scripts/blender-chroot.sh run -- xvfb-run -a -s "-screen 0 1280x800x24" \
 #       blender --factory-startup --python-expr "$EXPR"
-# with EXPR registering a timer that screenshots and quits, e.g.
-#   import bpy
+# with EXPR (screenshot via ImageMagick's `import`, then quit):
+#   import bpy, subprocess
+#   bpy.context.preferences.view.show_splash = False
 #   def shot():
-#       w = bpy.context.window_manager.windows[0]
-#       with bpy.context.temp_override(window=w, screen=w.screen, area=w.screen.areas[0]):
-#           bpy.ops.screen.screenshot(filepath="/tmp/shot.png")
+#       subprocess.run(["import", "-window", "root", "/tmp/shot.png"], check=True)
 #       bpy.ops.wm.quit_blender()
 #   bpy.app.timers.register(shot, first_interval=3.0)
-# No LIBGL_ALWAYS_SOFTWARE is needed (Xvfb has no GPU; Mesa picks llvmpipe).
+# NOT bpy.ops.screen.screenshot: under Xvfb+llvmpipe it reads the GL front buffer
+# and saves an all-black PNG (it still "succeeds").  LIBGL_ALWAYS_SOFTWARE=1 is
+# harmless but unnecessary; GALLIUM_DRIVER=softpipe makes Blender fail (GL < 4.3).
 # See scripts/README-chroot.md for sizes, timings and pitfalls.
 set -euo pipefail
 
@@ -157,6 +158,11 @@ cmd_setup() {
     [ $# -eq 0 ] || usage
     [ "$(id -u)" = 0 ] || die "cannot chroot: not root"
     if is_ready; then log "ready: $CHROOT"; return 0; fi
+    mkdir -p "$(dirname "$CHROOT")"
+    # One setup at a time (parallel test workers may all call setup).
+    exec 9>"$CHROOT.lock"
+    flock 9
+    if is_ready; then log "ready: $CHROOT"; return 0; fi
     local start=$SECONDS
     if ! command -v debootstrap >/dev/null 2>&1; then
         log "installing debootstrap on the host"
@@ -172,7 +178,6 @@ cmd_setup() {
             log "removing incomplete chroot $CHROOT"
             rm -rf --one-file-system "$CHROOT"
         fi
-        mkdir -p "$(dirname "$CHROOT")"
         log "debootstrap $SUITE into $CHROOT from $MIRROR (a few minutes)"
         debootstrap --variant=minbase "$SUITE" "$CHROOT" "$MIRROR" >&2 \
             || die "debootstrap failed (no network? see $CHROOT/debootstrap/debootstrap.log)"
@@ -201,6 +206,8 @@ EOF
         apt-get install -y -qq --no-install-recommends "$@" >/dev/null
         apt-get clean
         rm -rf /var/lib/apt/lists/*
+        # Blender reads /etc/mtab (else: "could not get a list of mounted file-systems").
+        [ -e /etc/mtab ] || ln -s ../proc/self/mounts /etc/mtab
       ' sh "${PACKAGES[@]}" ) >&2 || die "apt-get install inside the chroot failed (no network?)"
 
     local ver

@@ -1,0 +1,111 @@
+"""Every difference between Blender 4.2, 4.4/4.5 and 5.0 that the add-on touches.
+
+Detected by feature, not by version number, except that 4.3's experimental slots
+are treated as legacy (its F-curves still live on ``Action.fcurves``).
+
+* 4.2/4.3: an action's F-curves are ``action.fcurves``.
+* 4.4+:    actions are layered; an object reads the channelbag of its assigned slot
+           (``animation_data.action_slot``) in the action's keyframe strip.
+* 5.0:     ``Action.fcurves`` is gone; ``channelbag.fcurves.new`` takes ``group_name``.
+* 5.0:     selection moved from ``Bone.select`` to ``PoseBone.select``.
+"""
+from __future__ import annotations
+
+import bpy
+
+HAS_SLOTS = bpy.app.version >= (4, 4, 0) and hasattr(bpy.types, "ActionSlot")
+HAS_LEGACY_FCURVES = "fcurves" in bpy.types.Action.bl_rna.properties
+POSE_BONE_HAS_SELECT = "select" in bpy.types.PoseBone.bl_rna.properties
+_SLOT_TYPES = ("OBJECT", "UNSPECIFIED")
+
+
+def slot_for(obj, action):
+    """The slot of ``action`` that animates ``obj`` (4.4+), or None.
+
+    The assigned slot when ``action`` is the object's action; otherwise the slot
+    Blender would pick on assignment (``OB<name>`` or the last used identifier), or
+    the action's only object slot.
+    """
+    ad = obj.animation_data
+    if ad is not None and ad.action == action:
+        return ad.action_slot
+    wanted = {"OB" + obj.name}
+    if ad is not None and ad.last_slot_identifier:
+        wanted.add(ad.last_slot_identifier)
+    candidates = [s for s in action.slots if s.target_id_type in _SLOT_TYPES]
+    for s in candidates:
+        if s.identifier in wanted:
+            return s
+    return candidates[0] if len(candidates) == 1 else None
+
+
+def channels_for(obj, action):
+    """The container (with ``.fcurves`` and ``.groups``) holding obj's curves in action, or None."""
+    if not HAS_SLOTS:
+        return action
+    slot = slot_for(obj, action)
+    if slot is None:
+        return None
+    for layer in action.layers:
+        for strip in layer.strips:
+            bag = strip.channelbag(slot)
+            if bag is not None:
+                return bag
+    return None
+
+
+def has_any_slot(action):
+    return (not HAS_SLOTS) or len(action.slots) > 0
+
+
+def assign_action(obj, action, slot_identifier=None):
+    """Assign ``action`` to ``obj``, with a slot where the version has slots."""
+    ad = obj.animation_data_create()
+    ad.action = action
+    if HAS_SLOTS and ad.action_slot is None and len(action.slots):
+        slot = next((s for s in action.slots if s.identifier == slot_identifier), None)
+        ad.action_slot = slot or slot_for(obj, action) or action.slots[0]
+
+
+def new_action_for(obj, name):
+    """Create an empty action, assign it to ``obj`` and return (action, container)."""
+    action = bpy.data.actions.new(name)
+    ad = obj.animation_data_create()
+    ad.action = action
+    if not HAS_SLOTS:
+        return action, action
+    if ad.action_slot is None:
+        ad.action_slot = action.slots.new(id_type="OBJECT", name=obj.name)
+    layer = action.layers[0] if len(action.layers) else action.layers.new("Layer")
+    strip = layer.strips[0] if len(layer.strips) else layer.strips.new(type="KEYFRAME")
+    return action, strip.channelbag(ad.action_slot, ensure=True)
+
+
+def new_fcurve(container, data_path, index, group):
+    fcurves = container.fcurves
+    params = fcurves.rna_type.functions["new"].parameters
+    if "group_name" in params:
+        return fcurves.new(data_path, index=index, group_name=group)
+    if "action_group" in params:
+        return fcurves.new(data_path, index=index, action_group=group)
+    fc = fcurves.new(data_path, index=index)
+    fc.group = container.groups.get(group) or container.groups.new(group)
+    return fc
+
+
+def slot_identifier(obj):
+    ad = obj.animation_data
+    if HAS_SLOTS and ad is not None and ad.action_slot is not None:
+        return ad.action_slot.identifier
+    return None
+
+
+def select_pose_bone(pose_bone, state=True):
+    if POSE_BONE_HAS_SELECT:
+        pose_bone.select = state
+    else:
+        pose_bone.bone.select = state
+
+
+def is_pose_bone_selected(pose_bone):
+    return pose_bone.select if POSE_BONE_HAS_SELECT else pose_bone.bone.select

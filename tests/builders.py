@@ -1,0 +1,127 @@
+"""Armatures and actions built in tests through Blender's own API (independent of the add-on)."""
+import math
+
+import numpy as np
+
+ROTATION_MODES = ("QUATERNION", "XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX", "AXIS_ANGLE")
+INHERIT_SCALE = ("FULL", "FIX_SHEAR", "ALIGNED", "AVERAGE", "NONE", "NONE_LEGACY")
+
+
+def edit_armature(bpy, name, bones, object_matrix=None):
+    """Create an armature object from [(name, parent, head, tail, roll, connected), ...]."""
+    arm = bpy.data.armatures.new(name)
+    ob = bpy.data.objects.new(name, arm)
+    bpy.context.scene.collection.objects.link(ob)
+    bpy.context.view_layer.objects.active = ob
+    if object_matrix is not None:
+        ob.matrix_world = object_matrix
+    with bpy.context.temp_override(active_object=ob, object=ob, selected_objects=[ob],
+                                   selected_editable_objects=[ob]):
+        bpy.ops.object.mode_set(mode="EDIT")
+        for bname, parent, head, tail, roll, connected in bones:
+            eb = arm.edit_bones.new(bname)
+            eb.head, eb.tail, eb.roll = head, tail, roll
+            if parent:
+                eb.parent = arm.edit_bones[parent]
+                eb.use_connect = connected
+        bpy.ops.object.mode_set(mode="OBJECT")
+    bpy.context.view_layer.update()  # builds ob.pose (avoids a 4.5/5.0 crash on unbuilt poses)
+    return ob
+
+
+def random_tree(bpy, n_bones, rng, name="Rig", connected_share=0.5, object_matrix=None):
+    bones = [("b0", None, (0, 0, 0), (0, 0.2, 1.0), rng.uniform(-3, 3), False)]
+    tails = {"b0": np.array([0, 0.2, 1.0])}
+    for i in range(1, n_bones):
+        parent = f"b{rng.integers(0, i)}"
+        connected = rng.random() < connected_share
+        head = tails[parent] if connected else tails[parent] + rng.normal(scale=0.3, size=3)
+        tail = head + rng.normal(size=3) * 0.5 + np.array([0, 0, 0.3])
+        bones.append((f"b{i}", parent, tuple(head), tuple(tail), rng.uniform(-3, 3), connected))
+        tails[f"b{i}"] = tail
+    return edit_armature(bpy, name, bones, object_matrix)
+
+
+def humanoid_bones():
+    """A small humanoid: (name, parent, head, tail, roll, connected), Z up, facing -Y."""
+    return [
+        ("Hips", None, (0, 0, 1.0), (0, 0, 1.1), 0, False),
+        ("Spine", "Hips", (0, 0, 1.1), (0, 0, 1.3), 0, True),
+        ("Spine1", "Spine", (0, 0, 1.3), (0, 0, 1.45), 0, True),
+        ("Neck", "Spine1", (0, 0, 1.45), (0, 0, 1.55), 0, True),
+        ("Head", "Neck", (0, 0, 1.55), (0, 0, 1.75), 0, True),
+        ("LeftArm", "Spine1", (0.18, 0, 1.42), (0.45, 0, 1.42), 0.3, False),
+        ("LeftForeArm", "LeftArm", (0.45, 0, 1.42), (0.7, 0, 1.42), 0, True),
+        ("LeftHand", "LeftForeArm", (0.7, 0, 1.42), (0.8, 0, 1.42), 0, True),
+        ("RightArm", "Spine1", (-0.18, 0, 1.42), (-0.45, 0, 1.42), -0.3, False),
+        ("RightForeArm", "RightArm", (-0.45, 0, 1.42), (-0.7, 0, 1.42), 0, True),
+        ("RightHand", "RightForeArm", (-0.7, 0, 1.42), (-0.8, 0, 1.42), 0, True),
+        ("LeftUpLeg", "Hips", (0.1, 0, 0.95), (0.1, 0, 0.5), 0, False),
+        ("LeftLeg", "LeftUpLeg", (0.1, 0, 0.5), (0.1, 0, 0.08), 0, True),
+        ("LeftFoot", "LeftLeg", (0.1, 0, 0.08), (0.1, -0.15, 0.0), 0, True),
+        ("RightUpLeg", "Hips", (-0.1, 0, 0.95), (-0.1, 0, 0.5), 0, False),
+        ("RightLeg", "RightUpLeg", (-0.1, 0, 0.5), (-0.1, 0, 0.08), 0, True),
+        ("RightFoot", "RightLeg", (-0.1, 0, 0.08), (-0.1, -0.15, 0.0), 0, True),
+    ]
+
+
+def rotation_values(mode, rng, n):
+    if mode == "QUATERNION":
+        return rng.normal(size=(n, 4)) * rng.uniform(0.5, 2.0, size=(n, 1))  # not unit on purpose
+    if mode == "AXIS_ANGLE":
+        return np.concatenate([rng.uniform(-3, 3, size=(n, 1)), rng.normal(size=(n, 3))], axis=1)
+    return rng.uniform(-math.pi, math.pi, size=(n, 3))
+
+
+def key_curve(bpy, action_or_bag, ob, data_path, index, group, frames, values, interpolation="LINEAR"):
+    """Keys through the plain per-key API (independent of the add-on's writer)."""
+    from addon.blender import compat
+    fc = compat.new_fcurve(action_or_bag, data_path, index, group)
+    for f, v in zip(frames, values):
+        kp = fc.keyframe_points.insert(float(f), float(v), options={"FAST"})
+        kp.interpolation = interpolation
+    fc.update()
+    return fc
+
+
+def animate_randomly(bpy, ob, rng, frames, modes=None, scale_sigma=0.3, interpolation="LINEAR",
+                     action_name="Random", with_location=True):
+    """Give every bone random keys in a random rotation mode; returns the action."""
+    from addon.blender import compat
+    modes = modes or {}
+    action, bag = compat.new_action_for(ob, action_name)
+    n = len(frames)
+    for pb in ob.pose.bones:
+        pb.rotation_mode = modes.get(pb.name, ROTATION_MODES[rng.integers(len(ROTATION_MODES))])
+        prop = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}.get(
+            pb.rotation_mode, "rotation_euler")
+        vals = rotation_values(pb.rotation_mode, rng, n)
+        for i in range(vals.shape[1]):
+            key_curve(bpy, bag, ob, pb.path_from_id(prop), i, pb.name, frames, vals[:, i], interpolation)
+        if scale_sigma:
+            s = np.exp(rng.normal(scale=scale_sigma, size=(n, 3)))
+            for i in range(3):
+                key_curve(bpy, bag, ob, pb.path_from_id("scale"), i, pb.name, frames, s[:, i], interpolation)
+        if with_location:
+            loc = rng.normal(scale=0.2, size=(n, 3))
+            for i in range(3):
+                key_curve(bpy, bag, ob, pb.path_from_id("location"), i, pb.name, frames, loc[:, i], interpolation)
+    return action
+
+
+def blender_pose_matrices(bpy, ob, frames):
+    """(F, J, 4, 4) pose_bone.matrix after scene.frame_set, bones in armature order."""
+    scene = bpy.context.scene
+    out = np.empty((len(frames), len(ob.pose.bones), 4, 4))
+    for i, f in enumerate(frames):
+        fi = int(np.floor(f))
+        scene.frame_set(fi, subframe=float(f - fi))
+        for j, pb in enumerate(ob.pose.bones):
+            out[i, j] = np.array(pb.matrix)
+    return out
+
+
+def core_order(ob, skeleton):
+    """Index array mapping skeleton joint ids to ob.pose.bones order."""
+    names = [pb.name for pb in ob.pose.bones]
+    return np.array([names.index(n) for n in skeleton.names])

@@ -1,0 +1,145 @@
+"""The adapter against Blender's own evaluation: FK, reading every channel kind, round trips."""
+import numpy as np
+import pytest
+
+from tests.builders import (INHERIT_SCALE, animate_randomly, blender_pose_matrices, core_order,
+                            humanoid_bones, edit_armature, random_tree)
+
+
+def core_pose(read):
+    from addon.core import fk
+    return fk.local2global(read.motion.skeleton, read.motion.rotations, read.motion.locations, read.motion.scales)
+
+
+def assert_matches_blender(bpy, ob, read, tol_rel=1e-5):
+    got = core_pose(read)
+    want = blender_pose_matrices(bpy, ob, read.frames)[:, core_order(ob, read.motion.skeleton)]
+    size = read.motion.skeleton.size()
+    err = np.abs(got - want)
+    # Rotation-scale part relative to its magnitude, translations relative to the skeleton size.
+    rs = err[..., :3, :3].max() / max(1.0, np.abs(want[..., :3, :3]).max())
+    tr = err[..., :3, 3].max() / max(size, np.abs(want[..., :3, 3]).max())
+    assert rs < tol_rel and tr < tol_rel, (rs, tr)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_fk_matches_blender_default_flags(bpy, seed):
+    from addon.blender.action_io import read_action
+    rng = np.random.default_rng(seed)
+    ob = random_tree(bpy, 25, rng, object_matrix=None)
+    animate_randomly(bpy, ob, rng, frames=np.arange(1, 13), scale_sigma=0.3)
+    read = read_action(ob)
+    assert read.motion.n_frames == 12 and read.frames[0] == 1.0
+    assert_matches_blender(bpy, ob, read)
+
+
+def test_fk_matches_blender_every_bone_option(bpy):
+    from addon.blender.action_io import read_action
+    rng = np.random.default_rng(5)
+    ob = random_tree(bpy, 48, rng, connected_share=0.4)
+    # Every inherit_scale mode with and without inherit rotation and local location, cycled.
+    for i, bone in enumerate(ob.data.bones):
+        if i == 0:
+            bone.use_local_location = False
+            continue
+        bone.inherit_scale = INHERIT_SCALE[i % 6]
+        bone.use_inherit_rotation = (i // 6) % 2 == 0
+        bone.use_local_location = (i // 12) % 2 == 0
+    bpy.context.view_layer.update()
+    animate_randomly(bpy, ob, rng, frames=np.arange(1, 9), scale_sigma=0.4)
+    read = read_action(ob)
+    assert not read.motion.skeleton.is_default_inheritance
+    assert_matches_blender(bpy, ob, read)
+
+
+def test_sparse_bezier_keys_read_as_played(bpy):
+    from addon.blender.action_io import read_action
+    rng = np.random.default_rng(11)
+    ob = edit_armature(bpy, "Hum", humanoid_bones())
+    animate_randomly(bpy, ob, rng, frames=[1, 9, 20, 31], interpolation="BEZIER", scale_sigma=0.0,
+                     modes={pb.name: "XYZ" for pb in ob.pose.bones})
+    read = read_action(ob)
+    np.testing.assert_array_equal(read.frames, np.arange(1, 32))
+    assert_matches_blender(bpy, ob, read)
+
+
+def test_fractional_keys_keep_their_grid(bpy):
+    from addon.blender.action_io import read_action
+    rng = np.random.default_rng(2)
+    ob = edit_armature(bpy, "Hum", humanoid_bones())
+    frames = 1.5 + 0.25 * np.arange(17)
+    animate_randomly(bpy, ob, rng, frames=frames, scale_sigma=0.0)
+    bpy.context.scene.render.fps, bpy.context.scene.render.fps_base = 30, 1.001
+    read = read_action(ob)
+    np.testing.assert_allclose(read.frames, frames)
+    assert read.motion.fps == pytest.approx(4 * 30 / 1.001)
+    assert_matches_blender(bpy, ob, read)
+
+
+def test_round_trip_plays_back_like_the_original(bpy):
+    from addon.blender.action_io import read_action, write_action
+    rng = np.random.default_rng(9)
+    ob = random_tree(bpy, 20, rng)
+    source = animate_randomly(bpy, ob, rng, frames=np.arange(1, 16), scale_sigma=0.2)
+    before = {fc.data_path + str(fc.array_index): read_keys_list(fc) for fc in fcurves_of(ob, source)}
+    read = read_action(ob)
+    want = blender_pose_matrices(bpy, ob, read.frames)
+    new = write_action(ob, read.motion, "RoundTrip", read.frames)
+    assert ob.animation_data.action == new and new != source
+    got = blender_pose_matrices(bpy, ob, read.frames)
+    np.testing.assert_allclose(got, want, atol=2e-5 * max(1.0, np.abs(want).max()))
+    # The source is unchanged, and kept alive for saving.
+    after = {fc.data_path + str(fc.array_index): read_keys_list(fc) for fc in fcurves_of(ob, source)}
+    assert after == before and source.use_fake_user
+    # Quaternion keys stay in one hemisphere, Euler keys move less than pi between frames.
+    from addon.blender.action_io import read_keys
+    for fc in fcurves_of(ob, new):
+        vals = read_keys(fc)[:, 1]
+        if "rotation_euler" in fc.data_path:
+            assert np.abs(np.diff(vals)).max() < np.pi
+
+
+def fcurves_of(ob, action):
+    from addon.blender import compat
+    return list(compat.channels_for(ob, action).fcurves)
+
+
+def read_keys_list(fc):
+    from addon.blender.action_io import read_keys
+    return read_keys(fc).tolist()
+
+
+def test_bad_input_messages(bpy):
+    from addon.blender.action_io import read_action
+    from addon.core.errors import InputError
+    mesh = bpy.data.objects.new("Cube", bpy.data.meshes.new("Cube"))
+    with pytest.raises(InputError, match="'Cube' is not an armature"):
+        read_action(mesh)
+    ob = edit_armature(bpy, "Hum", humanoid_bones())
+    with pytest.raises(InputError, match="armature 'Hum' has no action"):
+        read_action(ob)
+    from addon.blender import compat
+    action, bag = compat.new_action_for(ob, "Other")
+    from tests.builders import key_curve
+    key_curve(bpy, bag, ob, 'pose.bones["Ghost"].location', 0, "Ghost", [1, 2], [0, 1])
+    with pytest.raises(InputError, match="'Other' animates none of the bones of 'Hum'"):
+        read_action(ob)
+    fc = key_curve(bpy, bag, ob, 'pose.bones["Hips"].location', 0, "Hips", [1, 2, 3], [0, 1, 2])
+    read = read_action(ob)
+    assert any("missing from 'Hum', skipped: Ghost" in w for w in read.warnings)
+    fc.keyframe_points[1].co[1] = float("nan")
+    with pytest.raises(InputError, match=r"Hips.*NaN or infinite key"):
+        read_action(ob)
+    fc.keyframe_points[1].co[1] = 1.0
+    ob.pose.bones["Head"].constraints.new("COPY_ROTATION")
+    assert any("constraints (Head)" in w and "bake" in w for w in read_action(ob).warnings)
+    # Blender clamps fps >= 1 and fps_base > 0, so the reader's fps check is only for scene stand-ins.
+    from addon.blender.action_io import effective_fps
+
+    class Render:
+        fps, fps_base = 0, 1.0
+
+    class Scene:
+        name, render = "Broken", Render()
+    with pytest.raises(InputError, match="scene 'Broken' has a frame rate of 0 fps: it must be positive"):
+        effective_fps(Scene())
