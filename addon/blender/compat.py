@@ -109,3 +109,19 @@ def select_pose_bone(pose_bone, state=True):
 
 def is_pose_bone_selected(pose_bone):
     return pose_bone.select if POSE_BONE_HAS_SELECT else pose_bone.bone.select
+
+
+def all_fcurves(action):
+    """Every F-curve of an action, across all slots (for summaries, not for evaluation)."""
+    if not HAS_SLOTS:
+        return list(action.fcurves)
+    out = []
+    for layer in action.layers:
+        for strip in layer.strips:
+            for bag in strip.channelbags:
+                out.extend(bag.fcurves)
+    return out
+
+
+def slot_names(action):
+    return [s.identifier for s in action.slots] if HAS_SLOTS else []
