@@ -7,7 +7,8 @@
 #   scripts/blender-chroot.sh run [--bind HOSTDIR]... -- CMD ARGS...
 #   scripts/blender-chroot.sh blender ARGS...          (= run -- blender ARGS...)
 #
-# Location: ${MOTION_TOOLKIT_CHROOT:-$HOME/.cache/motion-toolkit/chroot-trixie}
+# Location: ${MOTION_TOOLKIT_CHROOT:-~/.cache/motion-toolkit/chroot-trixie}, where ~ is
+# the account's home from passwd (/root), so a caller's HOME=/tmp/x does not move it
 # (outside the checkout, so fresh clones reuse it); `.ready` inside it is written
 # only after a complete install, so an interrupted setup is redone.
 #
@@ -37,7 +38,10 @@ set -euo pipefail
 
 SCRIPT_DIR="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd -P)"
 REPO_ROOT="$(cd "$SCRIPT_DIR/.." && pwd -P)"
-CHROOT="${MOTION_TOOLKIT_CHROOT:-$HOME/.cache/motion-toolkit/chroot-trixie}"
+# The default uses the account's home from passwd, not $HOME: callers (tests) run
+# with HOME=/tmp/somewhere and must still find the shared chroot.
+USER_HOME="$(getent passwd "$(id -u)" 2>/dev/null | cut -d: -f6)" || true
+CHROOT="${MOTION_TOOLKIT_CHROOT:-${USER_HOME:-$HOME}/.cache/motion-toolkit/chroot-trixie}"
 SUITE=trixie
 MIRROR="${MOTION_TOOLKIT_DEBIAN_MIRROR:-http://deb.debian.org/debian}"
 # Keep in sync with README-chroot.md.  The list is stored in .ready; changing it

@@ -100,8 +100,11 @@ def find_action(name):
     return action
 
 
-def read_action(obj, action=None, scene=None, frame_range=None):
-    """Read ``action`` (default: the armature's own) as seen by armature ``obj``."""
+def read_action(obj, action=None, scene=None, frame_range=None, fps=None):
+    """Read ``action`` (default: the armature's own) as seen by armature ``obj``.
+
+    ``fps`` overrides the scene's frame rate (for actions imported from elsewhere).
+    """
     require_armature(obj)
     scene = scene or bpy.context.scene
     if action is None:
@@ -112,7 +115,9 @@ def read_action(obj, action=None, scene=None, frame_range=None):
     container = compat.channels_for(obj, action)
     if container is None:
         raise InputError(f"action {action.name!r} has no slot for armature {obj.name!r}")
-    fps = effective_fps(scene)
+    fps = effective_fps(scene) if fps is None else float(fps)
+    if not np.isfinite(fps) or fps <= 0:
+        raise InputError(f"frame rate must be positive, got {fps:g}")
     skeleton = skeleton_from_armature(obj)
     warnings = []
     curves = _bone_curves(obj, action, container, skeleton, warnings)

@@ -81,6 +81,19 @@ def _chain_blender(skeleton, basis):
     return out
 
 
+def rotscale_from_parent(skeleton, j, parent_pose):
+    """Blender's rotscale matrix of joint j: its pose is ``rotscale @ basis`` (rotation part).
+
+    ``parent_pose`` (..., 4, 4) is the parent's skeleton-space pose (ignored for roots).
+    """
+    p = skeleton.parents[j]
+    offs = skeleton.rest_local2parent[j]
+    if p < 0:
+        return np.broadcast_to(offs, np.shape(parent_pose)[:-2] + (4, 4)) if parent_pose is not None else offs
+    return _parent_transform(parent_pose, skeleton.rest_global[p], offs, bool(skeleton.inherit_rotation[j]),
+                             skeleton.inherit_scale[j], bool(skeleton.local_location[j]))[0]
+
+
 def _parent_transform(parent_pose, parent_rest, offs, use_rotation, scale_mode, local_location):
     """Blender's rotscale and location matrices for a child bone (and its post-scale)."""
     full = use_rotation and scale_mode == "FULL"

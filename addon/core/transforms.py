@@ -193,10 +193,12 @@ def quat_hemisphere_continuity(q, axis=0):
 def quat_slerp(a, b, u):
     """Shortest-path spherical interpolation from ``a`` (u=0) to ``b`` (u=1).
 
-    ``u`` broadcasts against the batch shape. Exactly ``a`` at u=0 and ``b`` (or -b) at u=1.
+    ``u`` broadcasts against the batch shape. At u=0 and u=1 the inputs are returned
+    unchanged (bit for bit), so sampling at key times reproduces the keys.
     """
-    a = quat_normalize(a)
-    b = quat_normalize(b)
+    a_in = _check(a, (4,), "quaternion")
+    b_in = _check(b, (4,), "quaternion")
+    a, b = quat_normalize(a_in), quat_normalize(b_in)
     u = np.asarray(u, dtype=np.float64)[..., None]
     dot = np.sum(a * b, axis=-1, keepdims=True)
     b = np.where(dot < 0, -b, b)
@@ -209,9 +211,8 @@ def quat_slerp(a, b, u):
     wb = np.where(close, u, np.sin(u * theta) / safe)
     out = wa * a + wb * b
     out = out / np.linalg.norm(out, axis=-1, keepdims=True)
-    # Make the end points exact (sin ratios are not bit-exact at u = 0 or 1).
-    out = np.where(u == 0, a, out)
-    return np.where(u == 1, b, out)
+    out = np.where(u == 0, a_in, out)
+    return np.where(u == 1, b_in, out)
 
 
 def quat_angle(a, b):

@@ -1,0 +1,178 @@
+"""Freeze joints at a constant rotation, or add a constant offset to their motion.
+
+Spaces:
+* LOCAL: the joint's rotation relative to its parent (its basis rotation) is held.
+* WORLD: the joint's orientation in skeleton space is held while its parent moves;
+  the local rotation is solved frame by frame through FK, parent-first.
+
+World orientations are measured from the rest orientation, in skeleton axes:
+``W_j = R(G_j) @ R(B_j)^-1`` with G the posed and B the rest transform, so the rest
+pose has W = identity in both spaces. Solving assumes the parent chain carries no
+non-uniform scale or shear (true of mocap and of most rigs).
+
+Values: ``'frame'`` (the pose at a reference frame), ``'rest'``, ``'mean'`` (over the
+range) or ``'custom'`` (a quaternion). Inside the range the weight is 1; it ramps
+to 0 over ``blend_in`` frames before and ``blend_out`` frames after (smoothstep).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .. import fk
+from .. import transforms as tf
+from ..errors import InputError
+from ..motion import Motion
+
+VALUES = ("frame", "rest", "mean", "custom")
+SPACES = ("LOCAL", "WORLD")
+
+
+def freeze(motion, joints, value="frame", frame=0, rotation=None, space="LOCAL", frame_range=None,
+           blend_in=0, blend_out=0, offset=False):
+    """A new Motion whose ``joints`` hold a rotation (or carry an offset) in ``space``.
+
+    ``frame`` is the reference frame (motion frame index) for ``value='frame'`` and for
+    ``offset``; ``frame_range`` is (a, b) inclusive motion frame indices, default all.
+    """
+    space = space.upper()
+    if value not in VALUES:
+        raise InputError(f"freeze value must be one of {', '.join(VALUES)}, got {value!r}")
+    if space not in SPACES:
+        raise InputError(f"freeze space must be LOCAL or WORLD, got {space!r}")
+    sk = motion.skeleton
+    ids = sorted({sk.index(j) for j in joints})
+    if not ids:
+        raise InputError("choose at least one joint to freeze")
+    n = motion.n_frames
+    a, b = (0, n - 1) if frame_range is None else (int(frame_range[0]), int(frame_range[1]))
+    if not 0 <= a <= b <= n - 1:
+        raise InputError(f"frame range {a}..{b} is outside the motion's frames 0..{n - 1}")
+    if not 0 <= int(frame) <= n - 1:
+        raise InputError(f"reference frame {frame} is outside the motion's frames 0..{n - 1}")
+    if value == "custom":
+        if rotation is None:
+            raise InputError("a custom freeze value needs a rotation")
+        rotation = tf.quat_normalize(np.asarray(rotation, float).reshape(4))
+    if offset and value == "frame":
+        raise InputError("an offset needs a target other than the reference frame itself "
+                         "(rest, mean or a custom rotation)")
+    weight = blend_weights(n, a, b, int(blend_in), int(blend_out))
+    out = motion.copy()
+    rest_rot = tf.matrix_to_quat(sk.rest_global[:, :3, :3])
+    if space == "LOCAL":
+        for j in ids:
+            target = _target(motion.rotations[:, j], value, int(frame), (a, b), rotation)
+            out.rotations[:, j] = _apply(motion.rotations[:, j], target, weight, offset, int(frame))
+        return out
+    _freeze_world(motion, out, ids, value, int(frame), (a, b), rotation, weight, offset, rest_rot)
+    return out
+
+
+def blend_weights(n, a, b, blend_in, blend_out):
+    """Per-frame weight: 1 on [a, b], smoothstep ramps of blend_in / blend_out frames outside."""
+    if blend_in < 0 or blend_out < 0:
+        raise InputError("blend frames must be zero or more")
+    k = np.arange(n, dtype=float)
+    w = np.zeros(n)
+    w[a:b + 1] = 1.0
+    if blend_in:
+        x = (k - (a - blend_in)) / blend_in
+        m = (k < a) & (x > 0)
+        w[m] = _smoothstep(x[m])
+    if blend_out:
+        x = ((b + blend_out) - k) / blend_out
+        m = (k > b) & (x > 0)
+        w[m] = _smoothstep(x[m])
+    return w
+
+
+def _smoothstep(x):
+    return x * x * (3 - 2 * x)
+
+
+def _target(q, value, frame, frame_range, custom):
+    """The held rotation for one joint's (N, 4) rotations in the chosen space."""
+    if value == "frame":
+        return q[frame]
+    if value == "rest":
+        return np.array([1.0, 0, 0, 0])
+    if value == "mean":
+        return mean_rotation(q[frame_range[0]:frame_range[1] + 1])
+    return custom
+
+
+def mean_rotation(q):
+    """Mean of clustered rotations: sign-aligned to the first, summed, normalised."""
+    q = tf.quat_normalize(q)
+    aligned = np.where((q @ q[0] < 0)[:, None], -q, q)
+    return tf.quat_normalize(aligned.sum(axis=0))
+
+
+def _apply(q, target, weight, offset, frame):
+    """Blend each frame from its own rotation toward the frozen (or offset) one."""
+    if offset:
+        off = tf.quat_multiply(target, tf.quat_inverse(q[frame]))
+        identity = np.broadcast_to([1.0, 0, 0, 0], q.shape)
+        ramp = tf.quat_slerp(identity, np.broadcast_to(off, q.shape), weight)
+        return tf.quat_normalize(tf.quat_multiply(ramp, q))
+    held = np.broadcast_to(target, q.shape)
+    # slerp returns its end point exactly at weight 1, so the range is exactly constant.
+    out = tf.quat_slerp(q, held, weight)
+    return np.where(weight[:, None] == 0, q, out)
+
+
+def _freeze_world(motion, out, ids, value, frame, frame_range, custom, weight, offset, rest_rot):
+    """Solve local rotations so frozen joints hold their skeleton-space orientation."""
+    sk = motion.skeleton
+    g_src = fk.local2global(sk, motion.rotations, motion.locations, motion.scales)
+    world_src = _world_rotations(g_src, rest_rot)
+    frozen = set(ids)
+    targets = {}
+    for j in ids:
+        targets[j] = _target(world_src[:, j], value, frame, frame_range, custom)
+    # Parent-first: a frozen joint's new world orientation depends on its (possibly edited) parent.
+    g = g_src
+    for j in ids:
+        p = sk.parents[j]
+        if offset:
+            off = tf.quat_multiply(targets[j], tf.quat_inverse(world_src[frame, j]))
+            want_world = tf.quat_multiply(np.broadcast_to(off, world_src[:, j].shape), world_src[:, j])
+        else:
+            want_world = np.broadcast_to(targets[j], world_src[:, j].shape)
+        # pose rotation = R(rotscale) @ R(basis) and W = pose rotation @ R(B)^-1, hence
+        # R(basis) = R(rotscale)^-1 @ W @ R(B).
+        rotscale = fk.rotscale_from_parent(sk, j, None if p < 0 else g[:, p])
+        rs = np.broadcast_to(_rotation_part(rotscale), (len(g), 3, 3))
+        want_basis = np.swapaxes(rs, -1, -2) @ tf.quat_to_matrix(want_world) @ sk.rest_global[j, :3, :3]
+        solved = tf.matrix_to_quat(_orthonormalize(want_basis))
+        original = motion.rotations[:, j]
+        solved = np.where((np.sum(solved * original, -1) < 0)[:, None], -solved, solved)
+        out.rotations[:, j] = np.where(weight[:, None] == 0, original, tf.quat_slerp(original, solved, weight))
+        if any(k in frozen and k != j for k in sk.subtree(j)):
+            g = fk.local2global(sk, out.rotations, out.locations, out.scales)
+
+
+def _rotation_part(m):
+    return _orthonormalize(m[..., :3, :3])
+
+
+def _orthonormalize(m):
+    u, _, vt = np.linalg.svd(m)
+    r = u @ vt
+    det = np.linalg.det(r)
+    if np.any(det < 0):
+        u[det < 0, :, -1] *= -1
+        r = u @ vt
+    return r
+
+
+def _world_rotations(g, rest_rot):
+    """W_j = R(G_j) @ R(B_j)^-1 as quaternions, (F, J, 4)."""
+    return tf.matrix_to_quat(_rotation_part(g) @ np.swapaxes(tf.quat_to_matrix(rest_rot), -1, -2))
+
+
+def world_rotations(motion):
+    """Skeleton-space rotations from rest, W_j = R(G_j) R(B_j)^-1, for every frame and joint."""
+    sk = motion.skeleton
+    g = fk.local2global(sk, motion.rotations, motion.locations, motion.scales)
+    return _world_rotations(g, tf.matrix_to_quat(sk.rest_global[:, :3, :3]))

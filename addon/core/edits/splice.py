@@ -1,0 +1,167 @@
+"""Splice the upper body of one motion onto the lower body of another.
+
+Joints in the splice root's subtree take the upper motion's rotations; every other
+joint keeps the lower motion's channels untouched. The two motions may belong to
+skeletons with the same joint names but different rest orientations: rotations are
+transferred so that each joint's rotation relative to its parent *in skeleton
+axes* is preserved. With B the rest rotation and R the basis rotation,
+``L_j = B_j R_j B_j^-1`` (``= W_parent^-1 W_j`` with ``W = R(G) R(B)^-1``), so the lower
+skeleton's basis is ``R'_j = B'_j^-1 B_j R_j B_j^-1 B'_j``.
+
+Root space:
+* LOCAL: the splice root's L is copied (the torso rides on the lower pelvis).
+* WORLD: the root keeps the upper motion's skeleton-space orientation W.
+* HEADING: the upper root orientation relative to its own heading (yaw of the
+  skeleton root about ``up``) is applied on the lower motion's heading.
+
+Timing: output frame k (time t = k / fps of the lower motion) reads the upper motion
+at ``t - offset`` ('hold' clamps, 'loop' wraps) or, with 'fit', at the time stretched
+so the upper clip spans the rest of the lower one.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .. import fk
+from .. import transforms as tf
+from ..errors import InputError
+from ..motion import Motion
+from .freeze import _orthonormalize, _rotation_part, world_rotations
+
+SPACES = ("LOCAL", "HEADING", "WORLD")
+TIMINGS = ("hold", "loop", "fit")
+FORWARD = np.array([0.0, -1.0, 0.0])  # Blender characters face -Y
+UP = np.array([0.0, 0.0, 1.0])
+
+
+def default_splice_root(skeleton, up=UP):
+    """The lowest joint whose subtree holds every upper-body end effector and no leg.
+
+    Upper-body end effectors (head, hands) are those above the skeleton root in the
+    rest pose; the rest (feet, toes) are the legs.
+    """
+    rest = skeleton.rest_global[:, :3, 3] @ np.asarray(up, float)
+    root = skeleton.roots[0]
+    ends = skeleton.end_effectors
+    upper = [e for e in ends if rest[e] > rest[root]]
+    lower = [e for e in ends if rest[e] <= rest[root]]
+    if not upper:
+        raise InputError("no end effector above the root: choose the splice root bone yourself")
+    common = set([upper[0]] + skeleton.ancestors(upper[0]))
+    for e in upper[1:]:
+        common &= set([e] + skeleton.ancestors(e))
+    lca = max(common, key=skeleton.depth)
+    inside = skeleton.subtree_mask(lca)
+    legs = [skeleton.names[e] for e in lower if inside[e]]
+    if legs:
+        raise InputError(f"no joint separates the upper body from the legs ({', '.join(legs)}): "
+                         "choose the splice root bone yourself")
+    return skeleton.names[lca]
+
+
+def upper_times(lower, upper, timing, offset_frames):
+    """Upper-motion times (seconds) for every lower-motion frame."""
+    if timing not in TIMINGS:
+        raise InputError(f"splice timing must be one of {', '.join(TIMINGS)}, got {timing!r}")
+    t = np.arange(lower.n_frames) / lower.fps - float(offset_frames) / lower.fps
+    if timing == "fit":
+        span = lower.duration - float(offset_frames) / lower.fps
+        if span <= 0:
+            raise InputError("the offset leaves no time for the upper motion")
+        t = np.clip(t, 0.0, None) * (upper.duration / span)
+    return t
+
+
+def splice(lower, upper, root=None, weight=1.0, space="LOCAL", timing="hold", offset=0.0, up=UP):
+    """A new Motion: ``lower`` with ``upper``'s subtree of ``root`` spliced in, blended by ``weight``."""
+    space = space.upper()
+    if space not in SPACES:
+        raise InputError(f"splice space must be one of {', '.join(SPACES)}, got {space!r}")
+    weight = float(weight)
+    if not 0.0 <= weight <= 1.0:
+        raise InputError(f"splice weight must be between 0 and 1, got {weight:g}")
+    sk_l, sk_u = lower.skeleton, upper.skeleton
+    root = default_splice_root(sk_l, up) if root is None else root
+    if root not in sk_l:
+        raise InputError(f"splice root bone {root!r} is not in the lower motion's armature")
+    subtree = sk_l.subtree(root)
+    missing = [sk_l.names[j] for j in subtree if sk_l.names[j] not in sk_u]
+    if missing:
+        raise InputError(f"bone {missing[0]!r} is missing from the upper motion's armature"
+                         + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""))
+    up_ids = [sk_u.index(sk_l.names[j]) for j in subtree]
+    t = upper_times(lower, upper, timing, offset)
+    src = upper.sample(t, loop=(timing == "loop"))
+    rot_u, loc_u, scale_u = src.rotations[:, up_ids], src.locations[:, up_ids], src.scales[:, up_ids]
+    conj = _rest_change(sk_l, sk_u, subtree, up_ids)
+    if conj is not None:
+        rot_u = tf.quat_multiply(tf.quat_multiply(conj, rot_u), tf.quat_conjugate(conj))
+        loc_u = np.einsum("jab,fjb->fja", tf.quat_to_matrix(conj), loc_u)
+    out = lower.copy()
+    rid = sk_l.index(root)
+    if space != "LOCAL":
+        rot_u[:, 0] = _root_in_space(lower, upper, t, timing, rid, sk_u.index(root), rot_u[:, 0], space, up)
+    lo = lower.rotations[:, subtree]
+    out.rotations[:, subtree] = _blend_rotations(lo, rot_u, weight)
+    out.locations[:, subtree] = _lerp(lower.locations[:, subtree], loc_u, weight)
+    out.scales[:, subtree] = _lerp(lower.scales[:, subtree], scale_u, weight)
+    return out
+
+
+def _lerp(a, b, w):
+    return b.copy() if w == 1.0 else (a if w == 0.0 else a + (b - a) * w)
+
+
+def _blend_rotations(a, b, w):
+    if w == 1.0:
+        return b
+    if w == 0.0:
+        return a
+    return tf.quat_slerp(a, b, np.full(a.shape[:-1], w))
+
+
+def _rest_change(sk_l, sk_u, subtree, up_ids):
+    """(J_sub, 4) quaternions B'^-1 B per subtree joint, or None when the rests agree."""
+    b_l = sk_l.rest_global[subtree, :3, :3]
+    b_u = sk_u.rest_global[up_ids, :3, :3]
+    if np.array_equal(b_l, b_u):
+        return None
+    return tf.matrix_to_quat(_orthonormalize(np.swapaxes(b_l, -1, -2) @ b_u))
+
+
+def _root_in_space(lower, upper, t, timing, rid_l, rid_u, fallback, space, up):
+    """Basis rotation of the splice root that gives it the WORLD/HEADING orientation."""
+    sk_l = lower.skeleton
+    w_up = world_rotations(upper)  # (F_u, J_u, 4)
+    w_up_t = _sample_quats(upper, w_up[:, rid_u], t, timing == "loop")
+    if space == "HEADING":
+        root_u = upper.skeleton.roots[0]
+        root_l = sk_l.roots[0]
+        h_u = heading_quat(_sample_quats(upper, w_up[:, root_u], t, timing == "loop"), up)
+        h_l = heading_quat(world_rotations(lower)[:, root_l], up)
+        w_up_t = tf.quat_multiply(tf.quat_multiply(h_l, tf.quat_conjugate(h_u)), w_up_t)
+    g_l = fk.local2global(sk_l, lower.rotations, lower.locations, lower.scales)
+    p = sk_l.parents[rid_l]
+    rotscale = fk.rotscale_from_parent(sk_l, rid_l, None if p < 0 else g_l[:, p])
+    rs = np.broadcast_to(_rotation_part(rotscale), (lower.n_frames, 3, 3))
+    basis = np.swapaxes(rs, -1, -2) @ tf.quat_to_matrix(w_up_t) @ sk_l.rest_global[rid_l, :3, :3]
+    q = tf.matrix_to_quat(_orthonormalize(basis))
+    return np.where((np.sum(q * fallback, -1) < 0)[:, None], -q, q)
+
+
+def _sample_quats(motion, q, t, loop):
+    seg, u = motion.segment(t, loop)
+    if motion.n_frames == 1:
+        return q[seg]
+    return tf.quat_slerp(q[seg], q[seg + 1], u)
+
+
+def heading_quat(w, up=UP, forward=FORWARD):
+    """Rotation about ``up`` that takes ``forward`` to w's forward projected on the ground."""
+    up = np.asarray(up, float)
+    fwd = tf.transform_vectors(tf.make_transform(tf.quat_to_matrix(w)), forward)
+    fwd = fwd - (fwd @ up)[..., None] * up
+    ref = forward - (forward @ up) * up
+    side = np.cross(up, ref)
+    angle = np.arctan2(fwd @ side, fwd @ ref)
+    return tf.axis_angle_to_quat(np.concatenate([angle[..., None], np.broadcast_to(up, angle.shape + (3,))], -1))

@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Set up (once) and run the main job: all three edits on the bundled samples, headless.
+# Results go to ${1:-out/demo}; the samples are never modified.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export OPENBLAS_NUM_THREADS=1
+PY="$(scripts/setup.sh | tail -n 1)"
+OUT="${1:-out/demo}"
+mkdir -p "$OUT"
+export BLENDER_USER_RESOURCES="${BLENDER_USER_RESOURCES:-$(mktemp -d)}"
+motion() { "$PY" -m addon.cli "$@" 2>"$OUT/last-stderr.log" || { cat "$OUT/last-stderr.log" >&2; exit 1; }; }
+S=sample_blends
+echo "== info"
+motion info "$S/humanoid_walk_wave.blend"
+echo "== resample the 120 fps walk to 30 fps, 24 fps and 29.97 fps"
+motion resample "$S/humanoid_walk_wave.blend" --action Walk --fps 30 -o "$OUT/walk_30fps.blend"
+motion resample "$S/humanoid_walk_wave.blend" --action Walk --fps 24 -o "$OUT/walk_24fps.blend"
+motion resample "$S/humanoid_walk_wave.blend" --action Walk --fps 30000/1001 -o "$OUT/walk_2997fps.blend"
+echo "== resample the sparse Bezier jump to half speed"
+motion resample "$S/keyframed_jump.blend" --factor 0.5 -o "$OUT/jump_half_speed.blend"
+echo "== freeze both arms (zombie arms), straight out in the rest pose, world space"
+motion freeze "$S/humanoid_walk_wave.blend" --action Walk --bones LeftArm,RightArm --rest --space world \
+    -o "$OUT/walk_zombie_arms.blend"
+echo "== splice the wave onto the walk from Spine1 up"
+motion splice "$S/humanoid_walk_wave.blend" --lower Walk --upper Wave --time loop -o "$OUT/walk_and_wave.blend"
+echo "== joint positions of the result"
+motion positions "$OUT/walk_and_wave.blend" --out "$OUT/walk_and_wave_positions.npz"
+rm -f "$OUT/last-stderr.log"
+echo "Results are in $OUT/"
