@@ -33,6 +33,7 @@ def _noop(_fraction):
 
 def scene_rate(fps):
     """(fps, fps_base) for Blender: integer fps over a base, e.g. 29.97 -> (30, 1.001)."""
+    fps = edits.standard_rate(fps)
     whole = max(1, int(round(fps)))
     return whole, whole / fps
 
@@ -43,6 +44,7 @@ def resample_action(obj, action=None, fps=None, duration=None, factor=None, meth
     read = action_io.read_action(obj, action, scene)
     progress(0.3)
     src_fps = read.scene_fps
+    fps = None if fps is None else edits.standard_rate(fps)
     # The motion may be keyed finer than the scene (fractional keys): timing is in seconds.
     out = edits.resample(read.motion, fps=fps if fps is not None else src_fps, duration=duration,
                          factor=factor, method=method, lowpass=lowpass)

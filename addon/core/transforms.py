@@ -216,9 +216,9 @@ def quat_slerp(a, b, u):
 
 
 def quat_angle(a, b):
-    """Angle in radians of the rotation taking ``a`` to ``b`` (0..pi)."""
-    d = np.abs(np.sum(quat_normalize(a) * quat_normalize(b), axis=-1))
-    return 2.0 * np.arccos(np.clip(d, 0.0, 1.0))
+    """Angle in radians of the rotation taking ``a`` to ``b`` (0..pi), precise near 0."""
+    d = quat_multiply(quat_conjugate(quat_normalize(a)), quat_normalize(b))
+    return 2.0 * np.arctan2(np.linalg.norm(d[..., 1:], axis=-1), np.abs(d[..., 0]))
 
 
 # --------------------------------------------------------------------------- axis-angle

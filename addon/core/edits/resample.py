@@ -17,6 +17,18 @@ from ..motion import Motion
 METHODS = ("slerp", "cubic")
 
 
+_NTSC_BASES = (24, 30, 48, 60, 120, 240)
+
+
+def standard_rate(fps):
+    """A typed 23.976, 29.97 or 59.94 means the NTSC rate n * 1000 / 1001; others are kept."""
+    fps = float(fps)
+    whole = round(fps * 1.001)
+    if whole in _NTSC_BASES and abs(fps - whole) > 1e-6 and abs(fps * 1.001 - whole) < 0.005:
+        return whole * 1000 / 1001
+    return fps
+
+
 def output_plan(source, fps=None, duration=None, factor=None):
     """(fps_out, speed, n_frames) for a target fps, duration (seconds) or speed factor."""
     fps_out = source.fps if fps is None else float(fps)
