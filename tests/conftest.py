@@ -45,3 +45,22 @@ def bpy():
         pytest.skip("the bpy module is not installed in this Python (run scripts/setup.sh)")
     _bpy.ops.wm.read_factory_settings(use_empty=True)
     return _bpy
+
+
+@pytest.fixture
+def addon(bpy):
+    """The add-on registered on a factory-fresh file, unregistered afterwards."""
+    import addon as motion_addon
+    motion_addon.register()
+    yield motion_addon
+    motion_addon.unregister()
+
+
+@pytest.fixture
+def walk(bpy, mocap_dir):
+    """cmu_12_01_walk imported in metres with the scene fps updated (120 fps)."""
+    from addon.blender.files import import_bvh
+    return import_bvh(mocap_dir / "cmu_12_01_walk.bvh", scale=CMU_METRES)
+
+
+CMU_METRES = 0.056444  # CMU's scaled inches per unit

@@ -100,10 +100,12 @@ def find_action(name):
     return action
 
 
-def read_action(obj, action=None, scene=None, frame_range=None, fps=None):
+def read_action(obj, action=None, scene=None, frame_range=None, fps=None, sample_frames=None, sample_fps=None):
     """Read ``action`` (default: the armature's own) as seen by armature ``obj``.
 
     ``fps`` overrides the scene's frame rate (for actions imported from elsewhere).
+    ``sample_frames`` (with ``sample_fps``, the rate the samples represent) reads what
+    Blender plays at exactly those, possibly fractional, frames instead of the key grid.
     """
     require_armature(obj)
     scene = scene or bpy.context.scene
@@ -122,11 +124,15 @@ def read_action(obj, action=None, scene=None, frame_range=None, fps=None):
     warnings = []
     curves = _bone_curves(obj, action, container, skeleton, warnings)
     warnings += _unreproduced_effects(obj)
-    grid = _sample_grid(curves, frame_range, action)
+    if sample_frames is None:
+        grid = _sample_grid(curves, frame_range, action)
+        step = grid[1] - grid[0] if len(grid) > 1 else 1.0
+        motion_fps = fps / step
+    else:
+        grid, motion_fps = np.asarray(sample_frames, np.float64), float(sample_fps)
     modes = {pb.name: pb.rotation_mode for pb in obj.pose.bones}
     rot, loc, scale, animated = _channels_on_grid(obj, skeleton, curves, grid, modes, warnings)
-    step = grid[1] - grid[0] if len(grid) > 1 else 1.0
-    motion = Motion(skeleton, fps / step, rot, loc, scale)
+    motion = Motion(skeleton, motion_fps, rot, loc, scale)
     return ActionRead(motion, action, grid, fps, modes, animated, warnings)
 
 

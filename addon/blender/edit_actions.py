@@ -40,19 +40,32 @@ def scene_rate(fps):
 
 def resample_action(obj, action=None, fps=None, duration=None, factor=None, method="slerp",
                     lowpass=False, set_scene=True, scene=None, progress=_noop):
+    """Resample to ``fps`` (default: the scene's), a ``duration`` (s) or a speed ``factor``.
+
+    With the default method the output poses are what Blender plays at the output
+    times: every F-curve is evaluated there (so 120 to 29.97 fps or 240 fps reads
+    between keys exactly as playback does). 'cubic' and ``lowpass`` resample the
+    source's own frames in the core instead.
+    """
     scene = scene or bpy.context.scene
     read = action_io.read_action(obj, action, scene)
     progress(0.3)
     src_fps = read.scene_fps
-    fps = None if fps is None else edits.standard_rate(fps)
-    # The motion may be keyed finer than the scene (fractional keys): timing is in seconds.
-    out = edits.resample(read.motion, fps=fps if fps is not None else src_fps, duration=duration,
-                         factor=factor, method=method, lowpass=lowpass)
+    fps = src_fps if fps is None else edits.standard_rate(fps)
+    if method == "slerp" and not lowpass:
+        fps_out, speed, n = edits.output_plan(read.motion, fps, duration, factor)
+        t = np.minimum(np.arange(n) / fps_out * speed, read.motion.duration)
+        t[-1] = read.motion.duration
+        played = read.frame_start + t * (read.motion.fps * read.frame_step)
+        out = action_io.read_action(obj, read.action, scene, sample_frames=played, sample_fps=fps_out).motion
+    else:
+        out = edits.resample(read.motion, fps=fps, duration=duration, factor=factor, method=method,
+                             lowpass=lowpass)
     progress(0.6)
     start = float(np.round(read.frame_start))
     frames = start + np.arange(out.n_frames)
     channels = {b: props for b, props in read.animated.items() if props}
-    name = _resampled_name(read.action.name, fps, duration, factor)
+    name = _resampled_name(read.action.name, fps if fps != src_fps else None, duration, factor)
     new = action_io.write_action(obj, out, name, frames, channels, read.rotation_modes)
     speed = read.motion.duration / out.duration if out.duration > 0 else 1.0
     _copy_markers(read.action, new, lambda f: edits.retime_frame(f, read.frame_start, src_fps, out.fps, speed))
