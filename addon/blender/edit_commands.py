@@ -220,19 +220,17 @@ def _load_upper(path, action_name, bvh_scale):
         action.name = action_name or action.name
         return action, arm, bvh_fps(path), new
     with bpy.data.libraries.load(str(path), link=False) as (src, dst):
+        if action_name and action_name not in src.actions:
+            raise InputError(f"{path.name} has no action named {action_name!r}")
         dst.objects = list(src.objects)
         dst.scenes = list(src.scenes[:1])
+        dst.actions = [action_name] if action_name else []
     objects = [o for o in dst.objects if o is not None]
     arms = [o for o in objects if o.type == "ARMATURE"]
     temp = objects + [s for s in dst.scenes if s is not None]
-    fps = None
-    if dst.scenes and dst.scenes[0] is not None:
-        fps = action_io.effective_fps(dst.scenes[0])
+    fps = action_io.effective_fps(dst.scenes[0]) if dst.scenes and dst.scenes[0] is not None else None
     if action_name:
-        action = bpy.data.actions.get(action_name)
-        if action is None:
-            _remove(temp)
-            raise InputError(f"{path.name} has no action named {action_name!r}")
+        action = dst.actions[0]  # the appended copy (renamed if this file has one of that name)
         owner = edit_actions.owner_armature(action, arms[0] if arms else None)
     else:
         animated = [o for o in arms if o.animation_data and o.animation_data.action]

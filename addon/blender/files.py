@@ -22,7 +22,7 @@ def open_input(path, bvh_scale=1.0, bvh_rotate_mode="NATIVE"):
     suffix = path.suffix.lower()
     if suffix == ".blend":
         try:
-            bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False, use_scripts_auto_execute=False)
+            bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False, use_scripts=False)
         except RuntimeError as exc:
             raise InputError(f"cannot open {path}: {_first_line(exc)}") from None
     elif suffix == ".bvh":

@@ -1,0 +1,127 @@
+"""The CLI in subprocesses, as users run it: outputs, JSON, errors (exit 2, one line), safety."""
+import hashlib
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from tests.conftest import REPO, _bpy
+
+pytestmark = pytest.mark.skipif(_bpy is None, reason="the CLI needs the bpy module (run scripts/setup.sh)")
+
+
+def motion(*args, check=True):
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.run([sys.executable, "-m", "addon.cli", *map(str, args)], capture_output=True, text=True,
+                          env=env, cwd=REPO, timeout=300)
+    if check and proc.returncode != 0:
+        raise AssertionError(f"exit {proc.returncode}: {proc.stderr[-2000:]}")
+    return proc
+
+
+def digest(path):
+    return hashlib.sha256(open(path, "rb").read()).hexdigest()
+
+
+def error_line(proc):
+    lines = [ln for ln in proc.stderr.splitlines() if ln.startswith("error: ")]
+    assert proc.returncode == 2, proc.stderr[-1000:]
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr[-1000:]
+    return lines[0]
+
+
+def test_info_json_on_bvh(mocap_dir):
+    data = json.loads(motion("info", mocap_dir / "cmu_12_01_walk.bvh", "--json").stdout)
+    arm = data["armatures"][0]
+    assert len(arm["bones"]) == 31 and arm["rotation_modes"] == {"ZYX": 31}
+    act = data["actions"][0]
+    assert act["frame_range"] == [1.0, 524.0] and act["channels"]["rotation_euler"] == 93
+    assert abs(data["scene"]["effective_fps"] - 120) < 1e-3
+
+
+def test_positions_npz_and_csv(tmp_path, mocap_dir):
+    out = tmp_path / "walk.npz"
+    motion("positions", mocap_dir / "fairmotion_sinusoidal.bvh", "--out", out)
+    data = np.load(out)
+    assert data["positions"].shape == (120, 4, 3)
+    assert list(data["joints"]) == ["base", "child1", "child2", "child3"]
+    np.testing.assert_array_equal(data["frames"], np.arange(1, 121))
+    np.testing.assert_allclose(data["positions"][100, 2], [-8, -5, 11], atol=1e-4)  # fairmotion (-8,11,5) Y-up
+    csv = tmp_path / "walk.csv"
+    motion("positions", mocap_dir / "fairmotion_sinusoidal.bvh", "--out", csv, "--frames", "11:20")
+    table = np.loadtxt(csv, delimiter=",", skiprows=1)
+    assert table.shape == (10, 1 + 4 * 3)
+    np.testing.assert_allclose(table[:, 1:].reshape(10, 4, 3), data["positions"][10:20], atol=1e-5)
+
+
+def test_edit_commands_write_blend_and_json(tmp_path, mocap_dir):
+    walk = mocap_dir / "cmu_12_01_walk.bvh"
+    r = json.loads(motion("resample", walk, "--fps", "30000/1001", "-o", tmp_path / "r.blend", "--json",
+                          "--bvh-scale", "0.056444").stdout)
+    assert r["frame_start"] == 1 and r["frame_end"] == 1 + round(523 / 120.00048 * 30000 / 1001)
+    assert abs(r["fps"] - 30000 / 1001) < 1e-9 and abs(r["source_fps"] - 120) < 1e-3
+    f = json.loads(motion("freeze", walk, "--bones", "LeftArm,RightArm", "--euler", "0,0,45:ZYX",
+                          "--space", "world", "--range", "100:300", "--blend", "10", "-o", tmp_path / "f.blend",
+                          "--json").stdout)
+    assert f["bones"] == ["LeftArm", "RightArm"] and f["source_actions"] == ["cmu_12_01_walk"]
+    s = json.loads(motion("splice", walk, "--upper", f"{mocap_dir / 'cmu-13_26.bvh'}", "--space", "heading",
+                          "--time", "loop", "-o", tmp_path / "s.blend", "--json").stdout)
+    assert s["root_bone"] == "Spine1" and s["lower_action"] == "cmu_12_01_walk"
+    assert s["upper_action"] == "cmu-13_26"
+    # The output holds the new action assigned, and the sources kept.
+    info = json.loads(motion("info", tmp_path / "s.blend", "--json").stdout)
+    assert info["armatures"][0]["action"] == s["action"]
+    assert {a["name"] for a in info["actions"]} >= {s["action"], "cmu_12_01_walk", "cmu-13_26"}
+    assert len(info["armatures"]) == 1  # the upper armature was only borrowed
+
+
+def test_splice_from_blend_file_action(tmp_path, mocap_dir):
+    walk = mocap_dir / "cmu_12_01_walk.bvh"
+    motion("resample", mocap_dir / "cmu-13_26.bvh", "--factor", "1", "-o", tmp_path / "wave.blend")
+    s = json.loads(motion("splice", walk, "--upper", f"{tmp_path / 'wave.blend'}:cmu-13_26", "-o",
+                          tmp_path / "s.blend", "--json").stdout)
+    assert s["upper_action"] == "cmu-13_26"
+
+
+def test_errors_are_one_line_exit_2_and_write_nothing(tmp_path, mocap_dir):
+    walk = mocap_dir / "cmu_12_01_walk.bvh"
+    out = tmp_path / "o.blend"
+    cases = [
+        (["resample", walk, "--fps", "0", "-o", out], "--fps must be positive"),
+        (["resample", walk, "--fps", "abc", "-o", out], "--fps expects a number"),
+        (["resample", walk, "-o", out], "one of the arguments --fps --duration --factor is required"),
+        (["resample", tmp_path / "missing.blend", "--fps", "30", "-o", out], "input file not found"),
+        (["resample", walk, "--fps", "30", "-o", tmp_path / "o.txt"], "-o must be a .blend file"),
+        (["resample", walk, "--fps", "30", "--action", "Nope", "-o", out], "no action named 'Nope'"),
+        (["resample", walk, "--fps", "30", "--armature", "Nope", "-o", out], "no object named 'Nope'"),
+        (["freeze", walk, "--bones", "Tail", "--rest", "-o", out], "has no bone named 'Tail'"),
+        (["freeze", walk, "--bones", "Head", "-o", out], "choose what to hold"),
+        (["freeze", walk, "--bones", "Head", "--euler", "1,2", "-o", out], "--euler expects 3"),
+        (["freeze", walk, "--bones", "Head", "--rest", "--range", "900:950", "-o", out], "outside the action"),
+        (["splice", walk, "--upper", "Nope", "-o", out], "no action named 'Nope'"),
+        (["splice", walk, "--upper", mocap_dir / "131_01.bvh", "-o", out], "is missing from the upper"),
+        (["splice", walk, "--upper", walk, "--weight", "3", "-o", out], "between 0 and 1"),
+        (["positions", walk, "--out", tmp_path / "p.txt"], "--out must end in .npz or .csv"),
+        (["bogus"], "invalid choice"),
+    ]
+    for args, message in cases:
+        line = error_line(motion(*args, check=False))
+        assert message in line, (args, line)
+        assert not out.exists()
+    assert [p.name for p in tmp_path.iterdir()] == []
+
+
+def test_in_place_needs_the_flag_and_inputs_stay_untouched(tmp_path, mocap_dir):
+    src = tmp_path / "walk.blend"
+    motion("resample", mocap_dir / "cmu_12_01_walk.bvh", "--factor", "1", "-o", src)
+    before = digest(src)
+    line = error_line(motion("freeze", src, "--bones", "Head", "--rest", "-o", src, check=False))
+    assert "pass --in-place" in line and digest(src) == before
+    motion("freeze", src, "--bones", "Head", "--rest", "-o", tmp_path / "other.blend")
+    assert digest(src) == before
+    motion("freeze", src, "--bones", "Head", "--rest", "-o", src, "--in-place")
+    assert digest(src) != before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["other.blend", "walk.blend"]

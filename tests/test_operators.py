@@ -1,0 +1,96 @@
+"""Operators through bpy.ops (headless Blender raises RuntimeError with the report), registration."""
+import numpy as np
+import pytest
+
+from tests.builders import edit_armature, humanoid_bones, animate_randomly
+
+
+def make_rig(bpy, rng_seed=0, frames=30):
+    ob = edit_armature(bpy, "Hum", humanoid_bones())
+    animate_randomly(bpy, ob, np.random.default_rng(rng_seed), frames=np.arange(1, frames + 1),
+                     scale_sigma=0.0, action_name="Walk", with_location=False)
+    bpy.context.view_layer.objects.active = ob
+    ob.select_set(True)
+    return ob
+
+
+def test_poll_messages_say_why(bpy, addon):
+    with pytest.raises(RuntimeError, match="Select an armature"):
+        bpy.ops.motion.resample()
+    mesh = bpy.data.objects.new("Cube", bpy.data.meshes.new("Cube"))
+    bpy.context.scene.collection.objects.link(mesh)
+    bpy.context.view_layer.objects.active = mesh
+    with pytest.raises(RuntimeError, match="Select an armature"):
+        bpy.ops.motion.freeze_joints()
+    ob = edit_armature(bpy, "Bare", humanoid_bones())
+    bpy.context.view_layer.objects.active = ob
+    with pytest.raises(RuntimeError, match="'Bare' has no action to edit"):
+        bpy.ops.motion.resample()
+
+
+def test_resample_operator_reports_and_keeps_source(bpy, addon):
+    ob = make_rig(bpy)
+    source = ob.animation_data.action
+    assert bpy.ops.motion.resample(target="FACTOR", factor=2.0) == {"FINISHED"}
+    new = ob.animation_data.action
+    assert new != source and source.use_fake_user
+    assert new.frame_range[:] == (1.0, float(round(29 / 2) + 1))  # round(duration * fps) + 1 keys
+
+
+def test_freeze_operator_on_selected_bones_and_errors(bpy, addon):
+    from addon.blender import compat
+    ob = make_rig(bpy)
+    with pytest.raises(RuntimeError, match="select the bones to freeze"):
+        bpy.ops.motion.freeze_joints()
+    compat.select_pose_bone(ob.pose.bones["LeftArm"])
+    assert bpy.ops.motion.freeze_joints(value="rest") == {"FINISHED"}
+    assert ob.animation_data.action.name.startswith("Walk_frozen")
+    with pytest.raises(RuntimeError, match="has no bone named 'Tail'"):
+        bpy.ops.motion.freeze_joints(bones="Tail")
+    with pytest.raises(RuntimeError, match="outside the action's frames"):
+        bpy.ops.motion.freeze_joints(bones="LeftArm", frame=500)
+    with pytest.raises(RuntimeError, match="an offset needs a target"):
+        bpy.ops.motion.freeze_joints(bones="LeftArm", offset=True)
+
+
+def test_splice_operator(bpy, addon):
+    ob = make_rig(bpy)
+    lower = ob.animation_data.action
+    upper = animate_randomly(bpy, ob, np.random.default_rng(3), frames=np.arange(1, 11), scale_sigma=0.0,
+                             action_name="Wave", with_location=False,
+                             modes={pb.name: pb.rotation_mode for pb in ob.pose.bones})
+    upper.use_fake_user = True
+    ob.animation_data.action = lower
+    compat_assign(ob, lower)
+    with pytest.raises(RuntimeError, match="choose the upper-body action"):
+        bpy.ops.motion.splice_upper_body()
+    with pytest.raises(RuntimeError, match="no action named 'Nope'"):
+        bpy.ops.motion.splice_upper_body(upper_action="Nope")
+    assert bpy.ops.motion.splice_upper_body(upper_action="Wave", weight=0.5, timing="loop") == {"FINISHED"}
+    assert ob.animation_data.action.name.startswith("Walk+Wave")
+
+
+def compat_assign(ob, action):
+    from addon.blender import compat
+    compat.assign_action(ob, action)
+
+
+def menu_entries(bpy, menus):
+    return {m: len(getattr(getattr(bpy.types, m).draw, "_draw_funcs", [])) for m in menus}
+
+
+def test_register_unregister_leaves_nothing_behind(bpy):
+    import addon as motion_addon
+    before_menus = menu_entries(bpy, ("VIEW3D_MT_pose", "VIEW3D_MT_object_animation"))
+    for _ in range(2):
+        motion_addon.register()
+        assert menu_entries(bpy, before_menus) == {m: n + 1 for m, n in before_menus.items()}
+        assert hasattr(bpy.types, "MOTION_OT_resample") and hasattr(bpy.types, "VIEW3D_PT_motion_splice")
+        assert hasattr(bpy.types.Scene, "motion_toolkit")
+        motion_addon.unregister()
+        for name in ("MOTION_OT_resample", "MOTION_OT_freeze_joints", "MOTION_OT_splice_upper_body",
+                     "MOTION_MT_edit", "VIEW3D_PT_motion_resample", "VIEW3D_PT_motion_freeze",
+                     "VIEW3D_PT_motion_splice", "MotionToolkitSettings"):
+            assert not hasattr(bpy.types, name), name
+        assert not hasattr(bpy.types.Scene, "motion_toolkit")
+        assert menu_entries(bpy, before_menus) == before_menus
