@@ -143,3 +143,40 @@ def test_bad_input_messages(bpy):
         name, render = "Broken", Render()
     with pytest.raises(InputError, match="scene 'Broken' has a frame rate of 0 fps: it must be positive"):
         effective_fps(Scene())
+
+
+def test_warnings_for_modifiers_drivers_and_other_modes(bpy):
+    from addon.blender.action_io import read_action
+    from tests.builders import key_curve
+    from addon.blender import compat
+    ob = edit_armature(bpy, "Hum", humanoid_bones())
+    ob.pose.bones["Head"].rotation_mode = "QUATERNION"
+    action, bag = compat.new_action_for(ob, "Mixed")
+    fc = key_curve(bpy, bag, ob, 'pose.bones["Head"].rotation_quaternion', 1, "Head", [1, 10], [0.0, 0.5])
+    fc.modifiers.new("NOISE")
+    key_curve(bpy, bag, ob, 'pose.bones["Head"].rotation_euler', 0, "Head", [1, 10], [0.0, 1.0])
+    drv = ob.driver_add('pose.bones["Neck"].rotation_euler', 2)
+    drv.driver.expression = "0.5"
+    read = read_action(ob)
+    text = " | ".join(read.warnings)
+    assert "have modifiers" in text and "bake" in text
+    assert "are driven (Neck)" in text
+    assert "Head (rotation_euler while the bone is in QUATERNION)" in text
+    # The modifier is evaluated, as Blender plays it.
+    bpy.context.scene.frame_set(5)
+    head = read.motion.skeleton.index("Head")
+    q = ob.pose.bones["Head"].rotation_quaternion
+    np.testing.assert_allclose(read.motion.rotations[4, head], np.array(q) / np.linalg.norm(q), atol=1e-6)
+
+
+def test_action_without_a_slot_for_the_armature(bpy):
+    from addon.blender import compat
+    from addon.blender.action_io import read_action
+    from addon.core.errors import InputError
+    if not compat.HAS_SLOTS:
+        pytest.skip("Blender before 4.4 has no action slots: every action applies to any object")
+    ob = edit_armature(bpy, "Hum", humanoid_bones())
+    action = bpy.data.actions.new("ForMesh")
+    action.slots.new(id_type="MESH", name="Cube")
+    with pytest.raises(InputError, match="action 'ForMesh' has no slot for armature 'Hum'"):
+        read_action(ob, action)

@@ -15,10 +15,20 @@ class _MotionPanel:
         return ob is not None and ob.type == "ARMATURE" and context.mode in ("OBJECT", "POSE")
 
 
-def _current_action_label(layout, ob):
-    ad = ob.animation_data
-    layout.label(text=f"Action: {ad.action.name}" if ad and ad.action else "No action assigned",
-                 icon="ACTION")
+def _source_action(layout, settings, ob):
+    layout.prop(settings, "source_action")
+    if settings.source_action is None:
+        ad = ob.animation_data
+        layout.label(text=f"Using {ad.action.name}" if ad and ad.action else "No action assigned",
+                     icon="ACTION")
+
+
+def fill(op, settings, prefix, names):
+    """Copy the panel's settings (``prefix + name``) into the operator button's properties."""
+    for name in names:
+        setattr(op, name, getattr(settings, prefix + name))
+    if hasattr(op, "action") and settings.source_action is not None:
+        op.action = settings.source_action.name
 
 
 class VIEW3D_PT_motion_resample(_MotionPanel, bpy.types.Panel):
@@ -29,7 +39,7 @@ class VIEW3D_PT_motion_resample(_MotionPanel, bpy.types.Panel):
         s = context.scene.motion_toolkit
         layout = self.layout
         layout.use_property_split = True
-        _current_action_label(layout, context.object)
+        _source_action(layout, s, context.object)
         layout.prop(s, "resample_target")
         layout.prop(s, {"FPS": "resample_fps", "DURATION": "resample_duration",
                         "FACTOR": "resample_factor"}[s.resample_target])
@@ -37,9 +47,7 @@ class VIEW3D_PT_motion_resample(_MotionPanel, bpy.types.Panel):
         layout.prop(s, "resample_lowpass")
         layout.prop(s, "resample_set_scene")
         op = layout.operator(MOTION_OT_resample.bl_idname, text="Resample", icon="TIME")
-        op.target, op.fps, op.duration, op.factor = (s.resample_target, s.resample_fps, s.resample_duration,
-                                                     s.resample_factor)
-        op.method, op.lowpass, op.set_scene = s.resample_method, s.resample_lowpass, s.resample_set_scene
+        fill(op, s, "resample_", ("target", "fps", "duration", "factor", "method", "lowpass", "set_scene"))
 
 
 class VIEW3D_PT_motion_freeze(_MotionPanel, bpy.types.Panel):
@@ -50,7 +58,7 @@ class VIEW3D_PT_motion_freeze(_MotionPanel, bpy.types.Panel):
         s = context.scene.motion_toolkit
         layout = self.layout
         layout.use_property_split = True
-        _current_action_label(layout, context.object)
+        _source_action(layout, s, context.object)
         layout.prop(s, "freeze_value")
         if s.freeze_value == "frame" or s.freeze_offset:
             layout.prop(s, "freeze_frame", text="Reference" if s.freeze_offset else "Frame")
@@ -61,16 +69,14 @@ class VIEW3D_PT_motion_freeze(_MotionPanel, bpy.types.Panel):
         layout.prop(s, "freeze_use_range")
         if s.freeze_use_range:
             col = layout.column(align=True)
-            col.prop(s, "freeze_start")
-            col.prop(s, "freeze_end")
+            col.prop(s, "freeze_frame_start")
+            col.prop(s, "freeze_frame_end")
         layout.prop(s, "freeze_blend")
         layout.prop(s, "freeze_offset")
         layout.prop(s, "freeze_children")
         op = layout.operator(MOTION_OT_freeze_joints.bl_idname, text="Freeze Selected Bones", icon="FREEZE")
-        op.value, op.frame, op.rotation, op.order = s.freeze_value, s.freeze_frame, s.freeze_rotation, s.freeze_order
-        op.space, op.use_range, op.frame_start, op.frame_end = (s.freeze_space, s.freeze_use_range, s.freeze_start,
-                                                                s.freeze_end)
-        op.blend, op.offset, op.children = s.freeze_blend, s.freeze_offset, s.freeze_children
+        fill(op, s, "freeze_", ("value", "frame", "rotation", "order", "space", "use_range", "frame_start",
+                               "frame_end", "blend", "offset", "children"))
 
 
 class VIEW3D_PT_motion_splice(_MotionPanel, bpy.types.Panel):
@@ -84,7 +90,7 @@ class VIEW3D_PT_motion_splice(_MotionPanel, bpy.types.Panel):
         layout.use_property_split = True
         layout.prop(s, "splice_lower")
         layout.prop(s, "splice_upper")
-        layout.prop_search(s, "splice_root", ob.data, "bones")
+        layout.prop_search(s, "splice_root_bone", ob.data, "bones")
         layout.prop(s, "splice_weight")
         layout.prop(s, "splice_space")
         layout.prop(s, "splice_timing")
@@ -94,8 +100,7 @@ class VIEW3D_PT_motion_splice(_MotionPanel, bpy.types.Panel):
         op = row.operator(MOTION_OT_splice_upper_body.bl_idname, text="Splice", icon="MOD_ARMATURE")
         op.upper_action = s.splice_upper.name if s.splice_upper else ""
         op.lower_action = s.splice_lower.name if s.splice_lower else ""
-        op.root_bone, op.weight, op.space = s.splice_root, s.splice_weight, s.splice_space
-        op.timing, op.offset = s.splice_timing, s.splice_offset
+        fill(op, s, "splice_", ("root_bone", "weight", "space", "timing", "offset"))
 
 
 CLASSES = (VIEW3D_PT_motion_resample, VIEW3D_PT_motion_freeze, VIEW3D_PT_motion_splice)

@@ -21,6 +21,8 @@ SPLICE_TIMINGS = [("hold", "Hold", "Hold the upper motion's last pose"), ("loop"
 
 
 class MotionToolkitSettings(bpy.types.PropertyGroup):
+    source_action: PointerProperty(name="Action", type=bpy.types.Action,
+                                   description="Action to resample or freeze (default: the armature's current one)")
     resample_target: EnumProperty(name="Target", items=RESAMPLE_TARGETS, default="FPS")
     resample_fps: FloatProperty(name="FPS", default=30.0, min=0.001, soft_max=240.0, precision=3)
     resample_duration: FloatProperty(name="Duration", default=1.0, min=0.001, unit="TIME_ABSOLUTE")
@@ -36,8 +38,8 @@ class MotionToolkitSettings(bpy.types.PropertyGroup):
     freeze_order: EnumProperty(name="Order", items=EULER_ORDERS, default="XYZ")
     freeze_space: EnumProperty(name="Space", items=FREEZE_SPACES, default="LOCAL")
     freeze_use_range: BoolProperty(name="Range", default=False, description="Freeze only a frame range")
-    freeze_start: IntProperty(name="Start", default=1)
-    freeze_end: IntProperty(name="End", default=100)
+    freeze_frame_start: IntProperty(name="Start", default=1)
+    freeze_frame_end: IntProperty(name="End", default=100)
     freeze_blend: IntProperty(name="Blend", default=0, min=0, description="Blend-in and blend-out frames")
     freeze_offset: BoolProperty(name="Offset", default=False,
                                 description="Add a constant offset to the joints' motion instead of holding")
@@ -46,7 +48,7 @@ class MotionToolkitSettings(bpy.types.PropertyGroup):
     splice_upper: PointerProperty(name="Upper Body", type=bpy.types.Action)
     splice_lower: PointerProperty(name="Lower Body", type=bpy.types.Action,
                                   description="Default: the armature's current action")
-    splice_root: StringProperty(name="Root Bone", description="Default: the lowest joint above the legs")
+    splice_root_bone: StringProperty(name="Root Bone", description="Default: the lowest joint above the legs")
     splice_weight: FloatProperty(name="Weight", default=1.0, min=0.0, max=1.0, subtype="FACTOR")
     splice_space: EnumProperty(name="Space", items=SPLICE_SPACES, default="LOCAL")
     splice_timing: EnumProperty(name="Timing", items=SPLICE_TIMINGS, default="hold")
