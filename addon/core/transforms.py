@@ -98,7 +98,9 @@ def rotation_about_axis(axis, angle):
 # --------------------------------------------------------------------------- quaternions
 
 def quat_identity(shape=()):
-    q = np.zeros(tuple(np.atleast_1d(shape)) + (4,) if shape != () else (4,))
+    """Identity quaternions of batch shape ``shape``."""
+    shape = (shape,) if isinstance(shape, (int, np.integer)) else tuple(shape)
+    q = np.zeros(shape + (4,))
     q[..., 0] = 1.0
     return q
 
@@ -231,7 +233,7 @@ def axis_angle_to_quat(aa):
     unit = np.where(n > 0, axis / np.where(n > 0, n, 1.0), np.array([0.0, 1.0, 0.0]))
     half = 0.5 * aa[..., :1]
     q = np.concatenate([np.cos(half), np.sin(half) * unit], axis=-1)
-    return np.where(n > 0, q, quat_identity() * np.ones_like(q))
+    return np.where(n > 0, q, quat_identity())
 
 
 def quat_to_axis_angle(q):
