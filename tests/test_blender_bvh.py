@@ -14,8 +14,7 @@ def test_fk_matches_blender_on_real_mocap(bpy, mocap_dir, name, rotate_mode):
     from addon.blender.action_io import read_action
     from addon.blender.files import import_bvh
     from addon.core import fk
-    ob = import_bvh(mocap_dir / name, scale=0.056444 if "cmu" in name or name[0].isdigit() else 1.0,
-                    rotate_mode=rotate_mode)
+    ob = import_bvh(mocap_dir / name, rotate_mode=rotate_mode)  # the importer's default options otherwise
     read = read_action(ob)
     n_keys = len(_fcurves(ob)[0].keyframe_points)
     assert read.motion.n_frames == n_keys
