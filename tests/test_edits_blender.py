@@ -47,6 +47,7 @@ def test_resample_fidelity_on_real_mocap(bpy, mocap_dir, name):
         duration = (last - first) / src_fps
         n_out = round(duration * target) + 1
         t = np.minimum(np.arange(n_out) / target, duration)
+        t[-1] = duration  # the last output frame is the source's last pose, by design
         src_heads, src_w = world_heads_and_rotations(bpy, ob, first + t * src_fps)
         result = resample_action(ob, fps=target)
         assert scene.render.fps / scene.render.fps_base == pytest.approx(target)
