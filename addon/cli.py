@@ -57,16 +57,27 @@ def _add_pick(p):
     p.add_argument("--action", metavar="X", help="action to read (default: the armature's)")
 
 
+def _flush_c_stdio():
+    """Flush C's stdio buffers (Blender's own prints) before file descriptors move."""
+    try:
+        import ctypes
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):
+        pass
+
+
 @contextlib.contextmanager
 def _stdout_to_stderr():
     """Blender prints to the C-level stdout; keep it off ours so --json stays parseable."""
     sys.stdout.flush()
+    _flush_c_stdio()
     saved = os.dup(1)
     try:
         os.dup2(2, 1)
         yield os.fdopen(os.dup(saved), "w")
     finally:
         sys.stdout.flush()
+        _flush_c_stdio()
         os.dup2(saved, 1)
         os.close(saved)
 

@@ -21,6 +21,7 @@ def open_input(path, bvh_scale=1.0, bvh_rotate_mode="NATIVE"):
         raise InputError(f"input file not found: {path}")
     suffix = path.suffix.lower()
     if suffix == ".blend":
+        _check_readable_version(path)
         try:
             bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False, use_scripts=False)
         except RuntimeError as exc:
@@ -31,6 +32,15 @@ def open_input(path, bvh_scale=1.0, bvh_rotate_mode="NATIVE"):
     else:
         raise InputError(f"{path.name}: expected a .blend or .bvh file")
     return armatures()
+
+
+def _check_readable_version(path):
+    """Blender 5.0 changed the file header; versions before 4.5 cannot read such files."""
+    with open(path, "rb") as fh:
+        head = fh.read(9)
+    if head == b"BLENDER17" and bpy.app.version < (4, 5, 0):
+        raise InputError(f"cannot open {path}: it was saved by Blender 5.0 or newer, which "
+                         f"Blender {bpy.app.version_string} cannot read")
 
 
 def import_bvh(path, scale=1.0, rotate_mode="NATIVE"):
@@ -91,4 +101,5 @@ def save_atomically(path):
 
 def _first_line(exc):
     text = str(exc).strip().splitlines()
-    return text[-1] if text else type(exc).__name__
+    line = text[-1] if text else type(exc).__name__
+    return line[len("Error: "):] if line.startswith("Error: ") else line

@@ -37,6 +37,9 @@ class _MotionOperator:
         except InputError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
+        except Exception as exc:  # noqa: BLE001 - an operator must report, not leave a traceback
+            self.report({"ERROR"}, f"{self.bl_label} failed: {type(exc).__name__}: {exc}")
+            return {"CANCELLED"}
         finally:
             wm.progress_end()
         for w in result.warnings:
