@@ -46,7 +46,7 @@ SUITE=trixie
 MIRROR="${MOTION_TOOLKIT_DEBIAN_MIRROR:-http://deb.debian.org/debian}"
 # Keep in sync with README-chroot.md.  The list is stored in .ready; changing it
 # makes `setup` install the difference and `check` report "not ready" until then.
-PACKAGES=(blender python3-numpy xvfb xauth libgl1-mesa-dri xdotool x11-utils imagemagick)
+PACKAGES=(blender python3-numpy python3-pytest xvfb xauth libgl1-mesa-dri xdotool x11-utils imagemagick)
 STD_PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin
 
 die() { echo "blender-chroot: $*" >&2; exit 1; }

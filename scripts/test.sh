@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Set up (once) and run every test.
-#   scripts/test.sh                 bpy 5.0.1 (the default), then the fast bpy tests on 4.2 LTS
-#   MOTION_TOOLKIT_MATRIX=full ...  every test on 4.2.23, 4.5.15 and 5.0.1
+#   scripts/test.sh                 every test on bpy 5.0.1 (including the real Blender 4.3.2 tests),
+#                                   the bpy tests on bpy 4.2.23 LTS, and the bpy tests inside the
+#                                   real Blender 4.3.2 binary (scripts/test-in-blender.sh)
+#   MOTION_TOOLKIT_MATRIX=full ...  every test on 5.0.1, 4.5.15 and 4.2.23, and inside 4.3.2
 #   scripts/test.sh -k splice       extra arguments go to pytest (main version only)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -17,6 +19,8 @@ if [ "${MOTION_TOOLKIT_MATRIX:-}" = "full" ]; then
     for v in 5.0.1 4.5.15 4.2.23; do run_version "$v" "$@"; done
 else
     run_version 5.0.1 "$@"
-    # The oldest LTS too, on everything that touches bpy except the slow real-Blender and CLI runs.
+    # The oldest LTS too, on everything but the real-Blender and slow runs (5.0.1 covered those).
     run_version 4.2.23 -m "not real_blender and not slow" "$@"
 fi
+echo "== bpy tests inside the real Blender 4.3.2 binary" >&2
+scripts/test-in-blender.sh "$@"

@@ -10,7 +10,8 @@ import pytest
 
 from tests.conftest import REPO, _bpy
 
-pytestmark = pytest.mark.skipif(_bpy is None, reason="the CLI needs the bpy module (run scripts/setup.sh)")
+pytestmark = [pytest.mark.skipif(_bpy is None, reason="the CLI needs the bpy module (run scripts/setup.sh)"),
+              pytest.mark.bpy_module]
 
 
 def motion(*args, check=True):

@@ -28,7 +28,8 @@ OPERATORS = ["freeze_joints", "resample", "splice_upper_body"]
 FORBIDDEN_TOP = ("tests", "sample_blends", "scripts", "bench", ".ci", "docs", "dist", "out", "README.md",
                  "pyproject.toml", ".gitignore", ".git")
 
-pytestmark = pytest.mark.skipif(_bpy is None, reason="building uses the bpy wheel's bl_pkg CLI (run scripts/setup.sh)")
+pytestmark = [pytest.mark.skipif(_bpy is None, reason="building uses the bpy wheel's bl_pkg CLI (run scripts/setup.sh)"),
+              pytest.mark.bpy_module]
 
 
 def addon_files(root):

@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.bpy_module  # subprocesses of the bpy-module Python
+
 REPO = Path(__file__).resolve().parents[1]
 SCRIPT = REPO / "scripts" / "make_samples.py"
 COMMITTED = REPO / "sample_blends"
