@@ -76,7 +76,41 @@ class _Curve:
     bone: str
     prop: str
     index: int
-    keys: np.ndarray = None             # (K, 2) float64 frames, values
+    co: np.ndarray = None               # (K, 2) float32 frames, values, as Blender stores them
+
+    @property
+    def keys(self):
+        """(K, 2) float64 frames and values."""
+        return self.co.astype(np.float64)
+
+
+@dataclass
+class _Source:
+    """An action opened for reading: its bone F-curves (keys read once), before sampling."""
+    obj: object
+    action: object
+    skeleton: object
+    fps: float
+    curves: list
+    modes: dict
+    warnings: list
+
+    def grid(self, frame_range=None):
+        return _sample_grid(self.curves, frame_range, self.action)
+
+    def sample(self, grid, motion_fps, joints=None):
+        """(Motion, animated) at Blender frames ``grid``; ``joints`` limits it to those ids.
+
+        A subset keeps every joint's armature-space rest (a joint whose parent is left
+        out becomes a root at its rest), so FK is exact when each joint's ancestors are in.
+        """
+        skeleton = self.skeleton if joints is None else _sub_skeleton(self.skeleton, joints)
+        rot, loc, scale, animated = _channels_on_grid(self.obj, skeleton, self.curves, grid, self.modes)
+        return Motion(skeleton, motion_fps, rot, loc, scale), animated
+
+    def read(self, grid, motion_fps, joints=None):
+        motion, animated = self.sample(grid, motion_fps, joints)
+        return ActionRead(motion, self.action, grid, self.fps, self.modes, animated, list(self.warnings))
 
 
 def bone_name_from_path(path):
@@ -87,10 +121,16 @@ def bone_name_from_path(path):
 
 
 def read_keys(fcurve):
-    n = len(fcurve.keyframe_points)
+    return _read_co(fcurve).astype(np.float64)
+
+
+def _read_co(fcurve):
+    """(K, 2) float32 keys of an F-curve, as stored (one ``foreach_get``)."""
+    kp = fcurve.keyframe_points
+    n = len(kp)
     buf = np.empty(2 * n, np.float32)
-    fcurve.keyframe_points.foreach_get("co", buf)
-    return buf.reshape(n, 2).astype(np.float64)
+    kp.foreach_get("co", buf)
+    return buf.reshape(n, 2)
 
 
 def find_action(name):
@@ -107,6 +147,21 @@ def read_action(obj, action=None, scene=None, frame_range=None, fps=None, sample
     ``sample_frames`` (with ``sample_fps``, the rate the samples represent) reads what
     Blender plays at exactly those, possibly fractional, frames instead of the key grid.
     """
+    src = open_action(obj, action, scene, fps)
+    if sample_frames is None:
+        grid = src.grid(frame_range)
+        motion_fps = src.fps / grid_step(grid)
+    else:
+        grid, motion_fps = np.asarray(sample_frames, np.float64), float(sample_fps)
+    return src.read(grid, motion_fps)
+
+
+def grid_step(grid):
+    return grid[1] - grid[0] if len(grid) > 1 else 1.0
+
+
+def open_action(obj, action=None, scene=None, fps=None):
+    """The checks and key reads of ``read_action``, before sampling (a ``_Source``)."""
     require_armature(obj)
     scene = scene or bpy.context.scene
     if action is None:
@@ -124,16 +179,33 @@ def read_action(obj, action=None, scene=None, frame_range=None, fps=None, sample
     warnings = []
     curves = _bone_curves(obj, action, container, skeleton, warnings)
     warnings += _unreproduced_effects(obj)
-    if sample_frames is None:
-        grid = _sample_grid(curves, frame_range, action)
-        step = grid[1] - grid[0] if len(grid) > 1 else 1.0
-        motion_fps = fps / step
-    else:
-        grid, motion_fps = np.asarray(sample_frames, np.float64), float(sample_fps)
     modes = {pb.name: pb.rotation_mode for pb in obj.pose.bones}
-    rot, loc, scale, animated = _channels_on_grid(obj, skeleton, curves, grid, modes, warnings)
-    motion = Motion(skeleton, motion_fps, rot, loc, scale)
-    return ActionRead(motion, action, grid, fps, modes, animated, warnings)
+    wrong_mode = sorted({f"{c.bone} ({c.prop} while the bone is in {modes[c.bone]})" for c in curves
+                         if c.prop not in ("location", "scale", rotation_prop(modes[c.bone]))})
+    if wrong_mode:
+        warnings.append("rotation curves of another rotation mode are ignored, as in playback: "
+                        + ", ".join(wrong_mode))
+    return _Source(obj, action, skeleton, fps, curves, modes, warnings)
+
+
+def _sub_skeleton(skeleton, joints):
+    """The joints ``joints`` (ids) of ``skeleton``, in order, each keeping its rest in armature space."""
+    from ..core import Skeleton
+    ids = sorted(set(int(j) for j in joints))
+    new_id = {j: k for k, j in enumerate(ids)}
+    rest_global = skeleton.rest_global
+    parents, rest = [], []
+    for j in ids:
+        p = int(skeleton.parents[j])
+        if p >= 0 and p in new_id:
+            parents.append(new_id[p])
+            rest.append(skeleton.rest_local2parent[j])
+        else:
+            parents.append(-1)
+            rest.append(rest_global[j])
+    return Skeleton([skeleton.names[j] for j in ids], parents, np.array(rest),
+                    inherit_rotation=skeleton.inherit_rotation[ids], inherit_scale=[skeleton.inherit_scale[j] for j in ids],
+                    local_location=skeleton.local_location[ids], connected=skeleton.connected[ids])
 
 
 def _bone_curves(obj, action, container, skeleton, warnings):
@@ -166,10 +238,9 @@ def _bone_curves(obj, action, container, skeleton, warnings):
     if not curves:
         raise InputError(f"action {action.name!r} animates none of the bones of {obj.name!r}")
     for c in curves:
-        c.keys = read_keys(c.fcurve)
-        bad = ~np.isfinite(c.keys).all(axis=1)
-        if bad.any():
-            k = int(np.flatnonzero(bad)[0])
+        c.co = _read_co(c.fcurve)
+        if not np.isfinite(c.co).all():
+            k = int(np.flatnonzero(~np.isfinite(c.co).all(axis=1))[0])
             raise InputError(f"action {action.name!r}: F-curve {c.fcurve.data_path}[{c.index}] has a NaN or "
                              f"infinite key (key {k})")
     modified = [c for c in curves if len(c.fcurve.modifiers)]
@@ -205,9 +276,10 @@ def _sample_grid(curves, frame_range, action):
         if not b >= a:
             raise InputError(f"frame range {a:g}..{b:g} is empty")
         return a + np.arange(int(np.floor(b - a + _GRID_TOL)) + 1)
-    first = curves[0].keys[:, 0]
-    shared = all(len(c.keys) == len(first) and np.array_equal(c.keys[:, 0], first) for c in curves)
-    if shared and len(first) > 1:
+    first32 = curves[0].co[:, 0]
+    shared = all(len(c.co) == len(first32) and np.array_equal(c.co[:, 0], first32) for c in curves)
+    if shared and len(first32) > 1:
+        first = first32.astype(np.float64)
         steps = np.diff(first)
         if steps.max() - steps.min() < _GRID_TOL and steps[0] <= 1.0 + _GRID_TOL:
             # Every curve keyed on one uniform grid no coarser than the scene's frames.
@@ -215,66 +287,80 @@ def _sample_grid(curves, frame_range, action):
     if action.use_frame_range:
         lo, hi = action.frame_range
     else:
-        lo = min(c.keys[0, 0] for c in curves if len(c.keys))
-        hi = max(c.keys[-1, 0] for c in curves if len(c.keys))
+        lo = min(float(c.co[0, 0]) for c in curves if len(c.co))
+        hi = max(float(c.co[-1, 0]) for c in curves if len(c.co))
     lo, hi = np.floor(lo + _GRID_TOL), np.ceil(hi - _GRID_TOL)
     return lo + np.arange(int(hi - lo) + 1)
 
 
 def _curve_on_grid(c, grid):
-    fc, keys = c.fcurve, c.keys
-    if len(fc.modifiers) == 0 and len(keys):
-        if len(keys) == len(grid) and np.abs(keys[:, 0] - grid).max() < 1e-6:
-            return keys[:, 1].copy()
-        interp = np.empty(len(keys), np.int32)
+    fc, co = c.fcurve, c.co
+    if len(fc.modifiers) == 0 and len(co):
+        if len(co) == len(grid) and np.abs(co[:, 0] - grid).max() < 1e-6:
+            return co[:, 1].astype(np.float64)
+        interp = np.empty(len(co), np.int32)
         fc.keyframe_points.foreach_get("interpolation", interp)
         if fc.extrapolation == "CONSTANT":
             if np.all(interp[:-1] == LINEAR):
-                return np.interp(grid, keys[:, 0], keys[:, 1])
+                return np.interp(grid, co[:, 0].astype(np.float64), co[:, 1].astype(np.float64))
             if np.all(interp[:-1] == CONSTANT):
-                idx = np.clip(np.searchsorted(keys[:, 0], grid + 1e-6, side="right") - 1, 0, len(keys) - 1)
-                return keys[idx, 1]
+                frames = co[:, 0].astype(np.float64)
+                idx = np.clip(np.searchsorted(frames, grid + 1e-6, side="right") - 1, 0, len(co) - 1)
+                return co[idx, 1].astype(np.float64)
     # Bezier, easing, modifiers, extrapolation: let Blender evaluate what it plays.
     evaluate = fc.evaluate
     return np.fromiter((evaluate(f) for f in grid.tolist()), np.float64, len(grid))
 
 
-def _channels_on_grid(obj, skeleton, curves, grid, modes, warnings):
+def _channels_on_grid(obj, skeleton, curves, grid, modes):
+    """Joint-major channel arrays, sampled on ``grid``, then laid out (frames, joints, k).
+
+    Filling (joints, frames, k) arrays keeps every write contiguous; the final layout
+    change copies each joint-frame's k values as one item (a strided write of whole
+    rows into (frames, joints, k) would touch one cache line per row instead).
+    """
     n, j = len(grid), skeleton.n_joints
     by_bone = {}
     for c in curves:
         by_bone.setdefault(c.bone, []).append(c)
-    rot = np.empty((n, j, 4))
-    loc = np.empty((n, j, 3))
-    scale = np.empty((n, j, 3))
-    animated, wrong_mode = {}, set()
+    rot = np.empty((j, n, 4))
+    loc = np.empty((j, n, 3))
+    scale = np.empty((j, n, 3))
+    animated = {}
     for jid, name in enumerate(skeleton.names):
         pb = obj.pose.bones[name]
         mode = modes[name]
         rprop = rotation_prop(mode)
-        values = {p: np.broadcast_to(np.array(getattr(pb, p), np.float64), (n, CHANNEL_SIZES[p])).copy()
-                  for p in ("location", rprop, "scale")}
+        values = {"location": loc[jid], "scale": scale[jid],
+                  rprop: rot[jid] if rprop == "rotation_quaternion" or rprop == "rotation_axis_angle"
+                  else np.empty((n, 3))}
+        for p, arr in values.items():
+            arr[...] = np.array(getattr(pb, p), np.float64)
         done = set()
         for c in by_bone.get(name, []):
             if c.prop not in values:
-                wrong_mode.add(f"{name} ({c.prop} while the bone is in {mode})")
-                continue
+                continue                 # another mode's rotation curves: warned about on opening
             if c.index < CHANNEL_SIZES[c.prop]:
                 values[c.prop][:, c.index] = _curve_on_grid(c, grid)
                 done.add("rotation" if c.prop == rprop else c.prop)
         animated[name] = done
-        rot[:, jid] = _to_quat(values[rprop], mode, name)
-        loc[:, jid] = values["location"]
-        scale[:, jid] = values["scale"]
-    if wrong_mode:
-        warnings.append("rotation curves of another rotation mode are ignored, as in playback: "
-                        + ", ".join(sorted(wrong_mode)))
-    return rot, loc, scale, animated
+        rot[jid] = _to_quat(values[rprop], mode, name)
+    return _frames_major(rot), _frames_major(loc), _frames_major(scale), animated
+
+
+def _frames_major(a):
+    """(J, N, k) -> (N, J, k), copying each k-vector as one item."""
+    j, n, k = a.shape
+    out = np.empty((n, j, k))
+    if out.size:
+        item = np.dtype((np.void, 8 * k))
+        out.view(item)[..., 0] = a.view(item)[..., 0].T
+    return out
 
 
 def _to_quat(values, mode, bone):
     if mode == "QUATERNION":
-        norm = np.linalg.norm(values, axis=-1, keepdims=True)
+        norm = np.sqrt(np.einsum("...i,...i->...", values, values))[..., None]
         # Blender normalises at evaluation; a zero quaternion plays as the identity.
         return np.where(norm > 0, values / np.where(norm > 0, norm, 1.0), np.array([1.0, 0, 0, 0]))
     if mode == "AXIS_ANGLE":

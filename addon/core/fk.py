@@ -7,7 +7,9 @@ A joint's local transform is ``basis = [R(q) @ diag(scale), location; 0 1]`` (Bl
 ``BKE_bone_parent_transform_calc_from_matrices`` in Blender's armature.cc exactly.
 
 The loop runs over joints in parent-first order; every step is vectorised over the
-leading (frames) dimensions.
+leading (frames) dimensions. With default inheritance the frames are processed in
+cache-sized blocks, joint-major inside a block, so a long take costs about 0.1 us per
+joint and frame instead of being bound by memory traffic on (frames, joints, 4, 4) arrays.
 """
 from __future__ import annotations
 
@@ -20,13 +22,65 @@ _FLT_EPSILON = 1.1920928955078125e-07
 
 def basis_matrices(rotations, locations=None, scales=None):
     """(..., 4) quaternions, (..., 3) locations and scales to (..., 4, 4) basis matrices."""
-    r = tf.quat_to_matrix(rotations)
-    out = np.zeros(r.shape[:-2] + (4, 4))
-    out[..., :3, :3] = r if scales is None else r * np.asarray(scales, float)[..., None, :]
-    if locations is not None:
-        out[..., :3, 3] = locations
-    out[..., 3, 3] = 1.0
+    rotations = np.asarray(rotations, dtype=np.float64)
+    out = np.empty(rotations.shape[:-1] + (4, 4))
+    if out.ndim == 2:
+        _basis_block(out, rotations, locations, scales)
+        return out
+    shape = out.shape[:-2]
+    locations = None if locations is None else np.broadcast_to(np.asarray(locations, float), shape + (3,))
+    scales = None if scales is None else np.broadcast_to(np.asarray(scales, float), shape + (3,))
+    return _by_blocks(out, rotations, locations, scales)
+
+
+def _by_blocks(out, rotations, locations, scales):
+    n = out.shape[0]
+    step = max(1, _BLOCK // max(1, int(np.prod(out.shape[1:-2], dtype=np.int64))))
+    for a in range(0, n, step):
+        e = min(n, a + step)
+        _basis_block(out[a:e], rotations[a:e], None if locations is None else locations[a:e],
+                     None if scales is None else scales[a:e])
     return out
+
+
+_BLOCK = 1 << 13   # joint-frames per block (about 1 MB of 4x4 matrices)
+
+
+def _basis_block(out, q, locations, scales, constant_part=True):
+    """Write [R(q) @ diag(scale), location; 0 0 0 1] into ``out`` (..., 4, 4).
+
+    ``constant_part=False`` leaves the bottom row (and, without locations, the
+    translation column) as they are, for a buffer that already holds them.
+    """
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    n2 = w * w + x * x + y * y + z * z
+    if np.any(n2 == 0):
+        raise ValueError("cannot normalize a zero quaternion")
+    s = 2.0 / n2               # normalises: R(q / |q|) without dividing every component
+    xs, ys, zs = x * s, y * s, z * s
+    wx, wy, wz = w * xs, w * ys, w * zs
+    xx, xy, xz = x * xs, x * ys, x * zs
+    yy, yz, zz = y * ys, y * zs, z * zs
+    out[..., 0, 0] = 1.0 - (yy + zz)
+    out[..., 0, 1] = xy - wz
+    out[..., 0, 2] = xz + wy
+    out[..., 1, 0] = xy + wz
+    out[..., 1, 1] = 1.0 - (xx + zz)
+    out[..., 1, 2] = yz - wx
+    out[..., 2, 0] = xz - wy
+    out[..., 2, 1] = yz + wx
+    out[..., 2, 2] = 1.0 - (xx + yy)
+    if scales is not None:
+        for c in range(3):
+            out[..., :3, c] *= scales[..., c, None]
+    if locations is not None:
+        for r in range(3):
+            out[..., r, 3] = locations[..., r]
+    elif constant_part:
+        out[..., :3, 3] = 0.0
+    if constant_part:
+        out[..., 3, :3] = 0.0
+        out[..., 3, 3] = 1.0
 
 
 def local2global(skeleton, rotations, locations=None, scales=None):
@@ -43,20 +97,61 @@ def local2global(skeleton, rotations, locations=None, scales=None):
     for name, arr in (("locations", locations), ("scales", scales)):
         if arr is not None and np.shape(arr) != batch + (n, 3):
             raise ValueError(f"{name} must have shape {batch + (n, 3)}, got {np.shape(arr)}")
+    locations = None if locations is None else np.asarray(locations, dtype=np.float64)
+    scales = None if scales is None else np.asarray(scales, dtype=np.float64)
+    if skeleton.is_default_inheritance:
+        return _fk_default(skeleton, rotations, locations, scales)
     if locations is not None and skeleton.connected.any():
         locations = np.where(skeleton.connected[:, None], 0.0, locations)
     basis = basis_matrices(rotations, locations, scales)
-    if skeleton.is_default_inheritance:
-        return _chain_default(skeleton, basis)
     return _chain_blender(skeleton, basis)
 
 
-def _chain_default(skeleton, basis):
-    local = skeleton.rest_local2parent @ basis  # broadcasts (J,4,4) over the batch
-    out = np.empty_like(local)
-    for j, p in enumerate(skeleton.parents):
-        out[..., j, :, :] = local[..., j, :, :] if p < 0 else out[..., p, :, :] @ local[..., j, :, :]
-    return out
+_BLOCK_ITEM = np.dtype((np.void, 16 * 8))   # one 4x4 float64 matrix as a single item
+
+
+def _fk_default(skeleton, rotations, locations, scales):
+    """``G_j = G_parent @ rest_local2parent_j @ basis_j``, blocks of frames, joint-major inside.
+
+    Per block: the basis matrices written joint-major, (J, frames, 4, 4), so that every
+    joint's matrices are contiguous; ``rest @ basis``; the parent-first chain of matmuls;
+    the block copied back to (frames, J, 4, 4) as one 128-byte item per matrix.
+    """
+    n = skeleton.n_joints
+    batch = rotations.shape[:-2]
+    q = rotations.reshape((-1, n, 4))
+    f = q.shape[0]
+    loc = None if locations is None else locations.reshape((-1, n, 3))
+    scl = None if scales is None else scales.reshape((-1, n, 3))
+    if scl is not None and np.all(scl == 1.0):
+        scl = None                       # R @ diag(1) == R: skip the multiply
+    connected = skeleton.connected
+    drop_loc = connected.any()
+    rest = skeleton.rest_local2parent[:, None]          # (J, 1, 4, 4)
+    parents = skeleton.parents.tolist()
+    out = np.empty((f, n, 4, 4))
+    out_items = out.reshape(f, n, 16).view(_BLOCK_ITEM)[..., 0]   # (F, J) matrices as items
+    step = max(1, _BLOCK // n)
+    buf = np.zeros((n, min(step, max(f, 1)), 4, 4))    # joint-major basis of one block
+    buf[..., 3, 3] = 1.0
+    for a in range(0, f, step):
+        e = min(f, a + step)
+        c = e - a
+        b = buf[:, :c]
+        lb = None if loc is None else loc[a:e]
+        if lb is not None and drop_loc:
+            lb = np.where(connected[:, None], 0.0, lb)
+        _basis_block(b, q[a:e].transpose(1, 0, 2), None if lb is None else lb.transpose(1, 0, 2),
+                     None if scl is None else scl[a:e].transpose(1, 0, 2), constant_part=False)
+        local = np.matmul(rest, b)
+        g = np.empty_like(local)
+        for j, p in enumerate(parents):
+            if p < 0:
+                g[j] = local[j]
+            else:
+                np.matmul(g[p], local[j], out=g[j])
+        out_items[a:e] = g.reshape(n, c, 16).view(_BLOCK_ITEM)[..., 0].T
+    return out.reshape(batch + (n, 4, 4))
 
 
 def _chain_blender(skeleton, basis):

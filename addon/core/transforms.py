@@ -37,6 +37,43 @@ def _check(a, tail, name):
     return a
 
 
+# Batched kernels run over blocks of about this many batch elements, so that their
+# temporaries stay in the CPU cache (a 10-minute take at 120 fps with 31 joints is
+# 2.2M quaternions; whole-array temporaries of that size are memory-bound).
+_BLOCK = 1 << 14
+
+
+def _blockwise(kernel, out, *args):
+    """Run ``kernel(out_block, *arg_blocks)`` over blocks of the leading batch axis.
+
+    The batch is ``out``'s shape without the kernel's ``out_ndim`` trailing axes;
+    ``args`` must already be broadcast to it (their own trailing axes may differ).
+    Every kernel is element-wise over the batch, so blocks give the same numbers as
+    one call on the whole array.
+    """
+    batch = out.shape[:out.ndim - kernel.out_ndim]
+    if len(batch) == 0 or out.size == 0:
+        kernel(out, *args)
+        return out
+    inner = int(np.prod(batch[1:], dtype=np.int64))
+    step = max(1, _BLOCK // max(1, inner))
+    n = batch[0]
+    if step >= n:
+        kernel(out, *args)
+        return out
+    for a in range(0, n, step):
+        e = min(n, a + step)
+        kernel(out[a:e], *(x[a:e] for x in args))
+    return out
+
+
+def _kernel(out_ndim):
+    def mark(fn):
+        fn.out_ndim = out_ndim
+        return fn
+    return mark
+
+
 # --------------------------------------------------------------------------- 4x4 transforms
 
 def make_transform(rotation=None, translation=None):
@@ -107,24 +144,45 @@ def quat_identity(shape=()):
 
 def quat_normalize(q):
     q = _check(q, (4,), "quaternion")
-    n = np.linalg.norm(q, axis=-1, keepdims=True)
-    if np.any(n == 0):
+    return _blockwise(_normalize_kernel, np.empty(q.shape), q)
+
+
+def _sum_squares(q):
+    """w^2 + x^2 + y^2 + z^2, summed left to right: bit for bit what np.sum(q*q, -1) gives."""
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return w * w + x * x + y * y + z * z
+
+
+def _check_nonzero(n2):
+    if np.any(n2 == 0):
         raise ValueError("cannot normalize a zero quaternion")
-    return q / n
+
+
+@_kernel(1)
+def _normalize_kernel(out, q):
+    n = np.sqrt(_sum_squares(q))   # == np.linalg.norm(q, axis=-1)
+    _check_nonzero(n)
+    for i in range(4):
+        np.divide(q[..., i], n, out=out[..., i])
 
 
 def quat_multiply(a, b):
     """Hamilton product ``a * b`` (apply ``b`` first, then ``a``)."""
     a = _check(a, (4,), "quaternion")
     b = _check(b, (4,), "quaternion")
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack([
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    ], axis=-1)
+    batch = np.broadcast_shapes(a.shape[:-1], b.shape[:-1])
+    out = np.empty(batch + (4,))
+    return _blockwise(_multiply_kernel, out, np.broadcast_to(a, out.shape), np.broadcast_to(b, out.shape))
+
+
+@_kernel(1)
+def _multiply_kernel(out, a, b):
+    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    out[..., 0] = aw * bw - ax * bx - ay * by - az * bz
+    out[..., 1] = aw * bx + ax * bw + ay * bz - az * by
+    out[..., 2] = aw * by - ax * bz + ay * bw + az * bx
+    out[..., 3] = aw * bz + ax * by - ay * bx + az * bw
 
 
 def quat_conjugate(q):
@@ -140,8 +198,15 @@ def quat_inverse(q):
 
 def quat_to_matrix(q):
     """(..., 4) quaternions (normalized first) to (..., 3, 3) rotation matrices."""
-    w, x, y, z = np.moveaxis(quat_normalize(q), -1, 0)
-    out = np.empty(w.shape + (3, 3))
+    q = _check(q, (4,), "quaternion")
+    return _blockwise(_to_matrix_kernel, np.empty(q.shape[:-1] + (3, 3)), q)
+
+
+@_kernel(2)
+def _to_matrix_kernel(out, q):
+    n = np.sqrt(_sum_squares(q))
+    _check_nonzero(n)
+    w, x, y, z = q[..., 0] / n, q[..., 1] / n, q[..., 2] / n, q[..., 3] / n
     out[..., 0, 0] = 1 - 2 * (y * y + z * z)
     out[..., 0, 1] = 2 * (x * y - w * z)
     out[..., 0, 2] = 2 * (x * z + w * y)
@@ -151,7 +216,6 @@ def quat_to_matrix(q):
     out[..., 2, 0] = 2 * (x * z - w * y)
     out[..., 2, 1] = 2 * (y * z + w * x)
     out[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return out
 
 
 def matrix_to_quat(m):
@@ -160,20 +224,25 @@ def matrix_to_quat(m):
     Each element uses the stable branch of its largest quaternion component.
     """
     m = _check(m, (3, 3), "rotation matrix")
+    return _blockwise(_from_matrix_kernel, np.empty(m.shape[:-2] + (4,)), m)
+
+
+@_kernel(1)
+def _from_matrix_kernel(out, m):
     m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
     s21, s02, s10 = m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]
     a01, a02, a12 = m[..., 0, 1] + m[..., 1, 0], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1]
     # Four candidates, each scaled by 4 * (its largest component); normalizing fixes the scale.
-    cand = np.stack([
-        np.stack([1 + m00 + m11 + m22, s21, s02, s10], -1),
-        np.stack([s21, 1 + m00 - m11 - m22, a01, a02], -1),
-        np.stack([s02, a01, 1 - m00 + m11 - m22, a12], -1),
-        np.stack([s10, a02, a12, 1 - m00 - m11 + m22], -1),
-    ], -2)
+    # The branch is the first largest of (trace, m00, m11, m22), as argmax picks it.
     best = np.argmax(np.stack([m00 + m11 + m22, m00, m11, m22], -1), axis=-1)
-    q = np.take_along_axis(cand, best[..., None, None], axis=-2)[..., 0, :]
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    return np.where(q[..., :1] < 0, -q, q)
+    out[..., 0] = np.choose(best, (1 + m00 + m11 + m22, s21, s02, s10))
+    out[..., 1] = np.choose(best, (s21, 1 + m00 - m11 - m22, a01, a02))
+    out[..., 2] = np.choose(best, (s02, a01, 1 - m00 + m11 - m22, a12))
+    out[..., 3] = np.choose(best, (s10, a02, a12, 1 - m00 - m11 + m22))
+    n = np.sqrt(_sum_squares(out))
+    for i in range(4):
+        out[..., i] /= n
+    np.negative(out, out=out, where=out[..., :1] < 0)
 
 
 def quat_hemisphere_continuity(q, axis=0):
@@ -200,9 +269,25 @@ def quat_slerp(a, b, u):
     """
     a_in = _check(a, (4,), "quaternion")
     b_in = _check(b, (4,), "quaternion")
-    a, b = quat_normalize(a_in), quat_normalize(b_in)
-    u = np.asarray(u, dtype=np.float64)[..., None]
-    dot = np.sum(a * b, axis=-1, keepdims=True)
+    u = np.asarray(u, dtype=np.float64)
+    batch = np.broadcast_shapes(a_in.shape[:-1], b_in.shape[:-1], u.shape)
+    out = np.empty(batch + (4,))
+    return _blockwise(_slerp_kernel, out, np.broadcast_to(a_in, out.shape), np.broadcast_to(b_in, out.shape),
+                      np.broadcast_to(u, batch))
+
+
+@_kernel(1)
+def _slerp_kernel(out, a_in, b_in, u):
+    if np.all((u == 0) | (u == 1)):  # on the samples themselves: nothing to interpolate
+        _check_nonzero(_sum_squares(a_in))
+        _check_nonzero(_sum_squares(b_in))
+        np.copyto(out, np.where((u == 0)[..., None], a_in, b_in))
+        return
+    a, b = np.empty(a_in.shape), np.empty(b_in.shape)
+    _normalize_kernel(a, a_in)
+    _normalize_kernel(b, b_in)
+    u = u[..., None]
+    dot = (a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2] + a[..., 3] * b[..., 3])[..., None]
     b = np.where(dot < 0, -b, b)
     dot = np.abs(dot)
     theta = np.arccos(np.clip(dot, -1.0, 1.0))
@@ -211,10 +296,10 @@ def quat_slerp(a, b, u):
     safe = np.where(close, 1.0, sin_theta)
     wa = np.where(close, 1.0 - u, np.sin((1.0 - u) * theta) / safe)
     wb = np.where(close, u, np.sin(u * theta) / safe)
-    out = wa * a + wb * b
-    out = out / np.linalg.norm(out, axis=-1, keepdims=True)
-    out = np.where(u == 0, a_in, out)
-    return np.where(u == 1, b_in, out)
+    res = wa * a + wb * b
+    res = res / np.sqrt(_sum_squares(res))[..., None]
+    res = np.where(u == 0, a_in, res)
+    np.copyto(out, np.where(u == 1, b_in, res))
 
 
 def quat_angle(a, b):
@@ -269,35 +354,56 @@ def euler_to_matrix(e, order="XYZ"):
 def euler_to_quat(e, order="XYZ"):
     e = _check(e, (3,), "Euler angles")
     _order(order)
-    q = None
-    for axis in order:
-        half = 0.5 * e[..., "XYZ".index(axis)]
-        r = np.zeros(half.shape + (4,))
-        r[..., 0] = np.cos(half)
-        r[..., 1 + "XYZ".index(axis)] = np.sin(half)
-        q = r if q is None else quat_multiply(r, q)
-    return q
+    return _blockwise(_euler_to_quat_kernel(order), np.empty(e.shape[:-1] + (4,)), e)
+
+
+def _euler_to_quat_kernel(order):
+    @_kernel(1)
+    def kernel(out, e):
+        q = None
+        for axis in order:
+            half = 0.5 * e[..., "XYZ".index(axis)]
+            r = np.zeros(half.shape + (4,))
+            r[..., 0] = np.cos(half)
+            r[..., 1 + "XYZ".index(axis)] = np.sin(half)
+            if q is None:
+                q = r
+            else:
+                prod = np.empty(r.shape)
+                _multiply_kernel(prod, r, q)
+                q = prod
+        out[...] = q
+    return kernel
 
 
 def _matrix_to_euler_two(m, order):
     """Blender's mat3_normalized_to_eulo2: both solutions, (..., 3) each."""
+    _order(order)
+    out = np.empty(m.shape[:-2] + (2, 3))
+    _blockwise(_euler_two_kernel(order), out, m)
+    return out[..., 0, :], out[..., 1, :]
+
+
+def _euler_two_kernel(order):
     (i, j, k), parity = _order(order)
-    # Blender indexes mat[col][row]; numpy M[row, col]. So C m[a][b] == M[..., b, a].
-    def c(a, b):
-        return m[..., b, a]
-    cy = np.hypot(c(i, i), c(i, j))
-    e1 = np.empty(m.shape[:-2] + (3,))
-    e2 = np.empty_like(e1)
-    regular = cy > 16.0 * _FLT_EPSILON
-    e1[..., i] = np.where(regular, np.arctan2(c(j, k), c(k, k)), np.arctan2(-c(k, j), c(j, j)))
-    e1[..., j] = np.arctan2(-c(i, k), cy)
-    e1[..., k] = np.where(regular, np.arctan2(c(i, j), c(i, i)), 0.0)
-    e2[..., i] = np.where(regular, np.arctan2(-c(j, k), -c(k, k)), e1[..., i])
-    e2[..., j] = np.where(regular, np.arctan2(-c(i, k), -cy), e1[..., j])
-    e2[..., k] = np.where(regular, np.arctan2(-c(i, j), -c(i, i)), e1[..., k])
-    if parity:
-        e1, e2 = -e1, -e2
-    return e1, e2
+
+    @_kernel(2)
+    def kernel(out, m):
+        # Blender indexes mat[col][row]; numpy M[row, col]. So C m[a][b] == M[..., b, a].
+        def c(a, b):
+            return m[..., b, a]
+        cy = np.hypot(c(i, i), c(i, j))
+        e1, e2 = out[..., 0, :], out[..., 1, :]
+        regular = cy > 16.0 * _FLT_EPSILON
+        e1[..., i] = np.where(regular, np.arctan2(c(j, k), c(k, k)), np.arctan2(-c(k, j), c(j, j)))
+        e1[..., j] = np.arctan2(-c(i, k), cy)
+        e1[..., k] = np.where(regular, np.arctan2(c(i, j), c(i, i)), 0.0)
+        e2[..., i] = np.where(regular, np.arctan2(-c(j, k), -c(k, k)), e1[..., i])
+        e2[..., j] = np.where(regular, np.arctan2(-c(i, k), -cy), e1[..., j])
+        e2[..., k] = np.where(regular, np.arctan2(-c(i, j), -c(i, i)), e1[..., k])
+        if parity:
+            np.negative(out, out=out)
+    return kernel
 
 
 def matrix_to_euler(m, order="XYZ"):
@@ -342,20 +448,70 @@ def matrix_to_euler_compatible(m, order="XYZ", reference=None):
     switch = np.flatnonzero(cost_alt < cost_out)
     if switch.size == 0:
         return out
-    # Slow path from the first branch switch on: Blender's greedy rule, frame by frame.
+    # From the first branch switch on: Blender's greedy rule, frame by frame.
     f0 = int(switch[0])
-    p = prev[f0]
-    for f in range(f0, len(m)):
+    out[f0:] = _greedy_compatible(e1[f0:], e2[f0:], prev[f0])
+    return out
+
+
+def _greedy_compatible(e1, e2, p):
+    """Frame f takes whichever of e1[f], e2[f] (each wrapped toward frame f-1) is closer.
+
+    ``p`` is the frame before the first. Gives the numbers of a loop over frames, in
+    vectorised runs: while the choice stays on one branch, each frame's whole turns are
+    the previous frame's plus those of the branch's own step (a cumulative sum), so a
+    run of any length costs a few array operations. A run ends where the other branch
+    becomes closer (or where rounding would differ from the frame-by-frame step); that
+    frame is taken by the rule itself and a new run starts.
+    """
+    n = len(e1)
+    out = np.empty_like(e1)
+    two_pi = 2.0 * np.pi
+    p = np.asarray(p, dtype=np.float64)
+    f = 0
+    while f < n:
         a, b = _wrap_toward(e1[f], p), _wrap_toward(e2[f], p)
-        p = a if np.sum(np.abs(a - p)) <= np.sum(np.abs(b - p)) else b
-        out[f] = p
+        on_e1 = np.sum(np.abs(a - p)) <= np.sum(np.abs(b - p))
+        out[f] = p = a if on_e1 else b
+        f += 1
+        base_all, other_all = (e1, e2) if on_e1 else (e2, e1)
+        window = 16
+        while f < n:
+            w = min(window, n - f)
+            base, other = base_all[f:f + w], other_all[f:f + w]
+            turns = np.empty_like(base)
+            turns[0] = np.round((p - base[0]) / two_pi)
+            turns[1:] = np.round((base[:-1] - base[1:]) / two_pi)
+            m = np.cumsum(turns, axis=0)
+            seq = base + two_pi * m                      # == _wrap_toward(base, prev) where exact
+            prev = np.concatenate([p[None], seq[:-1]])
+            exact = np.all(np.round((prev - base) / two_pi) == m, axis=-1)
+            alt = _wrap_toward(other, prev)
+            c_seq = np.sum(np.abs(seq - prev), axis=-1)
+            c_alt = np.sum(np.abs(alt - prev), axis=-1)
+            stay = (c_seq <= c_alt) if on_e1 else (c_alt > c_seq)   # ties go to e1, as in the rule
+            bad = np.flatnonzero(~(stay & exact))
+            k = int(bad[0]) if bad.size else w
+            out[f:f + k] = seq[:k]
+            if k:
+                p = seq[k - 1]
+            f += k
+            if k < w:
+                break
+            window *= 2
     return out
 
 
 def _orthonormal(m):
     """Remove scale from rotation-like matrices (columns normalized)."""
-    n = np.linalg.norm(m, axis=-2, keepdims=True)
-    return m / np.where(n == 0, 1.0, n)
+    return _blockwise(_orthonormal_kernel, np.empty(m.shape), m)
+
+
+@_kernel(2)
+def _orthonormal_kernel(out, m):
+    r0, r1, r2 = m[..., 0, :], m[..., 1, :], m[..., 2, :]
+    n = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)[..., None, :]   # == np.linalg.norm(m, axis=-2)
+    np.divide(m, np.where(n == 0, 1.0, n), out=out)
 
 
 def quat_to_euler(q, order="XYZ"):
