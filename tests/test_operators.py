@@ -94,3 +94,23 @@ def test_register_unregister_leaves_nothing_behind(bpy):
             assert not hasattr(bpy.types, name), name
         assert not hasattr(bpy.types.Scene, "motion_toolkit")
         assert menu_entries(bpy, before_menus) == before_menus
+
+
+def test_freeze_operator_custom_euler_and_quaternion(bpy, addon):
+    import math
+    ob = make_rig(bpy)
+    ob.pose.bones["Head"].rotation_mode = "QUATERNION"
+    source = ob.animation_data.action
+    assert bpy.ops.motion.freeze_joints(bones="Head", value="custom", order="QUATERNION",
+                                        quaternion=(0.0, 0.0, 0.0, 2.0)) == {"FINISHED"}
+    for f in (1, 15, 30):
+        bpy.context.scene.frame_set(f)
+        np.testing.assert_allclose(ob.pose.bones["Head"].rotation_quaternion, [0, 0, 0, 1], atol=1e-6)
+    ob.animation_data.action = source
+    assert bpy.ops.motion.freeze_joints(bones="Head", value="custom", order="ZYX",
+                                        rotation=(0.0, 0.0, math.radians(90))) == {"FINISHED"}
+    bpy.context.scene.frame_set(7)
+    q = np.array(ob.pose.bones["Head"].rotation_quaternion)
+    np.testing.assert_allclose(abs(q @ [math.cos(math.pi / 4), 0, 0, math.sin(math.pi / 4)]), 1.0, atol=1e-6)
+    with pytest.raises(RuntimeError, match="must not be all zeros"):
+        bpy.ops.motion.freeze_joints(bones="Head", value="custom", order="QUATERNION", quaternion=(0, 0, 0, 0))

@@ -85,7 +85,8 @@ class MOTION_OT_freeze_joints(_MotionOperator, bpy.types.Operator):
     value: EnumProperty(name="Hold", items=S.FREEZE_VALUES, default="frame")
     frame: IntProperty(name="Frame", default=1, description="Frame to hold, or the offset's reference frame")
     rotation: FloatVectorProperty(name="Rotation", size=3, subtype="EULER", unit="ROTATION")
-    order: EnumProperty(name="Order", items=S.EULER_ORDERS, default="XYZ")
+    order: EnumProperty(name="Order", items=S.ROTATION_ORDERS, default="XYZ")
+    quaternion: FloatVectorProperty(name="Quaternion", size=4, subtype="QUATERNION", default=(1.0, 0.0, 0.0, 0.0))
     space: EnumProperty(name="Space", items=S.FREEZE_SPACES, default="LOCAL")
     use_range: BoolProperty(name="Range", default=False)
     frame_start: IntProperty(name="Start", default=1)
@@ -105,13 +106,21 @@ class MOTION_OT_freeze_joints(_MotionOperator, bpy.types.Operator):
             bones = [pb.name for pb in ob.pose.bones if compat.is_pose_bone_selected(pb)]
         if not bones:
             raise InputError("select the bones to freeze (none are selected)")
-        rotation = tf.euler_to_quat(list(self.rotation), self.order) if self.value == "custom" else None
+        rotation = self.custom_rotation() if self.value == "custom" else None
         if self.offset and self.value == "frame":
             raise InputError("an offset needs a target other than the frame itself: choose Rest, Mean or Custom")
         return edit_actions.freeze_bones(
             ob, bones, _action(self.action), value=self.value, frame=self.frame, rotation=rotation,
             space=self.space, frame_range=(self.frame_start, self.frame_end) if self.use_range else None,
             blend=self.blend, offset=self.offset, children=self.children, scene=context.scene, progress=progress)
+
+
+    def custom_rotation(self):
+        if self.order != "QUATERNION":
+            return tf.euler_to_quat(list(self.rotation), self.order)
+        if not any(self.quaternion):
+            raise InputError("the custom quaternion must not be all zeros")
+        return list(self.quaternion)
 
 
 class MOTION_OT_splice_upper_body(_MotionOperator, bpy.types.Operator):

@@ -63,8 +63,8 @@ class VIEW3D_PT_motion_freeze(_MotionPanel, bpy.types.Panel):
         if s.freeze_value == "frame" or s.freeze_offset:
             layout.prop(s, "freeze_frame", text="Reference" if s.freeze_offset else "Frame")
         if s.freeze_value == "custom":
-            layout.prop(s, "freeze_rotation")
             layout.prop(s, "freeze_order")
+            layout.prop(s, "freeze_quaternion" if s.freeze_order == "QUATERNION" else "freeze_rotation")
         layout.prop(s, "freeze_space")
         layout.prop(s, "freeze_use_range")
         if s.freeze_use_range:
@@ -75,8 +75,8 @@ class VIEW3D_PT_motion_freeze(_MotionPanel, bpy.types.Panel):
         layout.prop(s, "freeze_offset")
         layout.prop(s, "freeze_children")
         op = layout.operator(MOTION_OT_freeze_joints.bl_idname, text="Freeze Selected Bones", icon="FREEZE")
-        fill(op, s, "freeze_", ("value", "frame", "rotation", "order", "space", "use_range", "frame_start",
-                               "frame_end", "blend", "offset", "children"))
+        fill(op, s, "freeze_", ("value", "frame", "rotation", "quaternion", "order", "space", "use_range",
+                               "frame_start", "frame_end", "blend", "offset", "children"))
 
 
 class VIEW3D_PT_motion_splice(_MotionPanel, bpy.types.Panel):

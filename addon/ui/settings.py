@@ -13,6 +13,7 @@ FREEZE_VALUES = [("frame", "Frame", "The pose at a frame"), ("rest", "Rest Pose"
 FREEZE_SPACES = [("LOCAL", "Local", "Constant rotation relative to the parent"),
                  ("WORLD", "World", "Constant orientation in armature space while the parent moves")]
 EULER_ORDERS = [(o, o, f"Euler {o}") for o in ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")]
+ROTATION_ORDERS = EULER_ORDERS + [("QUATERNION", "Quaternion", "A quaternion (W, X, Y, Z)")]
 SPLICE_SPACES = [("LOCAL", "Local", "Copy the splice root's rotation relative to its parent"),
                  ("HEADING", "Heading", "Keep the upper torso's orientation relative to its root's heading"),
                  ("WORLD", "World", "Keep the upper torso's armature-space orientation")]
@@ -35,7 +36,9 @@ class MotionToolkitSettings(bpy.types.PropertyGroup):
     freeze_value: EnumProperty(name="Hold", items=FREEZE_VALUES, default="frame")
     freeze_frame: IntProperty(name="Frame", default=1)
     freeze_rotation: FloatVectorProperty(name="Rotation", size=3, subtype="EULER", unit="ROTATION")
-    freeze_order: EnumProperty(name="Order", items=EULER_ORDERS, default="XYZ")
+    freeze_order: EnumProperty(name="Order", items=ROTATION_ORDERS, default="XYZ")
+    freeze_quaternion: FloatVectorProperty(name="Quaternion", size=4, subtype="QUATERNION",
+                                           default=(1.0, 0.0, 0.0, 0.0))
     freeze_space: EnumProperty(name="Space", items=FREEZE_SPACES, default="LOCAL")
     freeze_use_range: BoolProperty(name="Range", default=False, description="Freeze only a frame range")
     freeze_frame_start: IntProperty(name="Start", default=1)
