@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import bpy
 import numpy as np
 
-from ..core import Motion
+from ..core import Motion, Skeleton
 from ..core import transforms as tf
 from ..core.errors import InputError
 from . import compat
@@ -77,6 +77,7 @@ class _Curve:
     prop: str
     index: int
     co: np.ndarray = None               # (K, 2) float32 frames, values, as Blender stores them
+    shared: bool = False                # keyed on exactly the same frames as every other curve
 
     @property
     def keys(self):
@@ -98,15 +99,21 @@ class _Source:
     def grid(self, frame_range=None):
         return _sample_grid(self.curves, frame_range, self.action)
 
-    def sample(self, grid, motion_fps, joints=None):
+    def sample(self, grid, motion_fps, joints=None, euler=None):
         """(Motion, animated) at Blender frames ``grid``; ``joints`` limits it to those ids.
 
         A subset keeps every joint's armature-space rest (a joint whose parent is left
         out becomes a root at its rest), so FK is exact when each joint's ancestors are in.
+        ``euler`` (a dict) receives the sampled Euler values of Euler-mode joints by id.
         """
         skeleton = self.skeleton if joints is None else _sub_skeleton(self.skeleton, joints)
-        rot, loc, scale, animated = _channels_on_grid(self.obj, skeleton, self.curves, grid, self.modes)
+        rot, loc, scale, animated = _channels_on_grid(self.obj, skeleton, self.curves, grid, self.modes, euler)
         return Motion(skeleton, motion_fps, rot, loc, scale), animated
+
+    def release(self):
+        """Drop the keys read (the source cannot sample any more)."""
+        for c in self.curves:
+            c.co = None
 
     def read(self, grid, motion_fps, joints=None):
         motion, animated = self.sample(grid, motion_fps, joints)
@@ -190,7 +197,6 @@ def open_action(obj, action=None, scene=None, fps=None):
 
 def _sub_skeleton(skeleton, joints):
     """The joints ``joints`` (ids) of ``skeleton``, in order, each keeping its rest in armature space."""
-    from ..core import Skeleton
     ids = sorted(set(int(j) for j in joints))
     new_id = {j: k for k, j in enumerate(ids)}
     rest_global = skeleton.rest_global
@@ -243,6 +249,10 @@ def _bone_curves(obj, action, container, skeleton, warnings):
             k = int(np.flatnonzero(~np.isfinite(c.co).all(axis=1))[0])
             raise InputError(f"action {action.name!r}: F-curve {c.fcurve.data_path}[{c.index}] has a NaN or "
                              f"infinite key (key {k})")
+    first = curves[0].co[:, 0]
+    if all(len(c.co) == len(first) and np.array_equal(c.co[:, 0], first) for c in curves):
+        for c in curves:
+            c.shared = True
     modified = [c for c in curves if len(c.fcurve.modifiers)]
     if modified:
         warnings.append(f"{len(modified)} F-curve(s) of {action.name!r} have modifiers: they are evaluated in the "
@@ -277,7 +287,7 @@ def _sample_grid(curves, frame_range, action):
             raise InputError(f"frame range {a:g}..{b:g} is empty")
         return a + np.arange(int(np.floor(b - a + _GRID_TOL)) + 1)
     first32 = curves[0].co[:, 0]
-    shared = all(len(c.co) == len(first32) and np.array_equal(c.co[:, 0], first32) for c in curves)
+    shared = all(c.shared for c in curves)      # every curve keyed on the same frames (_bone_curves)
     if shared and len(first32) > 1:
         first = first32.astype(np.float64)
         steps = np.diff(first)
@@ -293,15 +303,71 @@ def _sample_grid(curves, frame_range, action):
     return lo + np.arange(int(hi - lo) + 1)
 
 
-def _curve_on_grid(c, grid):
+def read_interpolation(fcurve):
+    """Each key's interpolation enum value (uint8: Blender's raw storage, read 4x faster than int32)."""
+    kp = fcurve.keyframe_points
+    out = np.empty(len(kp), np.uint8)
+    kp.foreach_get("interpolation", out)
+    return out
+
+
+class _LinearSampler:
+    """``np.interp(grid, frames, values)``, bit for bit, for every curve keyed on ``frames``.
+
+    The segment search and the offsets into segments are shared, so each curve only
+    gathers the two keys around each sample (np.interp would convert all its keys to
+    float64 and search again).
+    """
+
+    def __init__(self, frames32, grid, shared=False):
+        self.frames32 = frames32
+        self.shared = shared            # the frames every curve of the action is keyed on
+        xp = frames32.astype(np.float64)
+        x = np.asarray(grid, np.float64)
+        n = len(xp)
+        self.usable = n >= 2 and bool(np.all(xp[1:] > xp[:-1]))
+        if not self.usable:
+            return
+        self.size = len(x)
+        self.nan = np.isnan(x)
+        j = np.searchsorted(xp, x, side="right") - 1        # xp[j] <= x < xp[j+1]
+        self.left = (x < xp[0]) & ~self.nan
+        self.right = (x > xp[-1]) & ~self.nan
+        jc = np.clip(j, 0, n - 1)
+        self.on_key = ~(self.left | self.right | self.nan) & ((j == n - 1) | (xp[jc] == x))
+        self.key = jc[self.on_key]
+        inside = ~(self.left | self.right | self.nan | self.on_key)
+        self.inside = inside
+        self.j = j[inside]
+        self.dx = x[inside] - xp[self.j]
+        self.span = xp[self.j + 1] - xp[self.j]
+
+    def matches(self, frames32):
+        return len(frames32) == len(self.frames32) and np.array_equal(frames32, self.frames32)
+
+    def __call__(self, values32):
+        out = np.empty(self.size)
+        out[self.nan] = np.nan
+        out[self.left] = values32[0]
+        out[self.right] = values32[-1]
+        out[self.on_key] = values32[self.key]
+        y0 = values32[self.j].astype(np.float64)
+        y1 = values32[self.j + 1].astype(np.float64)
+        out[self.inside] = (y1 - y0) / self.span * self.dx + y0
+        return out
+
+
+def _curve_on_grid(c, grid, samplers=None):
     fc, co = c.fcurve, c.co
     if len(fc.modifiers) == 0 and len(co):
         if len(co) == len(grid) and np.abs(co[:, 0] - grid).max() < 1e-6:
             return co[:, 1].astype(np.float64)
-        interp = np.empty(len(co), np.int32)
-        fc.keyframe_points.foreach_get("interpolation", interp)
+        interp = read_interpolation(fc)
         if fc.extrapolation == "CONSTANT":
             if np.all(interp[:-1] == LINEAR):
+                sampler = _sampler_for(samplers, c, grid)
+                if sampler is not None:
+                    return sampler(co[:, 1])
                 return np.interp(grid, co[:, 0].astype(np.float64), co[:, 1].astype(np.float64))
             if np.all(interp[:-1] == CONSTANT):
                 frames = co[:, 0].astype(np.float64)
@@ -312,55 +378,69 @@ def _curve_on_grid(c, grid):
     return np.fromiter((evaluate(f) for f in grid.tolist()), np.float64, len(grid))
 
 
-def _channels_on_grid(obj, skeleton, curves, grid, modes):
-    """Joint-major channel arrays, sampled on ``grid``, then laid out (frames, joints, k).
+def _sampler_for(samplers, curve, grid):
+    """A shared _LinearSampler for curves keyed on ``curve``'s frames (None: use np.interp)."""
+    if samplers is None:
+        return None
+    frames32 = curve.co[:, 0]
+    for s in samplers:
+        if (curve.shared and s.shared) or s.matches(frames32):
+            return s if s.usable else None
+    if len(samplers) >= 4:          # many different key grids: not worth caching
+        return None
+    s = _LinearSampler(frames32.copy(), grid, curve.shared)
+    samplers.append(s)
+    return s if s.usable else None
 
-    Filling (joints, frames, k) arrays keeps every write contiguous; the final layout
-    change copies each joint-frame's k values as one item (a strided write of whole
-    rows into (frames, joints, k) would touch one cache line per row instead).
+
+def _channels_on_grid(obj, skeleton, curves, grid, modes, euler=None):
+    """(frames, joints, k) rotation, location and scale arrays sampled on ``grid``.
+
+    Channels without curves hold the pose bone's value: the (frames, joints, 3) arrays
+    start as one block copy of those values and only animated channels are then
+    written, one column per curve.
     """
     n, j = len(grid), skeleton.n_joints
     by_bone = {}
     for c in curves:
         by_bone.setdefault(c.bone, []).append(c)
-    rot = np.empty((j, n, 4))
-    loc = np.empty((j, n, 3))
-    scale = np.empty((j, n, 3))
+    pbs = [obj.pose.bones[name] for name in skeleton.names]
+    loc = np.empty((n, j, 3))
+    scale = np.empty((n, j, 3))
+    rot = np.empty((n, j, 4))
+    if j:
+        loc[...] = np.array([tuple(pb.location) for pb in pbs], np.float64)
+        scale[...] = np.array([tuple(pb.scale) for pb in pbs], np.float64)
     animated = {}
+    samplers = []
     for jid, name in enumerate(skeleton.names):
-        pb = obj.pose.bones[name]
+        pb = pbs[jid]
         mode = modes[name]
         rprop = rotation_prop(mode)
-        values = {"location": loc[jid], "scale": scale[jid],
-                  rprop: rot[jid] if rprop == "rotation_quaternion" or rprop == "rotation_axis_angle"
-                  else np.empty((n, 3))}
-        for p, arr in values.items():
-            arr[...] = np.array(getattr(pb, p), np.float64)
+        values = {"location": loc[:, jid], "scale": scale[:, jid], rprop: None}
         done = set()
         for c in by_bone.get(name, []):
             if c.prop not in values:
                 continue                 # another mode's rotation curves: warned about on opening
             if c.index < CHANNEL_SIZES[c.prop]:
-                values[c.prop][:, c.index] = _curve_on_grid(c, grid)
+                if c.prop == rprop and values[rprop] is None:
+                    values[rprop] = np.empty((n, CHANNEL_SIZES[rprop]))
+                    values[rprop][...] = np.array(getattr(pb, rprop), np.float64)
+                values[c.prop][:, c.index] = _curve_on_grid(c, grid, samplers)
                 done.add("rotation" if c.prop == rprop else c.prop)
         animated[name] = done
-        rot[jid] = _to_quat(values[rprop], mode, name)
-    return _frames_major(rot), _frames_major(loc), _frames_major(scale), animated
-
-
-def _frames_major(a):
-    """(J, N, k) -> (N, J, k), copying each k-vector as one item."""
-    j, n, k = a.shape
-    out = np.empty((n, j, k))
-    if out.size:
-        item = np.dtype((np.void, 8 * k))
-        out.view(item)[..., 0] = a.view(item)[..., 0].T
-    return out
+        r = values[rprop]
+        if r is None:                    # not animated: the bone's own rotation, every frame
+            r = np.broadcast_to(np.array(getattr(pb, rprop), np.float64), (n, CHANNEL_SIZES[rprop]))
+        rot[:, jid] = _to_quat(r, mode, name)
+        if euler is not None and rprop == "rotation_euler":
+            euler[jid] = r
+    return rot, loc, scale, animated
 
 
 def _to_quat(values, mode, bone):
     if mode == "QUATERNION":
-        norm = np.sqrt(np.einsum("...i,...i->...", values, values))[..., None]
+        norm = np.linalg.norm(values, axis=-1, keepdims=True)
         # Blender normalises at evaluation; a zero quaternion plays as the identity.
         return np.where(norm > 0, values / np.where(norm > 0, norm, 1.0), np.array([1.0, 0, 0, 0]))
     if mode == "AXIS_ANGLE":
@@ -384,40 +464,123 @@ def channel_values(quats, mode, previous=None):
     if mode == "AXIS_ANGLE":
         aa = tf.quat_to_axis_angle(tf.quat_hemisphere_continuity(quats))
         return aa
-    return tf.matrix_to_euler_compatible(tf.quat_to_matrix(quats), mode, reference=previous)
+    ref = None if previous is None else np.asarray(previous, np.float64)[None]
+    return tf.quat_to_euler_compatible_many(np.asarray(quats, np.float64)[:, None], mode, ref)[:, 0]
 
 
 def write_fcurve(container, data_path, index, group, frames, values):
     """One F-curve with LINEAR keys at ``frames``, written in bulk."""
-    fc = compat.new_fcurve(container, data_path, index, group)
-    n = len(frames)
-    kp = fc.keyframe_points
-    kp.add(n)
-    co = np.empty(2 * n, np.float32)
-    co[0::2] = frames
-    co[1::2] = values
-    kp.foreach_set("co", co)
-    kp.foreach_set("interpolation", np.full(n, LINEAR, np.int32))
-    return fc
+    return KeyWriter(frames).write(container, data_path, index, group, values)
 
 
-def joint_channel_arrays(motion, jid, mode, props):
-    """{data property: (N, k) values} for one joint's channels in ``props``."""
+class KeyWriter:
+    """Writes LINEAR F-curves keyed on one frame grid, reusing its buffers curve after curve.
+
+    ``co`` is a float32 buffer with the frames filled in once (float32 is what Blender
+    stores: a float64 buffer costs a conversion on every write).
+    """
+
+    def __init__(self, frames):
+        frames = np.asarray(frames)
+        self.n = len(frames)
+        self.co = np.empty(2 * self.n, np.float32)
+        self.co[0::2] = frames
+        self.interpolation = np.full(self.n, LINEAR, np.uint8)   # raw storage type: 4x faster than int32
+
+    def write(self, container, data_path, index, group, values):
+        fc = compat.new_fcurve(container, data_path, index, group)
+        kp = fc.keyframe_points
+        kp.add(self.n)
+        self.co[1::2] = values
+        kp.foreach_set("co", self.co)
+        kp.foreach_set("interpolation", self.interpolation)
+        return fc
+
+
+def joint_channel_arrays(motion, jid, mode, props, rotation=None):
+    """{data property: (N, k) values} for one joint's channels in ``props``.
+
+    ``rotation``: the joint's rotation key values when already computed (rotation_values).
+    """
     out = {}
     if "location" in props:
         out["location"] = motion.locations[:, jid]
     if "rotation" in props:
-        out[rotation_prop(mode)] = channel_values(motion.rotations[:, jid], mode)
+        out[rotation_prop(mode)] = channel_values(motion.rotations[:, jid], mode) if rotation is None else rotation
     if "scale" in props:
         out["scale"] = motion.scales[:, jid]
     return out
 
 
-def write_joint_channels(container, pose_bone, arrays, frames):
+_BATCH = 1 << 17    # joint-frames converted at once (bounds the temporaries of long takes)
+
+
+def rotation_values(motion, modes, euler_values=None):
+    """{joint id: (N, k) key values} of the rotation channels, for the joints in ``modes``.
+
+    ``modes`` maps joint ids to rotation modes. Euler joints of one mode are converted
+    together (``channel_values`` joint by joint gives the same numbers, slower).
+    ``euler_values`` {joint id: (N, 3)}: Euler angles the rotations were made from
+    (a resample's samples), used as they are where that is provably what the
+    conversion gives (see ``_euler_as_written``).
+    """
+    by_mode = {}
+    out = {}
+    for j, mode in modes.items():
+        if euler_values is not None and j in euler_values and mode not in ROTATION_PROPS:
+            e = _euler_as_written(euler_values[j], motion.rotations[:1, j], mode)
+            if e is not None:
+                out[j] = e
+                continue
+        by_mode.setdefault(mode, []).append(j)
+    n = max(1, motion.n_frames)
+    for mode, joints in by_mode.items():
+        if mode in ROTATION_PROPS:
+            for j in joints:
+                out[j] = channel_values(motion.rotations[:, j], mode)
+            continue
+        step = max(1, _BATCH // n)
+        for a in range(0, len(joints), step):
+            part = joints[a:a + step]
+            e = tf.quat_to_euler_compatible_many(motion.rotations[:, part], mode)
+            for k, j in enumerate(part):
+                out[j] = e[:, k]
+    return out
+
+
+def _euler_as_written(e, q0, mode):
+    """``channel_values(euler_to_quat(e), mode)`` without the round trip, or None.
+
+    The conversion starts at Blender's plain decomposition of frame 0 and follows the
+    branch of that solution, unwrapped, unless a frame could switch branch. When ``e``
+    starts on that solution (modulo whole turns), stays on one branch (the middle
+    angle's cosine keeps its sign, away from gimbal lock) and never steps by pi or
+    more, the conversion gives ``e`` plus those whole turns (to rounding, far below
+    float32 key precision); otherwise None and the caller converts.
+    """
+    (_i, mid, _k), _parity = tf._order(mode)
+    if not len(e) or not np.isfinite(e).all():
+        return None
+    first = tf.quat_to_euler_compatible_many(q0[:, None], mode)[0, 0]
+    turns = np.round((first - e[0]) / (2.0 * np.pi))
+    shifted = e + 2.0 * np.pi * turns
+    if np.abs(shifted[0] - first).max() > 1e-9:
+        return None
+    c = np.cos(e[:, mid])
+    if not (np.all(c > 1e-4) or np.all(c < -1e-4)):   # Blender goes irregular below 16 FLT_EPSILON
+        return None
+    d = np.abs(np.diff(shifted, axis=0))
+    if len(d) and (d[:, 0] + d[:, 1] + d[:, 2]).max() >= np.pi - 1e-6:
+        return None
+    return shifted
+
+
+def write_joint_channels(container, pose_bone, arrays, frames, writer=None):
+    writer = writer or KeyWriter(frames)
     for prop, values in arrays.items():
         path = pose_bone.path_from_id(prop)
         for i in range(values.shape[1]):
-            write_fcurve(container, path, i, pose_bone.name, frames, values[:, i])
+            writer.write(container, path, i, pose_bone.name, values[:, i])
 
 
 def default_channels(obj, skeleton):
@@ -440,19 +603,31 @@ def write_action(obj, motion, name, frames, channels=None, rotation_modes=None):
     names to the channel kinds to key (default: all). The source action is untouched
     (and kept with a fake user if it would otherwise be orphaned).
     """
+    return write_motion(obj, motion, name, frames, channels, rotation_modes)
+
+
+def write_motion(obj, motion, name, frames, channels=None, rotation_modes=None, euler_values=None):
+    """``write_action``, optionally given the Euler angles the rotations came from (see rotation_values)."""
     frames = np.asarray(frames, np.float64)
     if len(frames) != motion.n_frames:
         raise ValueError(f"{len(frames)} frames given for a motion of {motion.n_frames}")
     channels = channels or default_channels(obj, motion.skeleton)
     protect_current_action(obj)
     action, container = compat.new_action_for(obj, name)
+    writer = KeyWriter(frames)
+    modes = {}
+    for jid, bone in enumerate(motion.skeleton.names):
+        if "rotation" in (channels.get(bone) or ()):
+            modes[jid] = (rotation_modes or {}).get(bone, obj.pose.bones[bone].rotation_mode)
+    rotations = rotation_values(motion, modes, euler_values)
     for jid, bone in enumerate(motion.skeleton.names):
         props = channels.get(bone)
         if not props:
             continue
         pb = obj.pose.bones[bone]
         mode = (rotation_modes or {}).get(bone, pb.rotation_mode)
-        write_joint_channels(container, pb, joint_channel_arrays(motion, jid, mode, props), frames)
+        arrays = joint_channel_arrays(motion, jid, mode, props, rotations.get(jid))
+        write_joint_channels(container, pb, arrays, frames, writer)
     return action
 
 

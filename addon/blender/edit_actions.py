@@ -6,6 +6,7 @@ the F-curves of the joints they change, so every other channel stays bit-identic
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import bpy
@@ -29,6 +30,37 @@ def _noop(_fraction):
     pass
 
 
+class _Phases:
+    """Adds the seconds since the last mark to ``timings[phase]`` (when a dict is given).
+
+    Phases: 'read' (opening the action: foreach_get of the keys, checks, sampling
+    them into quaternions), 'core' (the edit itself, in numpy; for the default
+    resample, evaluating the curves at the output times), 'write' (channel values,
+    copying the action, F-curves and foreach_set).
+    """
+
+    def __init__(self, timings):
+        self.timings = timings
+        self.t = time.perf_counter()
+
+    def mark(self, phase):
+        now = time.perf_counter()
+        if self.timings is not None:
+            self.timings[phase] = self.timings.get(phase, 0.0) + (now - self.t)
+        self.t = now
+
+
+@dataclass(frozen=True)
+class _Clip:
+    """A source motion's timing, before (or without) sampling it: what output_plan reads."""
+    fps: float
+    n_frames: int
+
+    @property
+    def duration(self):
+        return (self.n_frames - 1) / self.fps
+
+
 # --------------------------------------------------------------------------- resample
 
 def scene_rate(fps):
@@ -39,45 +71,61 @@ def scene_rate(fps):
 
 
 def resample_action(obj, action=None, fps=None, duration=None, factor=None, method="slerp",
-                    lowpass=False, set_scene=True, scene=None, progress=_noop):
+                    lowpass=False, set_scene=True, scene=None, progress=_noop, timings=None):
     """Resample to ``fps`` (default: the scene's), a ``duration`` (s) or a speed ``factor``.
 
     With the default method the output poses are what Blender plays at the output
     times: every F-curve is evaluated there (so 120 to 29.97 fps or 240 fps reads
     between keys exactly as playback does). 'cubic' and ``lowpass`` resample the
-    source's own frames in the core instead.
+    source's own frames in the core instead. ``timings`` (a dict) receives the seconds
+    spent reading, in the core and writing.
     """
+    phases = _Phases(timings)
     scene = scene or bpy.context.scene
-    read = action_io.read_action(obj, action, scene)
+    src = action_io.open_action(obj, action, scene)   # every key read once, checked
+    grid = src.grid()
+    frame_start = float(grid[0])
+    frame_step = float(action_io.grid_step(grid))
+    clip = _Clip(src.fps / action_io.grid_step(grid), len(grid))
+    src_fps = src.fps
+    phases.mark("read")
     progress(0.3)
-    src_fps = read.scene_fps
     fps = src_fps if fps is None else edits.standard_rate(fps)
     if method == "slerp" and not lowpass:
-        fps_out, speed, n = edits.output_plan(read.motion, fps, duration, factor)
-        t = np.minimum(np.arange(n) / fps_out * speed, read.motion.duration)
-        t[-1] = read.motion.duration
-        played = read.frame_start + t * (read.motion.fps * read.frame_step)
-        out = action_io.read_action(obj, read.action, scene, sample_frames=played, sample_fps=fps_out).motion
+        # Only the output times are evaluated: the source's own frames never become a Motion.
+        fps_out, speed, n = edits.output_plan(clip, fps, duration, factor)
+        t = np.minimum(np.arange(n) / fps_out * speed, clip.duration)
+        t[-1] = clip.duration
+        played = frame_start + t * (clip.fps * frame_step)
+        euler = {}
+        out, animated = src.sample(played, fps_out, euler=euler)
     else:
-        out = edits.resample(read.motion, fps=fps, duration=duration, factor=factor, method=method,
+        euler = None
+        motion, animated = src.sample(grid, clip.fps)
+        phases.mark("read")
+        out = edits.resample(motion, fps=fps, duration=duration, factor=factor, method=method,
                              lowpass=lowpass)
+        del motion
+    src.release()
+    phases.mark("core")
     progress(0.6)
-    start = float(np.round(read.frame_start))
+    start = float(np.round(frame_start))
     frames = start + np.arange(out.n_frames)
-    channels = {b: props for b, props in read.animated.items() if props}
-    name = _resampled_name(read.action.name, fps if fps != src_fps else None, duration, factor)
-    new = action_io.write_action(obj, out, name, frames, channels, read.rotation_modes)
-    speed = read.motion.duration / out.duration if out.duration > 0 else 1.0
-    _copy_markers(read.action, new, lambda f: edits.retime_frame(f, read.frame_start, src_fps, out.fps, speed))
+    channels = {b: props for b, props in animated.items() if props}
+    name = _resampled_name(src.action.name, fps if fps != src_fps else None, duration, factor)
+    new = action_io.write_motion(obj, out, name, frames, channels, src.modes, euler)
+    speed = clip.duration / out.duration if out.duration > 0 else 1.0
+    _copy_markers(src.action, new, lambda f: edits.retime_frame(f, frame_start, src_fps, out.fps, speed))
     if set_scene:
         scene.render.fps, scene.render.fps_base = scene_rate(out.fps)
         scene.frame_start, scene.frame_end = int(frames[0]), int(frames[-1])
+    phases.mark("write")
     progress(1.0)
-    message = (f"Resampled {read.action.name}: {read.motion.n_frames} frames at {read.motion.fps:.4g} fps to "
+    message = (f"Resampled {src.action.name}: {clip.n_frames} frames at {clip.fps:.4g} fps to "
                f"{out.n_frames} frames at {out.fps:.4g} fps ({new.name})")
-    data = _common(obj, new, [read.action], frames, out.fps)
-    data["source_fps"] = read.motion.fps
-    return EditResult(new, message, data, read.warnings)
+    data = _common(obj, new, [src.action], frames, out.fps)
+    data["source_fps"] = clip.fps
+    return EditResult(new, message, data, list(src.warnings))
 
 
 def _resampled_name(src, fps, duration, factor):
@@ -113,11 +161,26 @@ def frame_index(read, frame, what="frame"):
 
 
 def freeze_bones(obj, bones, action=None, value="frame", frame=None, rotation=None, space="LOCAL",
-                 frame_range=None, blend=0.0, offset=False, children=False, scene=None, progress=_noop):
-    """Freeze ``bones`` (names) of ``obj``; ``frame`` and ``frame_range`` are Blender frames."""
+                 frame_range=None, blend=0.0, offset=False, children=False, scene=None, progress=_noop,
+                 timings=None):
+    """Freeze ``bones`` (names) of ``obj``; ``frame`` and ``frame_range`` are Blender frames.
+
+    Only the frozen joints (and, in WORLD space, their ancestors, which FK needs) are
+    sampled into a Motion; every other channel is copied with the action untouched.
+    """
+    phases = _Phases(timings)
     require_armature(obj)
     bones = _expand_bones(obj, bones, children)
-    read = action_io.read_action(obj, action, scene or bpy.context.scene)
+    src = action_io.open_action(obj, action, scene or bpy.context.scene)
+    grid = src.grid()
+    sk = src.skeleton
+    needed = {sk.index(b) for b in bones}
+    if isinstance(space, str) and space.upper() == "WORLD":
+        for j in list(needed):
+            needed.update(sk.ancestors(j))
+    read = src.read(grid, src.fps / action_io.grid_step(grid), joints=needed or None)
+    src.release()
+    phases.mark("read")
     progress(0.3)
     rng = None
     if frame_range is not None:
@@ -128,8 +191,10 @@ def freeze_bones(obj, bones, action=None, value="frame", frame=None, rotation=No
     blend_frames = int(round(float(blend) / read.frame_step))
     out = edits.freeze(read.motion, bones, value=value, frame=frame_index(read, ref), rotation=rotation,
                        space=space, frame_range=rng, blend_in=blend_frames, blend_out=blend_frames, offset=offset)
+    phases.mark("core")
     progress(0.6)
     new = rewrite_changed(obj, read, out, f"{read.action.name}_frozen")
+    phases.mark("write")
     progress(1.0)
     what = {"frame": f"the pose at frame {ref:g}", "rest": "the rest pose", "mean": "the mean pose",
             "custom": "a custom rotation"}[value]
@@ -152,16 +217,26 @@ def _expand_bones(obj, bones, children):
 
 
 def rewrite_changed(obj, read, out, name):
-    """Copy the source action and rewrite only the channels whose values changed."""
+    """Copy the source action and rewrite only the channels whose values changed.
+
+    ``read.motion`` may hold only some of the armature's joints: the others are
+    unchanged by definition and stay as the copy has them.
+    """
     action, container = action_io.copy_action_for(obj, read.action, name)
     src = read.motion
+    same_rot = _same_per_joint(src.rotations, out.rotations)
+    same_loc = _same_per_joint(src.locations, out.locations)
+    same_scale = _same_per_joint(src.scales, out.scales)
+    rotated = {j: read.rotation_modes[bone] for j, bone in enumerate(src.skeleton.names) if not same_rot[j]}
+    rotations = action_io.rotation_values(out, rotated)
+    writer = None
     for j, bone in enumerate(src.skeleton.names):
         changed = []
-        if not np.array_equal(src.rotations[:, j], out.rotations[:, j]):
+        if not same_rot[j]:
             changed.append("rotation")
-        if not np.array_equal(src.locations[:, j], out.locations[:, j]) and not src.skeleton.connected[j]:
+        if not same_loc[j] and not src.skeleton.connected[j]:
             changed.append("location")
-        if not np.array_equal(src.scales[:, j], out.scales[:, j]):
+        if not same_scale[j]:
             changed.append("scale")
         if not changed:
             continue
@@ -169,9 +244,17 @@ def rewrite_changed(obj, read, out, name):
         mode = read.rotation_modes[bone]
         props = {action_io.rotation_prop(mode) if c == "rotation" else c for c in changed}
         action_io.remove_channel_curves(container, bone, props)
-        arrays = action_io.joint_channel_arrays(out, j, mode, set(changed))
-        action_io.write_joint_channels(container, pb, arrays, read.frames)
+        arrays = action_io.joint_channel_arrays(out, j, mode, set(changed), rotations.get(j))
+        writer = writer or action_io.KeyWriter(read.frames)
+        action_io.write_joint_channels(container, pb, arrays, read.frames, writer)
     return action
+
+
+def _same_per_joint(a, b):
+    """Per joint (axis 1): are all of its values equal (np.array_equal of a[:, j], b[:, j])?"""
+    if a.shape != b.shape:
+        return np.zeros(a.shape[1] if a.ndim > 1 else 0, bool)
+    return np.all(a == b, axis=tuple(k for k in range(a.ndim) if k != 1))
 
 
 # --------------------------------------------------------------------------- splice
@@ -192,26 +275,46 @@ def owner_armature(action, default):
 
 
 def splice_actions(obj, upper_action, upper_obj=None, lower_action=None, root=None, weight=1.0,
-                   space="LOCAL", timing="hold", offset=0.0, scene=None, upper_fps=None, progress=_noop):
-    """Splice ``upper_action`` (played by ``upper_obj``'s rest pose) onto ``obj``'s lower action."""
+                   space="LOCAL", timing="hold", offset=0.0, scene=None, upper_fps=None, progress=_noop,
+                   timings=None):
+    """Splice ``upper_action`` (played by ``upper_obj``'s rest pose) onto ``obj``'s lower action.
+
+    In LOCAL space only the splice root's subtree is sampled from either action (the
+    other joints keep their channels); WORLD and HEADING read every joint (FK).
+    """
+    phases = _Phases(timings)
     require_armature(obj)
     scene = scene or bpy.context.scene
-    lower = action_io.read_action(obj, lower_action, scene)
+    lower_src = action_io.open_action(obj, lower_action, scene)
     if upper_action is None:
         raise InputError("choose the upper-body action")
     upper_obj = upper_obj or owner_armature(upper_action, obj)
     require_armature(upper_obj)
-    upper = action_io.read_action(upper_obj, upper_action, scene, fps=upper_fps)
-    progress(0.3)
+    upper_src = action_io.open_action(upper_obj, upper_action, scene, fps=upper_fps)
     if root is not None and root not in obj.pose.bones:
         raise InputError(f"armature {obj.name!r} has no bone named {root!r}")
-    root = root or edits.default_splice_root(lower.motion.skeleton)
+    sk_l, sk_u = lower_src.skeleton, upper_src.skeleton
+    root = root or edits.default_splice_root(sk_l)
+    lower_ids = upper_ids = None
+    if isinstance(space, str) and space.upper() == "LOCAL":
+        lower_ids = sk_l.subtree(root)
+        upper_ids = [sk_u.index(sk_l.names[j]) for j in lower_ids if sk_l.names[j] in sk_u] or None
+    grid_l, grid_u = lower_src.grid(), upper_src.grid()
+    lower = lower_src.read(grid_l, lower_src.fps / action_io.grid_step(grid_l), joints=lower_ids)
+    lower_src.release()           # the keys are no longer needed once sampled
+    upper = upper_src.read(grid_u, upper_src.fps / action_io.grid_step(grid_u), joints=upper_ids)
+    upper_src.release()
+    phases.mark("read")
+    progress(0.3)
     out = edits.splice(lower.motion, upper.motion, root=root, weight=weight, space=space, timing=timing,
                        offset=float(offset) / lower.frame_step)
+    upper.motion = None           # not needed for writing
+    phases.mark("core")
     progress(0.6)
     new = rewrite_changed(obj, lower, out, f"{lower.action.name}+{upper.action.name}")
     if not upper.action.use_fake_user and upper.action.users == 0:
         upper.action.use_fake_user = True
+    phases.mark("write")
     progress(1.0)
     message = (f"Spliced {upper.action.name} (from {root} up, {space.upper()}, weight {weight:g}) onto "
                f"{lower.action.name} as {new.name}")

@@ -24,12 +24,12 @@ def basis_matrices(rotations, locations=None, scales=None):
     """(..., 4) quaternions, (..., 3) locations and scales to (..., 4, 4) basis matrices."""
     rotations = np.asarray(rotations, dtype=np.float64)
     out = np.empty(rotations.shape[:-1] + (4, 4))
-    if out.ndim == 2:
-        _basis_block(out, rotations, locations, scales)
-        return out
     shape = out.shape[:-2]
     locations = None if locations is None else np.broadcast_to(np.asarray(locations, float), shape + (3,))
     scales = None if scales is None else np.broadcast_to(np.asarray(scales, float), shape + (3,))
+    if out.ndim == 2:
+        _basis_block(out, rotations, locations, scales)
+        return out
     return _by_blocks(out, rotations, locations, scales)
 
 
@@ -141,7 +141,10 @@ def _fk_default(skeleton, rotations, locations, scales):
         lb = None if loc is None else loc[a:e]
         if lb is not None and drop_loc:
             lb = np.where(connected[:, None], 0.0, lb)
-        _basis_block(b, q[a:e].transpose(1, 0, 2), None if lb is None else lb.transpose(1, 0, 2),
+        # Quaternion components as contiguous (J, c) arrays: the element-wise maths then runs on
+        # unit-stride data (reading them straight from (c, J, 4) strides by 32 bytes).
+        qc = np.ascontiguousarray(np.moveaxis(q[a:e], -1, 0).transpose(0, 2, 1))
+        _basis_block(b, np.moveaxis(qc, 0, -1), None if lb is None else lb.transpose(1, 0, 2),
                      None if scl is None else scl[a:e].transpose(1, 0, 2), constant_part=False)
         local = np.matmul(rest, b)
         g = np.empty_like(local)

@@ -358,21 +358,25 @@ def euler_to_quat(e, order="XYZ"):
 
 
 def _euler_to_quat_kernel(order):
+    """q = q3 * q2 * q1 for the axes (a1, a2, a3) of ``order``, in closed form.
+
+    With ck, sk the cosine and sine of half the angle about axis ak and P = +1 for the
+    cyclic orders (XYZ, YZX, ZXY), -1 for the others: w = c1c2c3 + P s1s2s3,
+    v[a1] = s1c2c3 - P c1s2s3, v[a2] = c1s2c3 + P s1c2s3, v[a3] = c1c2s3 - P s1s2c3.
+    """
+    (a1, a2, a3), parity = _order(order)
+    sign = -1.0 if parity else 1.0
+    idx = [i for i in (a1, a2, a3)]
+
     @_kernel(1)
     def kernel(out, e):
-        q = None
-        for axis in order:
-            half = 0.5 * e[..., "XYZ".index(axis)]
-            r = np.zeros(half.shape + (4,))
-            r[..., 0] = np.cos(half)
-            r[..., 1 + "XYZ".index(axis)] = np.sin(half)
-            if q is None:
-                q = r
-            else:
-                prod = np.empty(r.shape)
-                _multiply_kernel(prod, r, q)
-                q = prod
-        out[...] = q
+        h1, h2, h3 = 0.5 * e[..., idx[0]], 0.5 * e[..., idx[1]], 0.5 * e[..., idx[2]]
+        c1, s1, c2, s2, c3, s3 = np.cos(h1), np.sin(h1), np.cos(h2), np.sin(h2), np.cos(h3), np.sin(h3)
+        c1c2, s1s2, s1c2, c1s2 = c1 * c2, s1 * s2, s1 * c2, c1 * s2
+        out[..., 0] = c1c2 * c3 + sign * (s1s2 * s3)
+        out[..., 1 + a1] = s1c2 * c3 - sign * (c1s2 * s3)
+        out[..., 1 + a2] = c1s2 * c3 + sign * (s1c2 * s3)
+        out[..., 1 + a3] = c1c2 * s3 - sign * (s1s2 * c3)
     return kernel
 
 
@@ -390,19 +394,52 @@ def _euler_two_kernel(order):
     @_kernel(2)
     def kernel(out, m):
         # Blender indexes mat[col][row]; numpy M[row, col]. So C m[a][b] == M[..., b, a].
-        def c(a, b):
-            return m[..., b, a]
-        cy = np.hypot(c(i, i), c(i, j))
-        e1, e2 = out[..., 0, :], out[..., 1, :]
-        regular = cy > 16.0 * _FLT_EPSILON
-        e1[..., i] = np.where(regular, np.arctan2(c(j, k), c(k, k)), np.arctan2(-c(k, j), c(j, j)))
-        e1[..., j] = np.arctan2(-c(i, k), cy)
-        e1[..., k] = np.where(regular, np.arctan2(c(i, j), c(i, i)), 0.0)
-        e2[..., i] = np.where(regular, np.arctan2(-c(j, k), -c(k, k)), e1[..., i])
-        e2[..., j] = np.where(regular, np.arctan2(-c(i, k), -cy), e1[..., j])
-        e2[..., k] = np.where(regular, np.arctan2(-c(i, j), -c(i, i)), e1[..., k])
-        if parity:
-            np.negative(out, out=out)
+        _two_solutions(lambda a, b: m[..., b, a], i, j, k, parity, out)
+    return kernel
+
+
+def _two_solutions(c, i, j, k, parity, out):
+    """Blender's mat3_normalized_to_eulo2 from entries c(a, b) (C order), into out[..., 0/1, :]."""
+    cy = np.hypot(c(i, i), c(i, j))
+    e1, e2 = out[..., 0, :], out[..., 1, :]
+    regular = cy > 16.0 * _FLT_EPSILON
+    e1[..., i] = np.where(regular, np.arctan2(c(j, k), c(k, k)), np.arctan2(-c(k, j), c(j, j)))
+    e1[..., j] = np.arctan2(-c(i, k), cy)
+    e1[..., k] = np.where(regular, np.arctan2(c(i, j), c(i, i)), 0.0)
+    e2[..., i] = np.where(regular, np.arctan2(-c(j, k), -c(k, k)), e1[..., i])
+    e2[..., j] = np.where(regular, np.arctan2(-c(i, k), -cy), e1[..., j])
+    e2[..., k] = np.where(regular, np.arctan2(-c(i, j), -c(i, i)), e1[..., k])
+    if parity:
+        np.negative(out, out=out)
+
+
+def _quat_euler_two_kernel(order):
+    """Both Euler solutions straight from quaternions (the rotation matrix entries the
+    decomposition reads, from the normalised quaternion, without building the matrix)."""
+    (i, j, k), parity = _order(order)
+
+    @_kernel(2)
+    def kernel(out, q):
+        w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+        n2 = w * w + x * x + y * y + z * z
+        _check_nonzero(n2)
+        s = 2.0 / n2
+        v = (x, y, z)
+        entries = {}
+
+        def c(a, b):                 # C m[a][b] == M[b, a]
+            key = (b, a)
+            if key not in entries:
+                r, col = key
+                if r == col:
+                    o1, o2 = [t for t in range(3) if t != r]
+                    entries[key] = 1.0 - s * (v[o1] * v[o1] + v[o2] * v[o2])
+                else:
+                    third = 3 - r - col
+                    eps = 1.0 if (r, col, third) in ((0, 1, 2), (1, 2, 0), (2, 0, 1)) else -1.0
+                    entries[key] = s * (v[r] * v[col] - eps * (w * v[third]))
+            return entries[key]
+        _two_solutions(c, i, j, k, parity, out)
     return kernel
 
 
@@ -430,28 +467,88 @@ def matrix_to_euler_compatible(m, order="XYZ", reference=None):
     closer to it (sum of absolute differences) wins. ``reference`` (3,) seeds the
     first frame; by default the first frame is Blender's plain decomposition.
     """
+    m = _check(m, (3, 3), "rotation matrix")
+    ref = None if reference is None else np.asarray(reference, float)[None]
+    return euler_compatible_many(m[:, None], order, ref)[:, 0]
+
+
+def euler_compatible_many(m, order="XYZ", reference=None):
+    """``matrix_to_euler_compatible`` for several sequences at once: (N, K, 3, 3) -> (N, K, 3).
+
+    Sequence k is ``m[:, k]`` (``reference`` (K, 3) or None); each gets what
+    ``matrix_to_euler_compatible(m[:, k], order, reference[k])`` gives, in one pass.
+    """
     m = _orthonormal(_check(m, (3, 3), "rotation matrix"))
     e1, e2 = _matrix_to_euler_two(m, order)
     if len(m) == 0:
-        return e1
+        return e1.copy()
     first = matrix_to_euler(m[0], order) if reference is None else np.asarray(reference, float)
+    return _compatible_from_two(e1, e2, first)
+
+
+def quat_to_euler_compatible_many(q, order="XYZ", reference=None):
+    """Quaternion sequences (N, K, 4) to continuous Euler angles (N, K, 3).
+
+    ``euler_compatible_many(quat_to_matrix(q), order, reference)`` computed directly from
+    the quaternions (equal to rounding: no matrix is built or re-orthonormalised).
+    """
+    q = _check(q, (4,), "quaternion")
+    two = _blockwise(_quat_euler_two_kernel(order), np.empty(q.shape[:-1] + (2, 3)), q)
+    e1, e2 = two[..., 0, :], two[..., 1, :]
+    if len(q) == 0:
+        return e1.copy()
+    if reference is None:   # Blender's plain decomposition: the smaller sum of absolute angles
+        pick1 = np.sum(np.abs(e1[0]), axis=-1) <= np.sum(np.abs(e2[0]), axis=-1)
+        first = np.where(pick1[..., None], e1[0], e2[0])
+    else:
+        first = np.asarray(reference, float)
+    return _compatible_from_two(e1, e2, first)
+
+
+def _compatible_from_two(e1, e2, first):
+    """The compatible sequence (N, K, 3) from both solutions per frame and the seed ``first`` (K, 3)."""
     # Fast path: stay on the branch chosen for the first frame and unwrap. It is
     # Blender's answer unless the motion crosses gimbal lock, which the check detects.
-    on_e1 = np.sum(np.abs(_wrap_toward(e1[0], first) - first)) <= np.sum(np.abs(_wrap_toward(e2[0], first) - first))
-    base, other = (e1, e2) if on_e1 else (e2, e1)
+    on_e1 = (_l1(_wrap_toward(e1[0], first) - first) <= _l1(_wrap_toward(e2[0], first) - first))[..., None]
+    base = np.where(on_e1, e1, e2)
     seq = np.concatenate([first[None], base], axis=0)
-    out = np.unwrap(seq, axis=0)[1:]
+    out = _unwrap(seq)[1:]
     prev = np.concatenate([first[None], out[:-1]], axis=0)
-    alt = _wrap_toward(other, prev)
-    cost_out = np.sum(np.abs(out - prev), axis=-1)
-    cost_alt = np.sum(np.abs(alt - prev), axis=-1)
-    switch = np.flatnonzero(cost_alt < cost_out)
-    if switch.size == 0:
+    step = _l1(out - prev)
+    if np.all(step < np.pi - 1e-6):
+        # The two solutions of one rotation differ by (pi, pi - 2 y, pi) modulo 2 pi, so the
+        # other one, wrapped toward the previous frame, is at least 2 pi - step away: with
+        # every step below pi no frame can switch branch and the unwrapped branch is the answer.
         return out
-    # From the first branch switch on: Blender's greedy rule, frame by frame.
-    f0 = int(switch[0])
-    out[f0:] = _greedy_compatible(e1[f0:], e2[f0:], prev[f0])
+    alt = _wrap_toward(np.where(on_e1, e2, e1), prev)
+    switched = _l1(alt - prev) < step
+    for k in np.flatnonzero(switched.any(axis=0)):
+        # From the first branch switch on: Blender's greedy rule, frame by frame.
+        f0 = int(np.flatnonzero(switched[:, k])[0])
+        out[f0:, k] = _greedy_compatible(e1[f0:, k], e2[f0:, k], prev[f0, k])
     return out
+
+
+def _l1(d):
+    """Sum of absolute values over the last axis (3), added left to right like np.sum."""
+    a = np.abs(d)
+    return a[..., 0] + a[..., 1] + a[..., 2]
+
+
+def _unwrap(p):
+    """np.unwrap(p, axis=0), the same arithmetic, computed only where a step reaches pi."""
+    dd = p[1:] - p[:-1]
+    big = np.abs(dd) >= np.pi
+    up = p.copy()
+    if not big.any():
+        return up                # np.unwrap would add zero corrections
+    d = dd[big]
+    ddmod = np.mod(d - -np.pi, 2 * np.pi) + -np.pi
+    ddmod[(ddmod == -np.pi) & (d > 0)] = np.pi
+    ph_correct = np.zeros_like(dd)
+    ph_correct[big] = ddmod - d
+    up[1:] = p[1:] + ph_correct.cumsum(axis=0)
+    return up
 
 
 def _greedy_compatible(e1, e2, p):
@@ -509,9 +606,12 @@ def _orthonormal(m):
 
 @_kernel(2)
 def _orthonormal_kernel(out, m):
-    r0, r1, r2 = m[..., 0, :], m[..., 1, :], m[..., 2, :]
-    n = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)[..., None, :]   # == np.linalg.norm(m, axis=-2)
-    np.divide(m, np.where(n == 0, 1.0, n), out=out)
+    for c in range(3):
+        a, b, d = m[..., 0, c], m[..., 1, c], m[..., 2, c]
+        n = np.sqrt(a * a + b * b + d * d)               # == np.linalg.norm(m, axis=-2)
+        n = np.where(n == 0, 1.0, n)
+        for r in range(3):
+            np.divide(m[..., r, c], n, out=out[..., r, c])
 
 
 def quat_to_euler(q, order="XYZ"):

@@ -1,0 +1,46 @@
+"""The benchmark (bench/bench_edits.py) runs end to end at its 10-second size.
+
+Only that it completes and writes the JSON it documents: no timing is asserted (the
+numbers depend on the machine). Blender's slow baselines are skipped; the I/O floors run.
+"""
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from tests.conftest import REPO, _bpy
+
+pytestmark = [pytest.mark.skipif(_bpy is None, reason="the benchmark needs the bpy module (run scripts/setup.sh)"),
+              pytest.mark.bpy_module, pytest.mark.slow]
+
+OPS = ("resample", "freeze_local", "freeze_world", "splice",
+       "resample_quat", "freeze_local_quat", "freeze_world_quat", "splice_quat")
+FLOORS = ("io_floor_resample", "io_floor_freeze_local", "io_floor_freeze_world", "io_floor_splice")
+
+
+def test_bench_runs_at_ten_seconds(tmp_path):
+    out = tmp_path / "bench.json"
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", BLENDER_USER_RESOURCES=str(tmp_path / "user"))
+    proc = subprocess.run([sys.executable, str(REPO / "bench" / "bench_edits.py"), "--sizes", "10s",
+                           "--skip-baselines-over", "0", "--repeat", "1", "--no-profile", "--json", str(out)],
+                          capture_output=True, text=True, env=env, cwd=REPO, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "resample 120->30 fps" in proc.stdout and "Targets" in proc.stdout
+    data = json.loads(out.read_text())
+    assert {"machine", "args", "definitions", "sizes", "targets", "text"} <= data.keys()
+    assert {"cpu", "cores", "ram_gb", "bpy", "date"} <= data["machine"].keys()
+    take = data["sizes"]["10s"]
+    info = take["info"]
+    assert info["frames"] == 1200 and not info["baselines_run"]
+    assert info["walk"]["curves"] * 1200 == info["walk"]["keys"]
+    for name in OPS:
+        row = take["ops"][name]
+        assert {"wall_s", "read_s", "core_s", "write_s", "py_peak_mb", "rss_peak_mb", "key_data_mb"} <= row.keys()
+    for suffix in ("", "_quat"):
+        for name in FLOORS:
+            assert {"wall_s", "read_s", "write_s", "keys_read", "keys_written"} <= take["baselines"][name + suffix].keys()
+    assert {"fk_core", "action_copy"} <= take["baselines"].keys()
+    assert not {"bake_resample", "bake_freeze", "bake_splice", "fk_python_loop"} & take["baselines"].keys()
+    assert {"resample_vs_floor", "fk_rate", "memory_resample"} <= data["targets"].keys()
