@@ -114,3 +114,29 @@ def test_freeze_operator_custom_euler_and_quaternion(bpy, addon):
     np.testing.assert_allclose(abs(q @ [math.cos(math.pi / 4), 0, 0, math.sin(math.pi / 4)]), 1.0, atol=1e-6)
     with pytest.raises(RuntimeError, match="must not be all zeros"):
         bpy.ops.motion.freeze_joints(bones="Head", value="custom", order="QUATERNION", quaternion=(0, 0, 0, 0))
+
+
+@pytest.mark.parametrize("edit", ["resample", "freeze"])
+def test_a_failed_write_leaves_the_source_assigned_and_no_new_action(bpy, addon, monkeypatch, edit):
+    from addon.blender import action_io
+    ob = make_rig(bpy)
+    source = ob.animation_data.action
+    names = {a.name for a in bpy.data.actions}
+    calls = []
+
+    def broken(*args, **kwargs):
+        calls.append(1)
+        if len(calls) > 1:
+            raise MemoryError("simulated failure half-way through writing")
+        return real(*args, **kwargs)
+    real = action_io.write_joint_channels
+    monkeypatch.setattr(action_io, "write_joint_channels", broken)
+    with pytest.raises(RuntimeError, match="simulated failure"):
+        if edit == "resample":
+            bpy.ops.motion.resample(fps=12)
+        else:
+            bpy.ops.motion.freeze_joints(bones="LeftArm,RightArm", value="rest")
+    assert len(calls) == 2
+    assert ob.animation_data.action == source and not source.use_fake_user
+    assert {a.name for a in bpy.data.actions} == names
+    assert bpy.context.scene.render.fps == 24

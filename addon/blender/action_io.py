@@ -11,6 +11,7 @@ motion frames back to Blender frames.
 """
 from __future__ import annotations
 
+import contextlib
 import re
 from dataclasses import dataclass, field
 
@@ -596,6 +597,30 @@ def protect_current_action(obj):
         ad.action.use_fake_user = True
 
 
+@contextlib.contextmanager
+def undo_on_failure(obj):
+    """If the block raises, delete the actions it made and give ``obj`` back its action.
+
+    So a failed edit never leaves a half-written action assigned.
+    """
+    ad = obj.animation_data
+    previous = ad.action if ad else None
+    slot_id = compat.slot_identifier(obj)
+    fake = previous.use_fake_user if previous is not None else None
+    before = set(bpy.data.actions)
+    try:
+        yield
+    except BaseException:
+        for action in set(bpy.data.actions) - before:
+            bpy.data.actions.remove(action)
+        if previous is not None:
+            compat.assign_action(obj, previous, slot_id)
+            previous.use_fake_user = fake
+        elif obj.animation_data is not None:
+            obj.animation_data.action = None
+        raise
+
+
 def write_action(obj, motion, name, frames, channels=None, rotation_modes=None):
     """Write ``motion`` to a new action assigned to ``obj``; returns the action.
 
@@ -612,6 +637,11 @@ def write_motion(obj, motion, name, frames, channels=None, rotation_modes=None, 
     if len(frames) != motion.n_frames:
         raise ValueError(f"{len(frames)} frames given for a motion of {motion.n_frames}")
     channels = channels or default_channels(obj, motion.skeleton)
+    with undo_on_failure(obj):
+        return _write_new(obj, motion, name, frames, channels, rotation_modes, euler_values)
+
+
+def _write_new(obj, motion, name, frames, channels, rotation_modes, euler_values):
     protect_current_action(obj)
     action, container = compat.new_action_for(obj, name)
     writer = KeyWriter(frames)

@@ -62,9 +62,12 @@ def assign_action(obj, action, slot_identifier=None):
     """Assign ``action`` to ``obj``, with a slot where the version has slots."""
     ad = obj.animation_data_create()
     ad.action = action
-    if HAS_SLOTS and ad.action_slot is None and len(action.slots):
+    if HAS_SLOTS and len(action.slots):
         slot = next((s for s in action.slots if s.identifier == slot_identifier), None)
-        ad.action_slot = slot or slot_for(obj, action) or action.slots[0]
+        if slot is not None:
+            ad.action_slot = slot
+        elif ad.action_slot is None:
+            ad.action_slot = slot_for(obj, action) or action.slots[0]
 
 
 def new_action_for(obj, name):

@@ -222,6 +222,11 @@ def rewrite_changed(obj, read, out, name):
     ``read.motion`` may hold only some of the armature's joints: the others are
     unchanged by definition and stay as the copy has them.
     """
+    with action_io.undo_on_failure(obj):
+        return _rewrite_changed(obj, read, out, name)
+
+
+def _rewrite_changed(obj, read, out, name):
     action, container = action_io.copy_action_for(obj, read.action, name)
     src = read.motion
     same_rot = _same_per_joint(src.rotations, out.rotations)

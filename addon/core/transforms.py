@@ -218,6 +218,17 @@ def _to_matrix_kernel(out, q):
     out[..., 2, 2] = 1 - 2 * (x * x + y * y)
 
 
+def rotation_to_quat(m):
+    """Unit quaternions of the rotation in (..., 3, 3) rotation-times-scale matrices.
+
+    Columns are normalised first (exact for any rotation times a scale; with shear it
+    is the usual approximation). Cheaper than a polar decomposition by SVD.
+    """
+    m = _check(m, (3, 3), "matrix")
+    n = np.sqrt(np.einsum("...ij,...ij->...j", m, m))[..., None, :]  # column lengths
+    return matrix_to_quat(m / np.where(n == 0, 1.0, n))
+
+
 def matrix_to_quat(m):
     """(..., 3, 3) rotation matrices to unit quaternions with w >= 0.
 

@@ -58,7 +58,7 @@ def freeze(motion, joints, value="frame", frame=0, rotation=None, space="LOCAL",
                          "(rest, mean or a custom rotation)")
     weight = blend_weights(n, a, b, int(blend_in), int(blend_out))
     out = motion.copy()
-    rest_rot = tf.matrix_to_quat(sk.rest_global[:, :3, :3])
+    rest_rot = tf.rotation_to_quat(sk.rest_global[:, :3, :3])
     if space == "LOCAL":
         for j in ids:
             target = _target(motion.rotations[:, j], value, int(frame), (a, b), rotation)
@@ -125,26 +125,20 @@ def _freeze_world(motion, out, ids, value, frame, frame_range, custom, weight, o
     """Solve local rotations so frozen joints hold their skeleton-space orientation."""
     sk = motion.skeleton
     g_src = fk.local2global(sk, motion.rotations, motion.locations, motion.scales)
-    world_src = _world_rotations(g_src, rest_rot)
     frozen = set(ids)
-    targets = {}
-    for j in ids:
-        targets[j] = _target(world_src[:, j], value, frame, frame_range, custom)
+    # Skeleton-space rotations of the frozen joints only (column k is joint ids[k]).
+    world = dict(zip(ids, np.moveaxis(_world_rotations(g_src[:, ids], rest_rot[ids]), 1, 0)))
+    targets = {j: _target(world[j], value, frame, frame_range, custom) for j in ids}
     # Parent-first: a frozen joint's new world orientation depends on its (possibly edited) parent.
     g = g_src
     for j in ids:
         p = sk.parents[j]
         if offset:
-            off = tf.quat_multiply(targets[j], tf.quat_inverse(world_src[frame, j]))
-            want_world = tf.quat_multiply(np.broadcast_to(off, world_src[:, j].shape), world_src[:, j])
+            off = tf.quat_multiply(targets[j], tf.quat_inverse(world[j][frame]))
+            want_world = tf.quat_multiply(np.broadcast_to(off, world[j].shape), world[j])
         else:
-            want_world = np.broadcast_to(targets[j], world_src[:, j].shape)
-        # pose rotation = R(rotscale) @ R(basis) and W = pose rotation @ R(B)^-1, hence
-        # R(basis) = R(rotscale)^-1 @ W @ R(B).
-        rotscale = fk.rotscale_from_parent(sk, j, None if p < 0 else g[:, p])
-        rs = np.broadcast_to(_rotation_part(rotscale), (len(g), 3, 3))
-        want_basis = np.swapaxes(rs, -1, -2) @ tf.quat_to_matrix(want_world) @ sk.rest_global[j, :3, :3]
-        solved = tf.matrix_to_quat(_orthonormalize(want_basis))
+            want_world = np.broadcast_to(targets[j], world[j].shape)
+        solved = basis_for_world(sk, j, None if p < 0 else g[:, p], want_world, rest_rot[j])
         original = motion.rotations[:, j]
         solved = np.where((np.sum(solved * original, -1) < 0)[:, None], -solved, solved)
         out.rotations[:, j] = np.where(weight[:, None] == 0, original, tf.quat_slerp(original, solved, weight))
@@ -152,23 +146,21 @@ def _freeze_world(motion, out, ids, value, frame, frame_range, custom, weight, o
             g = fk.local2global(sk, out.rotations, out.locations, out.scales)
 
 
-def _rotation_part(m):
-    return _orthonormalize(m[..., :3, :3])
+def basis_for_world(sk, j, parent_pose, want_world, rest_rot_j):
+    """Basis rotations of joint j that give it skeleton-space rotations ``want_world`` (F, 4).
 
-
-def _orthonormalize(m):
-    u, _, vt = np.linalg.svd(m)
-    r = u @ vt
-    det = np.linalg.det(r)
-    if np.any(det < 0):
-        u[det < 0, :, -1] *= -1
-        r = u @ vt
-    return r
+    Its pose rotation is R(rotscale) R(basis) and W = pose rotation R(B)^-1, hence
+    R(basis) = R(rotscale)^-1 W R(B); ``parent_pose`` (F, 4, 4) is None for a root.
+    """
+    rotscale = fk.rotscale_from_parent(sk, j, parent_pose)
+    q_rs = tf.rotation_to_quat(rotscale[..., :3, :3])
+    q = tf.quat_multiply(tf.quat_multiply(tf.quat_conjugate(q_rs), want_world), rest_rot_j)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
 def _world_rotations(g, rest_rot):
     """W_j = R(G_j) @ R(B_j)^-1 as quaternions, (F, J, 4)."""
-    return tf.matrix_to_quat(_rotation_part(g) @ np.swapaxes(tf.quat_to_matrix(rest_rot), -1, -2))
+    return tf.quat_multiply(tf.rotation_to_quat(g[..., :3, :3]), tf.quat_conjugate(rest_rot))
 
 
 def world_rotations(motion):

@@ -26,7 +26,7 @@ from .. import fk
 from .. import transforms as tf
 from ..errors import InputError
 from ..motion import Motion
-from .freeze import _orthonormalize, _rotation_part, world_rotations
+from .freeze import basis_for_world, world_rotations
 
 SPACES = ("LOCAL", "HEADING", "WORLD")
 TIMINGS = ("hold", "loop", "fit")
@@ -126,7 +126,7 @@ def _rest_change(sk_l, sk_u, subtree, up_ids):
     b_u = sk_u.rest_global[up_ids, :3, :3]
     if np.array_equal(b_l, b_u):
         return None
-    return tf.matrix_to_quat(_orthonormalize(np.swapaxes(b_l, -1, -2) @ b_u))
+    return tf.rotation_to_quat(np.swapaxes(b_l, -1, -2) @ b_u)
 
 
 def _root_in_space(lower, upper, t, timing, rid_l, rid_u, fallback, space, up):
@@ -142,10 +142,8 @@ def _root_in_space(lower, upper, t, timing, rid_l, rid_u, fallback, space, up):
         w_up_t = tf.quat_multiply(tf.quat_multiply(h_l, tf.quat_conjugate(h_u)), w_up_t)
     g_l = fk.local2global(sk_l, lower.rotations, lower.locations, lower.scales)
     p = sk_l.parents[rid_l]
-    rotscale = fk.rotscale_from_parent(sk_l, rid_l, None if p < 0 else g_l[:, p])
-    rs = np.broadcast_to(_rotation_part(rotscale), (lower.n_frames, 3, 3))
-    basis = np.swapaxes(rs, -1, -2) @ tf.quat_to_matrix(w_up_t) @ sk_l.rest_global[rid_l, :3, :3]
-    q = tf.matrix_to_quat(_orthonormalize(basis))
+    q = basis_for_world(sk_l, rid_l, None if p < 0 else g_l[:, p], w_up_t,
+                        tf.rotation_to_quat(sk_l.rest_global[rid_l, :3, :3]))
     return np.where((np.sum(q * fallback, -1) < 0)[:, None], -q, q)
 
 
