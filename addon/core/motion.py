@@ -53,6 +53,13 @@ def _channels(skeleton, frames, rotations, locations, scales):
     return rotations, locations, scales
 
 
+def _sample_segments(pose, seg, u):
+    """Poses between pose(seg) and pose(seg + 1) at u; only one gather when every u is 0."""
+    if not np.any(u):  # every time falls on a stored pose (e.g. same-rate sampling)
+        return pose(seg)
+    return _interpolate(pose(seg), pose(seg + 1), u)
+
+
 def _interpolate(a, b, u):
     """Interpolate poses a and b (same batch shape) at u (batch shape)."""
     uu = u[..., None, None]
@@ -110,7 +117,7 @@ class Motion:
         seg, u = self.segment(t, loop)
         if self.n_frames == 1:
             return self.pose(np.zeros_like(seg))
-        return _interpolate(self.pose(seg), self.pose(seg + 1), u)
+        return _sample_segments(self.pose, seg, u)
 
     def copy(self):
         return Motion(self.skeleton, self.fps, self.rotations.copy(), self.locations.copy(),
@@ -163,7 +170,7 @@ class KeyframedMotion:
         seg, u = self.segment(t, loop)
         if self.n_keys == 1:
             return self.pose(seg)
-        return _interpolate(self.pose(seg), self.pose(seg + 1), u)
+        return _sample_segments(self.pose, seg, u)
 
     def resampled(self, fps):
         """The fixed-rate Motion through these keys, starting at the first key."""

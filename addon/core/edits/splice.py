@@ -92,31 +92,40 @@ def splice(lower, upper, root=None, weight=1.0, space="LOCAL", timing="hold", of
     up_ids = [sk_u.index(sk_l.names[j]) for j in subtree]
     t = upper_times(lower, upper, timing, offset)
     src = upper.sample(t, loop=(timing == "loop"))
-    rot_u, loc_u, scale_u = src.rotations[:, up_ids], src.locations[:, up_ids], src.scales[:, up_ids]
+    rot_u, loc_u, scale_u = (_columns(a, up_ids) for a in (src.rotations, src.locations, src.scales))
+    del src
     conj = _rest_change(sk_l, sk_u, subtree, up_ids)
     if conj is not None:
         rot_u = tf.quat_multiply(tf.quat_multiply(conj, rot_u), tf.quat_conjugate(conj))
         loc_u = np.einsum("jab,fjb->fja", tf.quat_to_matrix(conj), loc_u)
-    out = lower.copy()
     rid = sk_l.index(root)
     if space != "LOCAL":
         rot_u[:, 0] = _root_in_space(lower, upper, t, timing, rid, sk_u.index(root), rot_u[:, 0], space, up)
-    lo = lower.rotations[:, subtree]
-    out.rotations[:, subtree] = _blend_rotations(lo, rot_u, weight)
-    out.locations[:, subtree] = _lerp(lower.locations[:, subtree], loc_u, weight)
-    out.scales[:, subtree] = _lerp(lower.scales[:, subtree], scale_u, weight)
+    rot = _blend_rotations(_columns(lower.rotations, subtree), rot_u, weight)
+    loc = _lerp(_columns(lower.locations, subtree), loc_u, weight)
+    scale = _lerp(_columns(lower.scales, subtree), scale_u, weight)
+    if len(subtree) == sk_l.n_joints:  # the lower motion holds only the subtree: nothing else to keep
+        return Motion(sk_l, lower.fps, rot, loc, scale)
+    out = lower.copy()
+    out.rotations[:, subtree], out.locations[:, subtree], out.scales[:, subtree] = rot, loc, scale
     return out
 
 
+def _columns(a, ids):
+    """a[:, ids], without a copy when ids are all of a's joints in order."""
+    return a if list(ids) == list(range(a.shape[1])) else a[:, ids]
+
+
 def _lerp(a, b, w):
-    return b.copy() if w == 1.0 else (a if w == 0.0 else a + (b - a) * w)
+    """Blend the lower (a) and sampled upper (b, always a fresh array) values."""
+    return b if w == 1.0 else (a.copy() if w == 0.0 else a + (b - a) * w)
 
 
 def _blend_rotations(a, b, w):
     if w == 1.0:
         return b
     if w == 0.0:
-        return a
+        return a.copy()
     return tf.quat_slerp(a, b, np.full(a.shape[:-1], w))
 
 
