@@ -142,26 +142,23 @@ def _read_co(fcurve):
 
 
 def find_action(name):
+    """The action called ``name``; None when no name is given (use the armature's own)."""
+    if not name:
+        return None
     action = bpy.data.actions.get(name)
     if action is None:
         raise InputError(f"no action named {name!r}")
     return action
 
 
-def read_action(obj, action=None, scene=None, frame_range=None, fps=None, sample_frames=None, sample_fps=None):
+def read_action(obj, action=None, scene=None, frame_range=None, fps=None):
     """Read ``action`` (default: the armature's own) as seen by armature ``obj``.
 
     ``fps`` overrides the scene's frame rate (for actions imported from elsewhere).
-    ``sample_frames`` (with ``sample_fps``, the rate the samples represent) reads what
-    Blender plays at exactly those, possibly fractional, frames instead of the key grid.
     """
     src = open_action(obj, action, scene, fps)
-    if sample_frames is None:
-        grid = src.grid(frame_range)
-        motion_fps = src.fps / grid_step(grid)
-    else:
-        grid, motion_fps = np.asarray(sample_frames, np.float64), float(sample_fps)
-    return src.read(grid, motion_fps)
+    grid = src.grid(frame_range)
+    return src.read(grid, src.fps / grid_step(grid))
 
 
 def grid_step(grid):
@@ -621,18 +618,14 @@ def undo_on_failure(obj):
         raise
 
 
-def write_action(obj, motion, name, frames, channels=None, rotation_modes=None):
+def write_action(obj, motion, name, frames, channels=None, rotation_modes=None, euler_values=None):
     """Write ``motion`` to a new action assigned to ``obj``; returns the action.
 
     ``frames`` are the Blender frames of the motion's frames; ``channels`` maps bone
-    names to the channel kinds to key (default: all). The source action is untouched
-    (and kept with a fake user if it would otherwise be orphaned).
+    names to the channel kinds to key (default: all); ``euler_values`` optionally gives
+    the Euler angles the rotations came from (see rotation_values). The source action
+    is untouched (and kept with a fake user if it would otherwise be orphaned).
     """
-    return write_motion(obj, motion, name, frames, channels, rotation_modes)
-
-
-def write_motion(obj, motion, name, frames, channels=None, rotation_modes=None, euler_values=None):
-    """``write_action``, optionally given the Euler angles the rotations came from (see rotation_values)."""
     frames = np.asarray(frames, np.float64)
     if len(frames) != motion.n_frames:
         raise ValueError(f"{len(frames)} frames given for a motion of {motion.n_frames}")

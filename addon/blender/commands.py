@@ -90,9 +90,8 @@ def _action_info(action):
 
 def read_input_motion(args):
     """Open IN, pick the armature and action, and read it."""
-    files.open_input(args.input, args.bvh_scale)
-    ob = files.pick_armature(args.armature)
-    action = action_io.find_action(args.action) if args.action else None
+    ob = files.open_armature(args.input, args.bvh_scale, args.armature)
+    action = action_io.find_action(args.action)
     frame_range = parse_frame_range(args.frames) if getattr(args, "frames", None) else None
     return ob, action_io.read_action(ob, action, bpy.context.scene, frame_range)
 

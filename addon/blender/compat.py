@@ -54,10 +54,6 @@ def channels_for(obj, action):
     return None
 
 
-def has_any_slot(action):
-    return (not HAS_SLOTS) or len(action.slots) > 0
-
-
 def assign_action(obj, action, slot_identifier=None):
     """Assign ``action`` to ``obj``, with a slot where the version has slots."""
     ad = obj.animation_data_create()

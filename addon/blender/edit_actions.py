@@ -113,7 +113,7 @@ def resample_action(obj, action=None, fps=None, duration=None, factor=None, meth
     frames = start + np.arange(out.n_frames)
     channels = {b: props for b, props in animated.items() if props}
     name = _resampled_name(src.action.name, fps if fps != src_fps else None, duration, factor)
-    new = action_io.write_motion(obj, out, name, frames, channels, src.modes, euler)
+    new = action_io.write_action(obj, out, name, frames, channels, src.modes, euler)
     speed = clip.duration / out.duration if out.duration > 0 else 1.0
     _copy_markers(src.action, new, lambda f: edits.retime_frame(f, frame_start, src_fps, out.fps, speed))
     if set_scene:

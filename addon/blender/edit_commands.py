@@ -124,17 +124,11 @@ def _finish(args, result):
     return Result("\n".join(lines), data)
 
 
-def _open(args):
-    files.open_input(args.input, args.bvh_scale)
-    ob = files.pick_armature(args.armature)
-    return ob
-
-
 def cmd_resample(args):
     _check_output(args)
     fps = parse_fps(args.fps) if args.fps is not None else None
-    ob = _open(args)
-    action = action_io.find_action(args.action) if args.action else None
+    ob = files.open_armature(args.input, args.bvh_scale, args.armature)
+    action = action_io.find_action(args.action)
     result = edit_actions.resample_action(ob, action, fps=fps, duration=args.duration, factor=args.factor,
                                           method=args.method, lowpass=args.lowpass,
                                           set_scene=not args.keep_scene_fps)
@@ -153,8 +147,8 @@ def cmd_freeze(args):
     if args.range:
         from .commands import parse_frame_range
         frame_range = parse_frame_range(args.range)
-    ob = _open(args)
-    action = action_io.find_action(args.action) if args.action else None
+    ob = files.open_armature(args.input, args.bvh_scale, args.armature)
+    action = action_io.find_action(args.action)
     result = edit_actions.freeze_bones(ob, bones, action, value=value, frame=args.frame, rotation=rotation,
                                        space=args.space.upper(), frame_range=frame_range, blend=args.blend,
                                        offset=args.offset, children=args.children)
@@ -166,8 +160,8 @@ _UPPER_FILE = re.compile(r"^(?P<path>.+?\.(?:blend|bvh))(?::(?P<action>.+))?$", 
 
 def cmd_splice(args):
     _check_output(args)
-    ob = _open(args)
-    lower = action_io.find_action(args.lower) if args.lower else None
+    ob = files.open_armature(args.input, args.bvh_scale, args.armature)
+    lower = action_io.find_action(args.lower)
     m = _UPPER_FILE.match(args.upper)
     upper_obj = upper_fps = None
     cleanup = []
@@ -205,20 +199,14 @@ def _load_upper(path, action_name, bvh_scale):
         raise InputError(f"upper-body file not found: {path}")
     scene = bpy.context.scene
     if path.suffix.lower() == ".bvh":
-        before = set(bpy.data.objects)
-        try:
-            bpy.ops.import_anim.bvh(filepath=str(path), global_scale=bvh_scale, update_scene_fps=False,
-                                    update_scene_duration=False, use_fps_scale=False)
-        except RuntimeError as exc:
-            raise InputError(f"cannot import {path.name}: {str(exc).strip().splitlines()[-1]}") from None
-        new = [o for o in bpy.data.objects if o not in before]
-        arm = next((o for o in new if o.type == "ARMATURE"), None)
-        if arm is None or arm.animation_data is None or arm.animation_data.action is None:
+        # The lower file's scene keeps its fps: the upper clip's rate comes from its frame time.
+        arm = files.import_bvh(path, bvh_scale, update_scene=False)
+        if arm.animation_data is None or arm.animation_data.action is None:
+            _remove([arm])
             raise InputError(f"{path.name}: the BVH importer made no animated armature")
-        bpy.context.view_layer.update()
         action = arm.animation_data.action
         action.name = action_name or action.name
-        return action, arm, bvh_fps(path), new
+        return action, arm, bvh_fps(path), [arm]
     with bpy.data.libraries.load(str(path), link=False) as (src, dst):
         if action_name and action_name not in src.actions:
             raise InputError(f"{path.name} has no action named {action_name!r}")

@@ -43,12 +43,16 @@ def _check_readable_version(path):
                          f"Blender {bpy.app.version_string} cannot read")
 
 
-def import_bvh(path, scale=1.0, rotate_mode="NATIVE"):
-    """Import with Blender's BVH importer (scene fps and frame range updated); returns the armature."""
+def import_bvh(path, scale=1.0, rotate_mode="NATIVE", update_scene=True):
+    """Import with Blender's BVH importer; returns the armature.
+
+    ``update_scene`` sets the scene's fps and frame range from the file (one key per
+    BVH frame either way).
+    """
     before = set(bpy.data.objects)
     try:
         bpy.ops.import_anim.bvh(filepath=str(path), global_scale=float(scale), rotate_mode=rotate_mode,
-                                update_scene_fps=True, update_scene_duration=True)
+                                update_scene_fps=update_scene, update_scene_duration=update_scene)
     except RuntimeError as exc:
         raise InputError(f"cannot import {Path(path).name}: {_first_line(exc)}") from None
     new = [o for o in bpy.data.objects if o not in before and o.type == "ARMATURE"]
@@ -56,6 +60,12 @@ def import_bvh(path, scale=1.0, rotate_mode="NATIVE"):
         raise InputError(f"{Path(path).name}: the BVH importer made no armature")
     bpy.context.view_layer.update()
     return new[0]
+
+
+def open_armature(path, bvh_scale=1.0, name=None):
+    """Open (or import) ``path`` and pick its armature (``name``, or the only one)."""
+    open_input(path, bvh_scale)
+    return pick_armature(name)
 
 
 def armatures():

@@ -5,6 +5,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProp
 from ..core import transforms as tf
 from ..core.errors import InputError
 from ..blender import compat, edit_actions
+from ..blender.action_io import find_action
 from . import settings as S
 
 
@@ -20,10 +21,6 @@ def armature_poll(cls, context, need_action=True):
         cls.poll_message_set(f"Armature {ob.name!r} has no action to edit")
         return False
     return True
-
-
-def _action(name):
-    return edit_actions.action_io.find_action(name) if name else None
 
 
 class _MotionOperator:
@@ -69,7 +66,7 @@ class MOTION_OT_resample(_MotionOperator, bpy.types.Operator):
     def run(self, context, progress):
         t = self.target
         return edit_actions.resample_action(
-            context.object, _action(self.action), fps=self.fps if t == "FPS" else None,
+            context.object, find_action(self.action), fps=self.fps if t == "FPS" else None,
             duration=self.duration if t == "DURATION" else None, factor=self.factor if t == "FACTOR" else None,
             method=self.method, lowpass=self.lowpass, set_scene=self.set_scene, scene=context.scene,
             progress=progress)
@@ -110,7 +107,7 @@ class MOTION_OT_freeze_joints(_MotionOperator, bpy.types.Operator):
         if self.offset and self.value == "frame":
             raise InputError("an offset needs a target other than the frame itself: choose Rest, Mean or Custom")
         return edit_actions.freeze_bones(
-            ob, bones, _action(self.action), value=self.value, frame=self.frame, rotation=rotation,
+            ob, bones, find_action(self.action), value=self.value, frame=self.frame, rotation=rotation,
             space=self.space, frame_range=(self.frame_start, self.frame_end) if self.use_range else None,
             blend=self.blend, offset=self.offset, children=self.children, scene=context.scene, progress=progress)
 
@@ -144,11 +141,11 @@ class MOTION_OT_splice_upper_body(_MotionOperator, bpy.types.Operator):
         ob = context.object
         if not self.upper_action:
             raise InputError("choose the upper-body action")
-        lower = _action(self.lower_action)
+        lower = find_action(self.lower_action)
         if lower is None and not (ob.animation_data and ob.animation_data.action):
             raise InputError(f"armature {ob.name!r} has no action: choose a lower-body action")
         return edit_actions.splice_actions(
-            ob, _action(self.upper_action), None, lower, root=self.root_bone or None, weight=self.weight,
+            ob, find_action(self.upper_action), None, lower, root=self.root_bone or None, weight=self.weight,
             space=self.space, timing=self.timing, offset=self.offset, scene=context.scene, progress=progress)
 
 
