@@ -420,6 +420,41 @@ def baseline_keyframe_insert(ob, motion, frames, channels, modes):
     return {"wall_s": dt, "calls": calls, "keys": keys}
 
 
+FK_REPEAT = 5       # FK takes well under a second: more runs steady its best on a shared machine
+
+
+def bench_fk(motion, repeat):
+    """FK of the whole take into a reused output array (judged) and into a new one each call.
+
+    The difference is the cost of first touching a new output array, which depends on
+    where its memory comes from (on a VM, pages fresh from the host are slow to fault in):
+    ``first_touch`` allocates and fills arrays of the output's size, keeping each one, so
+    every run gets memory the process has not used yet.
+    """
+    sk = motion.skeleton
+    jf = motion.n_frames * sk.n_joints
+    shape = (motion.n_frames, sk.n_joints, 4, 4)
+
+    def fk_into(out=None):
+        return fk.local2global(sk, motion.rotations, motion.locations, motion.scales, out=out)
+
+    held = []
+
+    def touch_new():
+        held.append(np.empty(shape))
+        held[-1].fill(0.0)
+
+    touch_s, touch_runs, _ = best_of(touch_new, repeat)
+    held.clear()
+    new_s, new_runs, _ = best_of(fk_into, repeat, cleanup=lambda a: None)
+    buf = np.empty(shape)
+    reused_s, reused_runs, _ = best_of(lambda: fk_into(buf), max(repeat, FK_REPEAT))
+    return {"fk_core": {"wall_s": reused_s, "runs_s": reused_runs, "joint_frames": jf,
+                        "joint_frames_per_s": jf / reused_s},
+            "fk_new_output": {"wall_s": new_s, "runs_s": new_runs, "joint_frames_per_s": jf / new_s},
+            "first_touch": {"runs_s": touch_runs, "mb": np.prod(shape) * 8 / 1e6}}
+
+
 def fk_python_loop(motion):
     """FK with mathutils, frame by frame and joint by joint (what a per-frame script does)."""
     from mathutils import Matrix, Quaternion, Vector
@@ -504,9 +539,8 @@ def bench_size(label, seconds, args):
     print("   FK ...", flush=True)
     read = action_io.read_action(w.walk)
     m = read.motion
-    fk_s, fk_runs, _ = best_of(lambda: fk.local2global(m.skeleton, m.rotations, m.locations, m.scales), r)
     jf = m.n_frames * m.skeleton.n_joints
-    base["fk_core"] = {"wall_s": fk_s, "runs_s": fk_runs, "joint_frames": jf, "joint_frames_per_s": jf / fk_s}
+    base.update(bench_fk(m, r))
     if run_baselines:
         print("   FK per-frame Python loop ...", flush=True)
         loop_s = fk_python_loop(m)
@@ -574,7 +608,9 @@ def judge(results, labels):
             TARGETS["freeze_vs_bake"], "higher", "nla.bake(step=1) s / freeze s")
     add("splice_vs_bake", ratio(bake["bake_splice"], ops["splice"]["wall_s"]), TARGETS["splice_vs_bake"],
         "higher", "baked NLA splice s / splice s")
-    add("fk_rate", base["fk_core"]["joint_frames_per_s"], TARGETS["fk_rate"], "higher", "joint-frames per second")
+    add("fk_rate", base["fk_core"]["joint_frames_per_s"], TARGETS["fk_rate"], "higher",
+        "joint-frames per second, into a reused output array"
+        + (f" (into a new one: {base['fk_new_output']['joint_frames_per_s']:.3g})" if "fk_new_output" in base else ""))
     for k, row in ops.items():
         if row.get("py_peak_mb") is not None:
             phases = ", ".join(f"{p} {v:.0f}" for p, v in row.get("py_peak_by_phase_mb", {}).items())
@@ -609,6 +645,10 @@ OP_NAMES = {
 }
 
 
+def _span(runs):
+    return f"{min(runs):.3f}" if len(runs) == 1 else f"{min(runs):.3f}-{max(runs):.3f}"
+
+
 def fmt(v, spec=".2f", none="-"):
     return none if v is None else format(v, spec)
 
@@ -634,11 +674,18 @@ def table(label, res):
             f"{(fmt(bake / row['wall_s'], '6.1f') + 'x') if bake else '-':>7s} | "
             f"{fmt(floor, '11.3f'):>11s} {fmt(row['wall_s'] / floor if floor else None, '7.2f'):>7s}")
     fkc = base["fk_core"]
-    line = f"FK whole take: {fkc['wall_s']:.3f} s = {fkc['joint_frames_per_s'] / 1e6:.2f} M joint-frames/s (one core)"
+    line = (f"FK whole take: {fkc['wall_s']:.3f} s = {fkc['joint_frames_per_s'] / 1e6:.2f} M joint-frames/s "
+            "(one core, into a reused output array)")
+    if "fk_new_output" in base:
+        new, touch = base["fk_new_output"], base["first_touch"]
+        line += (f"; allocating its output each call {new['wall_s']:.3f} s (runs {_span(new['runs_s'])} s); "
+                 f"first touch of a new {touch['mb']:.0f} MB array on this machine: {_span(touch['runs_s'])} s")
     if "fk_python_loop" in base:
         loop = base["fk_python_loop"]
+        ours = base.get("fk_new_output", fkc)["wall_s"]
         line += (f"; per-frame Python (mathutils) loop {loop['wall_s']:.2f} s = "
-                 f"{loop['joint_frames_per_s'] / 1e3:.0f} k/s: {loop['wall_s'] / fkc['wall_s']:.0f}x slower")
+                 f"{loop['joint_frames_per_s'] / 1e3:.0f} k/s: {loop['wall_s'] / ours:.0f}x slower than FK "
+                 "into a new array")
     lines.append(line)
     lines.append(f"action.copy() of the walk ({base['action_copy']['keys']:,} keys): {base['action_copy']['wall_s']:.3f} s")
     for k in ("keyframe_insert_resample", "keyframe_insert_freeze", "keyframe_insert_splice"):
@@ -781,7 +828,10 @@ def main(argv=None):
                "io_floor": "foreach_get('co') (and 'interpolation' where the operation evaluates between keys) "
                            "of the curves the operation reads + new F-curves with keyframe_points.add and "
                            "foreach_set('co'/'interpolation') of the keys it writes, into a new action",
-               "wall_s": f"best of --repeat runs (time.perf_counter), the file already open"},
+               "wall_s": f"best of --repeat runs (time.perf_counter), the file already open",
+               "fk_core": f"fk.local2global of the whole walk into a reused output array (best of at least "
+                          f"{FK_REPEAT}); fk_new_output: the same allocating its output each call; first_touch: "
+                          "np.empty + fill of arrays of the output's size, each kept (memory not used before)"},
            "sizes": results, "targets": targets, "profiles": profiles, "text": "\n".join(text)}
     path = Path(args.json)
     path.parent.mkdir(parents=True, exist_ok=True)

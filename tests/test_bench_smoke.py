@@ -41,6 +41,6 @@ def test_bench_runs_at_ten_seconds(tmp_path):
     for suffix in ("", "_quat"):
         for name in FLOORS:
             assert {"wall_s", "read_s", "write_s", "keys_read", "keys_written"} <= take["baselines"][name + suffix].keys()
-    assert {"fk_core", "action_copy"} <= take["baselines"].keys()
+    assert {"fk_core", "fk_new_output", "first_touch", "action_copy"} <= take["baselines"].keys()
     assert not {"bake_resample", "bake_freeze", "bake_splice", "fk_python_loop"} & take["baselines"].keys()
     assert {"resample_vs_floor", "fk_rate", "memory_resample"} <= data["targets"].keys()

@@ -45,3 +45,22 @@ def test_fairmotion_reference_positions(bpy, mocap_dir):
     np.testing.assert_allclose(pos[0, names.index("base")], bvh_to_blender((-3, 6, 5)), atol=1e-4)
     np.testing.assert_allclose(pos[100, names.index("base")], bvh_to_blender((-3, 6, 5)), atol=1e-4)
     np.testing.assert_allclose(pos[100, names.index("child2")], bvh_to_blender((-8, 11, 5)), atol=1e-4)
+
+
+def test_unkeyed_channels_are_read_as_constants(bpy, walk):
+    """The importer keys the root's location and every rotation: the rest is stored once."""
+    from addon.blender.action_io import grid_step, open_action
+    from addon.core.motion import is_constant
+    src = open_action(walk)
+    grid = src.grid()
+    fps = src.fps / grid_step(grid)
+    full = src.read(grid, fps).motion
+    sub_ids = full.skeleton.subtree("Spine1")
+    sub = src.read(grid, fps, joints=sub_ids).motion
+    assert is_constant(full.scales) and not is_constant(full.locations)
+    assert is_constant(sub.locations) and is_constant(sub.scales)
+    assert sub.locations.shape == (len(grid), len(sub_ids), 3)
+    np.testing.assert_array_equal(sub.locations[0], full.locations[0, sub_ids])
+    np.testing.assert_array_equal(sub.rotations, full.rotations[:, sub_ids])
+    hips = full.skeleton.index("Hips")
+    assert np.ptp(full.locations[:, hips], axis=0).max() > 0.1     # the root walks

@@ -257,3 +257,37 @@ def test_splice_errors_name_the_bone():
         edits.splice(smooth_motion(sk), smooth_motion(sk), root="Tail")
     with pytest.raises(InputError, match="between 0 and 1"):
         edits.splice(smooth_motion(sk), smooth_motion(sk), weight=2)
+
+
+# --------------------------------------------------------------------------- constant channels
+
+def _with_constant_channels(m):
+    """The same motion with its unanimated channels stored as constant_channel views."""
+    from addon.core.motion import constant_channel
+    loc = np.array(m.locations)
+    loc[:, 1:] = loc[0, 1:]          # only the root moves
+    return (Motion(m.skeleton, m.fps, m.rotations, loc, np.ones_like(loc)),
+            Motion(m.skeleton, m.fps, m.rotations, loc, constant_channel(np.ones(loc.shape[1:]), len(loc))))
+
+
+@pytest.mark.parametrize("edit", ["freeze_local", "freeze_world", "splice_local", "splice_world"])
+def test_edits_on_constant_channels_equal_dense_ones(edit):
+    from addon.core.motion import constant_channel, is_constant
+    sk = humanoid()
+    dense, compact = _with_constant_channels(smooth_motion(sk, seed=5))
+    if edit.startswith("freeze"):
+        space = edit.split("_")[1].upper()
+        a = edits.freeze(dense, ["LeftArm", "Head"], value="rest", space=space)
+        b = edits.freeze(compact, ["LeftArm", "Head"], value="rest", space=space)
+        assert b.scales is compact.scales          # only rotations change: the rest is shared
+    else:
+        sk_u = other_rest(sk, 6)
+        up = smooth_motion(sk_u, n=90, seed=7)
+        up_dense = Motion(sk_u, up.fps, up.rotations, np.repeat(up.locations[:1], 90, 0), np.ones((90, sk.n_joints, 3)))
+        up_compact = Motion(sk_u, up.fps, up.rotations, constant_channel(up.locations[0], 90))
+        space = edit.split("_")[1].upper()
+        a = edits.splice(dense, up_dense, space=space, weight=0.7)
+        b = edits.splice(compact, up_compact, space=space, weight=0.7)
+        assert is_constant(b.scales)
+    for name in ("rotations", "locations", "scales"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)

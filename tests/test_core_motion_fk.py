@@ -92,6 +92,65 @@ def test_fk_batched_equals_per_frame():
         np.testing.assert_allclose(g[:, j], parent @ sk.rest_local2parent[j] @ basis[:, j], atol=1e-12)
 
 
+def _non_default_inheritance(sk):
+    modes = ["FULL", "ALIGNED", "NONE", "AVERAGE", "FIX_SHEAR", "NONE_LEGACY"]
+    return Skeleton(sk.names, sk.parents, sk.rest_local2parent,
+                    inherit_scale=[modes[j % len(modes)] for j in range(sk.n_joints)],
+                    inherit_rotation=[j % 4 != 3 for j in range(sk.n_joints)])
+
+
+@pytest.mark.parametrize("default", [True, False])
+def test_fk_kept_joints_and_out_match_the_full_chain(default):
+    sk = humanoid() if default else _non_default_inheritance(humanoid())
+    f = 1500                       # several blocks of frames (a block is 8192 joint-frames)
+    rot = RNG.normal(size=(f, sk.n_joints, 4))
+    loc = RNG.normal(size=(f, sk.n_joints, 3))
+    scale = RNG.uniform(0.5, 1.5, size=(f, sk.n_joints, 3))
+    full = fk.local2global(sk, rot, loc, scale)
+    ids = [sk.index("RightHand"), sk.index("Hips"), sk.index("Spine1")]
+    kept = fk.local2global(sk, rot, loc, scale, joints=ids)
+    assert kept.shape == (f, 3, 4, 4)
+    np.testing.assert_allclose(kept, full[:, ids], rtol=0, atol=1e-12)
+    buf = np.full((f, sk.n_joints, 4, 4), np.nan)
+    assert fk.local2global(sk, rot, loc, scale, out=buf) is buf
+    np.testing.assert_array_equal(buf, full)
+    with pytest.raises(ValueError, match=r"out must be a C-contiguous float64 array of shape \(1500, 3, 4, 4\)"):
+        fk.local2global(sk, rot, loc, scale, joints=ids, out=buf)
+    with pytest.raises(ValueError, match="joint ids must be in 0..12"):
+        fk.local2global(sk, rot, loc, scale, joints=[13])
+
+
+def test_constant_channels_cost_nothing_and_sample_like_dense_ones():
+    from addon.core.motion import constant_channel, is_constant
+    sk = humanoid()
+    n = 50
+    rot = tf.quat_normalize(RNG.normal(size=(n, sk.n_joints, 4)))
+    rest_loc = RNG.normal(size=(sk.n_joints, 3))
+    m = Motion(sk, 30.0, rot, constant_channel(rest_loc, n))      # scales default to constant ones
+    dense = Motion(sk, 30.0, rot, np.repeat(rest_loc[None], n, 0), np.ones((n, sk.n_joints, 3)))
+    assert is_constant(m.locations) and is_constant(m.scales) and not is_constant(m.rotations)
+    assert m.locations.strides[0] == 0 and not m.locations.flags.writeable
+    t = np.array([0.0, 0.013, 0.5, 1.2, 1.2, 0.7])
+    for a, b in zip((m.sample(t).rotations, m.sample(t).locations, m.sample(t).scales),
+                    (dense.sample(t).rotations, dense.sample(t).locations, dense.sample(t).scales)):
+        np.testing.assert_array_equal(a, b)
+    assert is_constant(m.sample(t).locations)
+    # Times on stored poses, in order: read-only views; in any other order: copies.
+    on_frames = m.sample(np.arange(10, 20) / 30.0)
+    assert np.shares_memory(on_frames.rotations, m.rotations) and not on_frames.rotations.flags.writeable
+    np.testing.assert_array_equal(on_frames.rotations, rot[10:20])
+    shuffled = m.sample(np.array([3, 1, 2]) / 30.0)
+    assert not np.shares_memory(shuffled.rotations, m.rotations)
+    np.testing.assert_array_equal(shuffled.rotations, rot[[3, 1, 2]])
+    c = m.copy()
+    assert c.locations.flags.writeable and not is_constant(c.locations)
+    c.locations[:, 0] += 1.0
+    np.testing.assert_array_equal(m.locations[:, 0], np.broadcast_to(rest_loc[0], (n, 3)))
+    bad = constant_channel(np.where(np.arange(sk.n_joints)[:, None] == 2, np.nan, rest_loc), n)
+    with pytest.raises(ValueError, match="locations has a non-finite value at frame 0, joint"):
+        Motion(sk, 30.0, rot, bad)
+
+
 def two_second_motion(fps=30.0):
     sk = chain_skeleton()
     n = int(round(2 * fps)) + 1

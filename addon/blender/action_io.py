@@ -19,6 +19,7 @@ import bpy
 import numpy as np
 
 from ..core import Motion, Skeleton
+from ..core.motion import constant_channel
 from ..core import transforms as tf
 from ..core.errors import InputError
 from . import compat
@@ -396,19 +397,19 @@ def _channels_on_grid(obj, skeleton, curves, grid, modes, euler=None):
 
     Channels without curves hold the pose bone's value: the (frames, joints, 3) arrays
     start as one block copy of those values and only animated channels are then
-    written, one column per curve.
+    written, one column per curve. Where no joint of ``skeleton`` has a location (or
+    scale) curve, that array is a ``constant_channel`` and takes no memory.
     """
     n, j = len(grid), skeleton.n_joints
     by_bone = {}
     for c in curves:
-        by_bone.setdefault(c.bone, []).append(c)
+        if c.bone in skeleton:
+            by_bone.setdefault(c.bone, []).append(c)
     pbs = [obj.pose.bones[name] for name in skeleton.names]
-    loc = np.empty((n, j, 3))
-    scale = np.empty((n, j, 3))
+    keyed = {c.prop for cs in by_bone.values() for c in cs}
+    loc = _pose_values(pbs, "location", n, dense="location" in keyed)
+    scale = _pose_values(pbs, "scale", n, dense="scale" in keyed)
     rot = np.empty((n, j, 4))
-    if j:
-        loc[...] = np.array([tuple(pb.location) for pb in pbs], np.float64)
-        scale[...] = np.array([tuple(pb.scale) for pb in pbs], np.float64)
     animated = {}
     samplers = []
     for jid, name in enumerate(skeleton.names):
@@ -434,6 +435,16 @@ def _channels_on_grid(obj, skeleton, curves, grid, modes, euler=None):
         if euler is not None and rprop == "rotation_euler":
             euler[jid] = r
     return rot, loc, scale, animated
+
+
+def _pose_values(pose_bones, prop, n_frames, dense):
+    """(frames, joints, 3) of each pose bone's current ``prop``: writable if ``dense``, else constant."""
+    values = np.array([tuple(getattr(pb, prop)) for pb in pose_bones], np.float64).reshape(-1, 3)
+    if not dense:
+        return constant_channel(values, n_frames)
+    out = np.empty((n_frames,) + values.shape)
+    out[...] = values
+    return out
 
 
 def _to_quat(values, mode, bone):

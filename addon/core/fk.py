@@ -83,11 +83,15 @@ def _basis_block(out, q, locations, scales, constant_part=True):
         out[..., 3, 3] = 1.0
 
 
-def local2global(skeleton, rotations, locations=None, scales=None):
+def local2global(skeleton, rotations, locations=None, scales=None, joints=None, out=None):
     """Skeleton-space transforms of every joint: (..., J, 4, 4).
 
     ``rotations`` (..., J, 4) w-first quaternions (normalised here), ``locations`` and
     ``scales`` (..., J, 3) or None (zero / one). Locations of connected joints are ignored.
+    ``joints`` (ids) keeps only those joints: (..., len(joints), 4, 4). Frames are then
+    processed in blocks, so the other joints' transforms are never all stored at once.
+    ``out``: a C-contiguous float64 array of the result's shape to write into (reusing
+    one across calls saves allocating, and first touching, a large array each time).
     """
     rotations = np.asarray(rotations, dtype=np.float64)
     n = skeleton.n_joints
@@ -97,40 +101,59 @@ def local2global(skeleton, rotations, locations=None, scales=None):
     for name, arr in (("locations", locations), ("scales", scales)):
         if arr is not None and np.shape(arr) != batch + (n, 3):
             raise ValueError(f"{name} must have shape {batch + (n, 3)}, got {np.shape(arr)}")
-    locations = None if locations is None else np.asarray(locations, dtype=np.float64)
-    scales = None if scales is None else np.asarray(scales, dtype=np.float64)
+    keep = list(range(n)) if joints is None else [int(j) for j in joints]
+    if any(not 0 <= j < n for j in keep):
+        raise ValueError(f"joint ids must be in 0..{n - 1}, got {joints}")
+    shape = batch + (len(keep), 4, 4)
+    if out is None:
+        out = np.empty(shape)
+    elif out.shape != shape or out.dtype != np.float64 or not out.flags.c_contiguous:
+        raise ValueError(f"out must be a C-contiguous float64 array of shape {shape}, "
+                         f"got {out.dtype} {out.shape}")
+    result = out.reshape((-1, len(keep), 4, 4))
+    q = rotations.reshape((-1, n, 4))
+    loc = None if locations is None else np.asarray(locations, dtype=np.float64).reshape((-1, n, 3))
+    scl = None if scales is None else np.asarray(scales, dtype=np.float64).reshape((-1, n, 3))
     if skeleton.is_default_inheritance:
-        return _fk_default(skeleton, rotations, locations, scales)
-    if locations is not None and skeleton.connected.any():
-        locations = np.where(skeleton.connected[:, None], 0.0, locations)
-    basis = basis_matrices(rotations, locations, scales)
-    return _chain_blender(skeleton, basis)
+        _fk_default(skeleton, q, loc, scl, keep, result)
+    elif joints is None:
+        result[...] = _fk_blender(skeleton, q, loc, scl)
+    else:
+        step = max(1, _BLOCK // n)
+        for a in range(0, q.shape[0], step):
+            e = a + step
+            result[a:e] = _fk_blender(skeleton, q[a:e], None if loc is None else loc[a:e],
+                                      None if scl is None else scl[a:e])[:, keep]
+    return out
+
+
+def _fk_blender(skeleton, q, loc, scl):
+    """Every Blender inheritance option: whole (frames, J, 4, 4) arrays, joint by joint."""
+    if loc is not None and skeleton.connected.any():
+        loc = np.where(skeleton.connected[:, None], 0.0, loc)
+    return _chain_blender(skeleton, basis_matrices(q, loc, scl))
 
 
 _BLOCK_ITEM = np.dtype((np.void, 16 * 8))   # one 4x4 float64 matrix as a single item
 
 
-def _fk_default(skeleton, rotations, locations, scales):
+def _fk_default(skeleton, q, loc, scl, keep, out):
     """``G_j = G_parent @ rest_local2parent_j @ basis_j``, blocks of frames, joint-major inside.
 
     Per block: the basis matrices written joint-major, (J, frames, 4, 4), so that every
     joint's matrices are contiguous; ``rest @ basis``; the parent-first chain of matmuls;
-    the block copied back to (frames, J, 4, 4) as one 128-byte item per matrix.
+    the kept joints copied to ``out`` (frames, K, 4, 4) as one 128-byte item per matrix.
     """
     n = skeleton.n_joints
-    batch = rotations.shape[:-2]
-    q = rotations.reshape((-1, n, 4))
     f = q.shape[0]
-    loc = None if locations is None else locations.reshape((-1, n, 3))
-    scl = None if scales is None else scales.reshape((-1, n, 3))
-    if scl is not None and np.all(scl == 1.0):
+    if scl is not None and np.all(scl[:1] == 1.0) and (scl.strides[0] == 0 or np.all(scl == 1.0)):
         scl = None                       # R @ diag(1) == R: skip the multiply
     connected = skeleton.connected
     drop_loc = connected.any()
     rest = skeleton.rest_local2parent[:, None]          # (J, 1, 4, 4)
     parents = skeleton.parents.tolist()
-    out = np.empty((f, n, 4, 4))
-    out_items = out.reshape(f, n, 16).view(_BLOCK_ITEM)[..., 0]   # (F, J) matrices as items
+    out_items = out.reshape(f, len(keep), 16).view(_BLOCK_ITEM)[..., 0]   # (F, K) matrices as items
+    keep_all = keep == list(range(n))
     step = max(1, _BLOCK // n)
     buf = np.zeros((n, min(step, max(f, 1)), 4, 4))    # joint-major basis of one block
     buf[..., 3, 3] = 1.0
@@ -153,8 +176,8 @@ def _fk_default(skeleton, rotations, locations, scales):
                 g[j] = local[j]
             else:
                 np.matmul(g[p], local[j], out=g[j])
-        out_items[a:e] = g.reshape(n, c, 16).view(_BLOCK_ITEM)[..., 0].T
-    return out.reshape(batch + (n, 4, 4))
+        items = g.reshape(n, c, 16).view(_BLOCK_ITEM)[..., 0]
+        out_items[a:e] = (items if keep_all else items[keep]).T
 
 
 def _chain_blender(skeleton, basis):

@@ -9,6 +9,13 @@ stores poses at arbitrary increasing times. Both are sampled by time with
 rotations and lerp locations and scales.
 
 Times are seconds; ``Motion`` frame k is at ``start_time + k / fps``.
+
+A channel that does not move (a bone's unkeyed location or scale, most of a mocap
+skeleton's) may be stored as one pose repeated: a read-only ``constant_channel``
+view that costs no memory however long the motion. Everything that reads channels
+accepts it; sampling keeps it constant. Sampled poses may also be read-only views
+of the stored arrays (when every time falls on a stored pose, in order): copy an
+array before writing into it.
 """
 from __future__ import annotations
 
@@ -21,6 +28,34 @@ from . import transforms as tf
 # t * fps within this relative distance of an integer is that integer, so every
 # k / fps maps back to frame k exactly despite rounding (e.g. fps = 30000/1001).
 _SNAP = 1e-9
+
+
+def constant_channel(values, n_frames):
+    """(n_frames, ...) read-only view of ``values`` (one pose's channel) on every frame."""
+    values = np.asarray(values, dtype=np.float64)
+    return np.broadcast_to(values, (int(n_frames),) + values.shape)
+
+
+def is_constant(a):
+    """True for a channel array that holds one pose on every frame (``constant_channel``)."""
+    return a.ndim > 0 and (a.shape[0] <= 1 or a.strides[0] == 0)
+
+
+def _take(a, index):
+    """``a[index]`` for frame indices, as a view where no copy is needed.
+
+    A constant channel stays constant; an increasing run of consecutive frames is a
+    read-only slice; any other index gathers (a copy).
+    """
+    index = np.asarray(index)
+    if is_constant(a):
+        return np.broadcast_to(a[0], index.shape + a.shape[1:])
+    if index.ndim == 1 and index.size > 1 and index[-1] - index[0] == index.size - 1 \
+            and np.all(np.diff(index) == 1):
+        view = a[index[0]:index[-1] + 1]
+        view.flags.writeable = False
+        return view
+    return a[index]
 
 
 @dataclass(eq=False)
@@ -41,31 +76,33 @@ def _channels(skeleton, frames, rotations, locations, scales):
         raise ValueError(f"expected {frames} poses, got {f}")
     if f < 1:
         raise ValueError("a motion needs at least one pose")
-    locations = np.zeros((f, n, 3)) if locations is None else np.asarray(locations, dtype=np.float64)
-    scales = np.ones((f, n, 3)) if scales is None else np.asarray(scales, dtype=np.float64)
+    locations = constant_channel(np.zeros((n, 3)), f) if locations is None else np.asarray(locations, np.float64)
+    scales = constant_channel(np.ones((n, 3)), f) if scales is None else np.asarray(scales, np.float64)
     for name, arr in (("locations", locations), ("scales", scales)):
         if arr.shape != (f, n, 3):
             raise ValueError(f"{name} must have shape ({f}, {n}, 3), got {arr.shape}")
     for name, arr in (("rotations", rotations), ("locations", locations), ("scales", scales)):
-        if not np.isfinite(arr).all():
-            bad = np.argwhere(~np.isfinite(arr))[0]
+        stored = arr[:1] if is_constant(arr) else arr
+        if not np.isfinite(stored).all():
+            bad = np.argwhere(~np.isfinite(stored))[0]
             raise ValueError(f"{name} has a non-finite value at frame {bad[0]}, joint {skeleton.names[bad[1]]!r}")
     return rotations, locations, scales
 
 
-def _sample_segments(pose, seg, u):
+def _sample_segments(motion, seg, u):
     """Poses between pose(seg) and pose(seg + 1) at u; only one gather when every u is 0."""
     if not np.any(u):  # every time falls on a stored pose (e.g. same-rate sampling)
-        return pose(seg)
-    return _interpolate(pose(seg), pose(seg + 1), u)
-
-
-def _interpolate(a, b, u):
-    """Interpolate poses a and b (same batch shape) at u (batch shape)."""
+        return motion.pose(seg)
+    a, b = motion.pose(seg), motion.pose(seg + 1)
     uu = u[..., None, None]
     return Pose(tf.quat_slerp(a.rotations, b.rotations, u[..., None]),
-                a.locations + (b.locations - a.locations) * uu,
-                a.scales + (b.scales - a.scales) * uu)
+                _lerp(motion.locations, a.locations, b.locations, uu),
+                _lerp(motion.scales, a.scales, b.scales, uu))
+
+
+def _lerp(stored, a, b, u):
+    """a + (b - a) u for samples a, b of the channel ``stored`` (a itself if it never moves)."""
+    return a if is_constant(stored) else a + (b - a) * u
 
 
 class Motion:
@@ -101,7 +138,7 @@ class Motion:
         return self.start_time + np.arange(self.n_frames) / self.fps
 
     def pose(self, frame):
-        return Pose(self.rotations[frame], self.locations[frame], self.scales[frame])
+        return Pose(_take(self.rotations, frame), _take(self.locations, frame), _take(self.scales, frame))
 
     def segment(self, t, loop=False):
         """Segment index floor((t - start) / dt) and normalised time u in [0, 1] for times t.
@@ -117,9 +154,14 @@ class Motion:
         seg, u = self.segment(t, loop)
         if self.n_frames == 1:
             return self.pose(np.zeros_like(seg))
-        return _sample_segments(self.pose, seg, u)
+        return _sample_segments(self, seg, u)
+
+    def with_rotations(self, rotations):
+        """A Motion with new ``rotations`` and this one's locations and scales (shared, not copied)."""
+        return Motion(self.skeleton, self.fps, rotations, self.locations, self.scales, self.start_time)
 
     def copy(self):
+        """A deep copy: every channel a new writable array (constant ones too)."""
         return Motion(self.skeleton, self.fps, self.rotations.copy(), self.locations.copy(),
                       self.scales.copy(), self.start_time)
 
@@ -146,7 +188,7 @@ class KeyframedMotion:
         return float(self.times[-1] - self.times[0])
 
     def pose(self, key):
-        return Pose(self.rotations[key], self.locations[key], self.scales[key])
+        return Pose(_take(self.rotations, key), _take(self.locations, key), _take(self.scales, key))
 
     def segment(self, t, loop=False):
         t = np.asarray(t, dtype=np.float64)
@@ -170,7 +212,7 @@ class KeyframedMotion:
         seg, u = self.segment(t, loop)
         if self.n_keys == 1:
             return self.pose(seg)
-        return _sample_segments(self.pose, seg, u)
+        return _sample_segments(self, seg, u)
 
     def resampled(self, fps):
         """The fixed-rate Motion through these keys, starting at the first key."""

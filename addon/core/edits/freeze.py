@@ -57,15 +57,15 @@ def freeze(motion, joints, value="frame", frame=0, rotation=None, space="LOCAL",
         raise InputError("an offset needs a target other than the reference frame itself "
                          "(rest, mean or a custom rotation)")
     weight = blend_weights(n, a, b, int(blend_in), int(blend_out))
-    out = motion.copy()
-    rest_rot = tf.rotation_to_quat(sk.rest_global[:, :3, :3])
+    rotations = np.array(motion.rotations)          # only rotations change: the rest is shared
     if space == "LOCAL":
         for j in ids:
             target = _target(motion.rotations[:, j], value, int(frame), (a, b), rotation)
-            out.rotations[:, j] = _apply(motion.rotations[:, j], target, weight, offset, int(frame))
-        return out
-    _freeze_world(motion, out, ids, value, int(frame), (a, b), rotation, weight, offset, rest_rot)
-    return out
+            rotations[:, j] = _apply(motion.rotations[:, j], target, weight, offset, int(frame))
+    else:
+        rest_rot = tf.rotation_to_quat(sk.rest_global[:, :3, :3])
+        _freeze_world(motion, rotations, ids, value, int(frame), (a, b), rotation, weight, offset, rest_rot)
+    return motion.with_rotations(rotations)
 
 
 def blend_weights(n, a, b, blend_in, blend_out):
@@ -121,29 +121,35 @@ def _apply(q, target, weight, offset, frame):
     return np.where(weight[:, None] == 0, q, out)
 
 
-def _freeze_world(motion, out, ids, value, frame, frame_range, custom, weight, offset, rest_rot):
-    """Solve local rotations so frozen joints hold their skeleton-space orientation."""
+def _freeze_world(motion, rotations, ids, value, frame, frame_range, custom, weight, offset, rest_rot):
+    """Solve local rotations (written into ``rotations``) so frozen joints hold their skeleton-space orientation."""
     sk = motion.skeleton
-    g_src = fk.local2global(sk, motion.rotations, motion.locations, motion.scales)
-    frozen = set(ids)
-    # Skeleton-space rotations of the frozen joints only (column k is joint ids[k]).
-    world = dict(zip(ids, np.moveaxis(_world_rotations(g_src[:, ids], rest_rot[ids]), 1, 0)))
+    parents = {j: int(sk.parents[j]) for j in ids}
+    # FK keeps only the frozen joints and their parents: (F, K, 4, 4), not every joint's.
+    kept = sorted(set(ids) | {p for p in parents.values() if p >= 0})
+    column = {j: k for k, j in enumerate(kept)}
+
+    def poses(rot):
+        return fk.local2global(sk, rot, motion.locations, motion.scales, joints=kept)
+
+    g = poses(motion.rotations)
+    world = {j: _world_rotations(g[:, column[j]], rest_rot[j]) for j in ids}
     targets = {j: _target(world[j], value, frame, frame_range, custom) for j in ids}
+    frozen = set(ids)
     # Parent-first: a frozen joint's new world orientation depends on its (possibly edited) parent.
-    g = g_src
     for j in ids:
-        p = sk.parents[j]
+        p = parents[j]
         if offset:
             off = tf.quat_multiply(targets[j], tf.quat_inverse(world[j][frame]))
             want_world = tf.quat_multiply(np.broadcast_to(off, world[j].shape), world[j])
         else:
             want_world = np.broadcast_to(targets[j], world[j].shape)
-        solved = basis_for_world(sk, j, None if p < 0 else g[:, p], want_world, rest_rot[j])
+        solved = basis_for_world(sk, j, None if p < 0 else g[:, column[p]], want_world, rest_rot[j])
         original = motion.rotations[:, j]
         solved = np.where((np.sum(solved * original, -1) < 0)[:, None], -solved, solved)
-        out.rotations[:, j] = np.where(weight[:, None] == 0, original, tf.quat_slerp(original, solved, weight))
+        rotations[:, j] = np.where(weight[:, None] == 0, original, tf.quat_slerp(original, solved, weight))
         if any(k in frozen and k != j for k in sk.subtree(j)):
-            g = fk.local2global(sk, out.rotations, out.locations, out.scales)
+            g = poses(rotations)
 
 
 def basis_for_world(sk, j, parent_pose, want_world, rest_rot_j):
@@ -159,12 +165,13 @@ def basis_for_world(sk, j, parent_pose, want_world, rest_rot_j):
 
 
 def _world_rotations(g, rest_rot):
-    """W_j = R(G_j) @ R(B_j)^-1 as quaternions, (F, J, 4)."""
+    """W_j = R(G_j) @ R(B_j)^-1 as quaternions: (..., 4, 4) poses and (..., 4) rests to (..., 4)."""
     return tf.quat_multiply(tf.rotation_to_quat(g[..., :3, :3]), tf.quat_conjugate(rest_rot))
 
 
-def world_rotations(motion):
-    """Skeleton-space rotations from rest, W_j = R(G_j) R(B_j)^-1, for every frame and joint."""
+def world_rotations(motion, joints=None):
+    """Skeleton-space rotations from rest, W_j = R(G_j) R(B_j)^-1: (F, J, 4), or (F, K, 4) for ``joints``."""
     sk = motion.skeleton
-    g = fk.local2global(sk, motion.rotations, motion.locations, motion.scales)
-    return _world_rotations(g, tf.matrix_to_quat(sk.rest_global[:, :3, :3]))
+    ids = list(range(sk.n_joints)) if joints is None else list(joints)
+    g = fk.local2global(sk, motion.rotations, motion.locations, motion.scales, joints=ids)
+    return _world_rotations(g, tf.matrix_to_quat(sk.rest_global[ids, :3, :3]))

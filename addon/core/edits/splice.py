@@ -25,7 +25,7 @@ import numpy as np
 from .. import fk
 from .. import transforms as tf
 from ..errors import InputError
-from ..motion import Motion
+from ..motion import Motion, constant_channel, is_constant
 from .freeze import basis_for_world, world_rotations
 
 SPACES = ("LOCAL", "HEADING", "WORLD")
@@ -91,34 +91,60 @@ def splice(lower, upper, root=None, weight=1.0, space="LOCAL", timing="hold", of
                          + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""))
     up_ids = [sk_u.index(sk_l.names[j]) for j in subtree]
     t = upper_times(lower, upper, timing, offset)
-    src = upper.sample(t, loop=(timing == "loop"))
+    src = upper.sample(t, loop=(timing == "loop"))   # may be read-only views of upper's arrays
     rot_u, loc_u, scale_u = (_columns(a, up_ids) for a in (src.rotations, src.locations, src.scales))
     del src
     conj = _rest_change(sk_l, sk_u, subtree, up_ids)
     if conj is not None:
         rot_u = tf.quat_multiply(tf.quat_multiply(conj, rot_u), tf.quat_conjugate(conj))
-        loc_u = np.einsum("jab,fjb->fja", tf.quat_to_matrix(conj), loc_u)
+        loc_u = _per_joint_matrix(tf.quat_to_matrix(conj), loc_u)
     rid = sk_l.index(root)
     if space != "LOCAL":
+        rot_u = np.array(rot_u)
         rot_u[:, 0] = _root_in_space(lower, upper, t, timing, rid, sk_u.index(root), rot_u[:, 0], space, up)
     rot = _blend_rotations(_columns(lower.rotations, subtree), rot_u, weight)
     loc = _lerp(_columns(lower.locations, subtree), loc_u, weight)
     scale = _lerp(_columns(lower.scales, subtree), scale_u, weight)
     if len(subtree) == sk_l.n_joints:  # the lower motion holds only the subtree: nothing else to keep
         return Motion(sk_l, lower.fps, rot, loc, scale)
-    out = lower.copy()
-    out.rotations[:, subtree], out.locations[:, subtree], out.scales[:, subtree] = rot, loc, scale
-    return out
+    return Motion(sk_l, lower.fps, *(_with_columns(a, subtree, v) for a, v in
+                                     ((lower.rotations, rot), (lower.locations, loc), (lower.scales, scale))))
 
 
 def _columns(a, ids):
-    """a[:, ids], without a copy when ids are all of a's joints in order."""
-    return a if list(ids) == list(range(a.shape[1])) else a[:, ids]
+    """a[:, ids] (joints on axis 1), without a copy when ids are all of a's joints in order."""
+    if list(ids) == list(range(a.shape[1])):
+        return a
+    return constant_channel(a[0, ids], len(a)) if is_constant(a) else a[:, ids]
+
+
+def _with_columns(a, ids, values):
+    """A new array: ``a`` with joints ``ids`` (axis 1) replaced by ``values``."""
+    if is_constant(a) and is_constant(values):
+        row = np.array(a[0])
+        row[ids] = values[0]
+        return constant_channel(row, len(a))
+    out = np.array(a)
+    out[:, ids] = values
+    return out
+
+
+def _per_joint_matrix(m, v):
+    """(J, 3, 3) matrices applied to (F, J, 3) vectors, joint by joint."""
+    if is_constant(v):
+        return constant_channel(np.einsum("jab,jb->ja", m, v[0]), len(v))
+    return np.einsum("jab,fjb->fja", m, v)
 
 
 def _lerp(a, b, w):
-    """Blend the lower (a) and sampled upper (b, always a fresh array) values."""
-    return b if w == 1.0 else (a.copy() if w == 0.0 else a + (b - a) * w)
+    """Blend the lower (a) and sampled upper (b) values; may return a or b themselves."""
+    if w == 1.0:
+        return b
+    if w == 0.0:
+        return a
+    if is_constant(a) and is_constant(b):
+        return constant_channel(a[0] + (b[0] - a[0]) * w, len(a))
+    return a + (b - a) * w
 
 
 def _blend_rotations(a, b, w):
@@ -141,18 +167,17 @@ def _rest_change(sk_l, sk_u, subtree, up_ids):
 def _root_in_space(lower, upper, t, timing, rid_l, rid_u, fallback, space, up):
     """Basis rotation of the splice root that gives it the WORLD/HEADING orientation."""
     sk_l = lower.skeleton
-    w_up = world_rotations(upper)  # (F_u, J_u, 4)
-    w_up_t = _sample_quats(upper, w_up[:, rid_u], t, timing == "loop")
+    root_u = upper.skeleton.roots[0]
+    w_up = world_rotations(upper, [rid_u, root_u])  # (F_u, 2, 4)
+    w_up_t = _sample_quats(upper, w_up[:, 0], t, timing == "loop")
     if space == "HEADING":
-        root_u = upper.skeleton.roots[0]
-        root_l = sk_l.roots[0]
-        h_u = heading_quat(_sample_quats(upper, w_up[:, root_u], t, timing == "loop"), up)
-        h_l = heading_quat(world_rotations(lower)[:, root_l], up)
+        h_u = heading_quat(_sample_quats(upper, w_up[:, 1], t, timing == "loop"), up)
+        h_l = heading_quat(world_rotations(lower, [sk_l.roots[0]])[:, 0], up)
         w_up_t = tf.quat_multiply(tf.quat_multiply(h_l, tf.quat_conjugate(h_u)), w_up_t)
-    g_l = fk.local2global(sk_l, lower.rotations, lower.locations, lower.scales)
     p = sk_l.parents[rid_l]
-    q = basis_for_world(sk_l, rid_l, None if p < 0 else g_l[:, p], w_up_t,
-                        tf.rotation_to_quat(sk_l.rest_global[rid_l, :3, :3]))
+    parent_pose = None if p < 0 else fk.local2global(sk_l, lower.rotations, lower.locations, lower.scales,
+                                                     joints=[p])[:, 0]
+    q = basis_for_world(sk_l, rid_l, parent_pose, w_up_t, tf.rotation_to_quat(sk_l.rest_global[rid_l, :3, :3]))
     return np.where((np.sum(q * fallback, -1) < 0)[:, None], -q, q)
 
 
