@@ -520,6 +520,8 @@ def bench_size(label, seconds, args):
     rot_props = {"rotation_euler", "rotation_quaternion"}
     for suffix, ob in (("", w.walk), ("_quat", w.walk_quat)):
         all_curves = curves_of(ob)
+        # The imported take plays at 120.00048 fps (the BVH frame time), so 30 fps samples fall
+        # between keys: the resample must read each curve's interpolation, and so does its floor.
         base["io_floor_resample" + suffix] = io_floor(ob, all_curves, all_curves, n_out, True, r)
         frozen_rot = curves_of(ob, set(FREEZE_BONES), rot_props)
         base["io_floor_freeze_local" + suffix] = io_floor(ob, curves_of(ob, set(FREEZE_BONES)), frozen_rot,

@@ -155,3 +155,29 @@ def test_splice_missing_bone_is_an_error(bpy, walk, mocap_dir):
     other = import_bvh(mocap_dir / "131_01.bvh", scale=CMU_METRES)
     with pytest.raises(InputError, match="is missing from the upper motion's armature"):
         splice_actions(walk, other.animation_data.action, other)
+
+
+@pytest.mark.parametrize("target", [12, 30])
+def test_resample_writes_what_every_curve_plays(bpy, target):
+    """Bezier keys in every rotation mode, resampled on their own keys (24 to 12 fps: no
+    interpolation is read) and between them (24 to 30 fps): each new key is the source
+    curve's own evaluation at that time (fcurve.evaluate, Blender's independent oracle)."""
+    from addon.blender import compat
+    from addon.blender.edit_actions import resample_action
+    from tests.builders import ROTATION_MODES, animate_randomly, random_tree
+    rng = np.random.default_rng(8)
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = 24, 1.0
+    ob = random_tree(bpy, len(ROTATION_MODES), rng)
+    modes = {f"b{i}": m for i, m in enumerate(ROTATION_MODES)}
+    source = animate_randomly(bpy, ob, rng, frames=np.arange(1, 50), modes=modes, interpolation="BEZIER")
+    src_curves = {(fc.data_path, fc.array_index): fc for fc in compat.channels_for(ob, source).fcurves}
+    result = resample_action(ob, fps=target)
+    n_out = round(48 / 24 * target) + 1
+    src_frames = 1 + np.minimum(np.arange(n_out) / target * 24, 48.0)
+    out = curves_by_path(ob, result.action)
+    assert out.keys() == src_curves.keys()
+    for key, keys in out.items():
+        played = np.array([src_curves[key].evaluate(f) for f in src_frames], np.float32)
+        np.testing.assert_array_equal(keys[:, 0], 1 + np.arange(n_out))
+        np.testing.assert_allclose(keys[:, 1], played, rtol=0, atol=2e-6, err_msg=str(key))

@@ -101,16 +101,33 @@ class _Source:
     def grid(self, frame_range=None):
         return _sample_grid(self.curves, frame_range, self.action)
 
-    def sample(self, grid, motion_fps, joints=None, euler=None):
+    def sample(self, grid, motion_fps, joints=None):
         """(Motion, animated) at Blender frames ``grid``; ``joints`` limits it to those ids.
 
         A subset keeps every joint's armature-space rest (a joint whose parent is left
         out becomes a root at its rest), so FK is exact when each joint's ancestors are in.
-        ``euler`` (a dict) receives the sampled Euler values of Euler-mode joints by id.
         """
         skeleton = self.skeleton if joints is None else _sub_skeleton(self.skeleton, joints)
-        rot, loc, scale, animated = _channels_on_grid(self.obj, skeleton, self.curves, grid, self.modes, euler)
+        rot, loc, scale, animated = _channels_on_grid(self.obj, skeleton, self.curves, grid, self.modes)
         return Motion(skeleton, motion_fps, rot, loc, scale), animated
+
+    def evaluate(self, frames):
+        """{bone: {data property: (N, k) values}}: every animated channel as played at ``frames``.
+
+        The values are the channels' own (Euler angles, quaternion or axis-angle
+        components as stored): no rotation is converted. Components without a curve
+        hold the pose bone's value, as in playback.
+        """
+        by_bone = _curves_by_bone(self.curves, self.skeleton)
+        samplers, out = [], {}
+        for name in self.skeleton.names:
+            if name not in by_bone:
+                continue
+            arrays = {"location": None, rotation_prop(self.modes[name]): None, "scale": None}
+            done = _sample_bone(self.obj.pose.bones[name], by_bone[name], frames, samplers, arrays)
+            if done:
+                out[name] = {p: a for p, a in arrays.items() if p in done}
+        return out
 
     def release(self):
         """Drop the keys read (the source cannot sample any more)."""
@@ -310,12 +327,25 @@ def read_interpolation(fcurve):
     return out
 
 
-class _LinearSampler:
-    """``np.interp(grid, frames, values)``, bit for bit, for every curve keyed on ``frames``.
+_ON_KEY_TOL = 1e-8  # frames: a sample this close to a key is on it (k / fps times carry rounding errors)
 
-    The segment search and the offsets into segments are shared, so each curve only
-    gathers the two keys around each sample (np.interp would convert all its keys to
-    float64 and search again).
+
+def _snap_to_keys(x, xp):
+    """``x`` with every sample within _ON_KEY_TOL of a key of ``xp`` (sorted) moved onto it."""
+    hi = np.clip(np.searchsorted(xp, x), 0, len(xp) - 1)
+    for k in (np.maximum(hi - 1, 0), hi):
+        x = np.where(np.abs(xp[k] - x) <= _ON_KEY_TOL, xp[k], x)
+    return x
+
+
+class _LinearSampler:
+    """``np.interp(grid, frames, values)`` for every curve keyed on ``frames``.
+
+    Bit for bit np.interp's numbers, except that a sample within _ON_KEY_TOL of a key
+    takes the key's value. The segment search and the offsets into segments are
+    shared, so each curve only gathers the keys around each sample (np.interp would
+    convert all its keys to float64 and search again). When every sample is on a
+    key, the values are the keys' whatever the interpolation (``all_on_keys``).
     """
 
     def __init__(self, frames32, grid, shared=False):
@@ -328,6 +358,7 @@ class _LinearSampler:
         if not self.usable:
             return
         self.size = len(x)
+        x = _snap_to_keys(x, xp)
         self.nan = np.isnan(x)
         j = np.searchsorted(xp, x, side="right") - 1        # xp[j] <= x < xp[j+1]
         self.left = (x < xp[0]) & ~self.nan
@@ -340,19 +371,31 @@ class _LinearSampler:
         self.j = j[inside]
         self.dx = x[inside] - xp[self.j]
         self.span = xp[self.j + 1] - xp[self.j]
+        self.all_on_keys = bool(self.on_key.all())     # e.g. 24 to 12 fps: every other key
+        self.all_inside = bool(inside.all())            # e.g. 120.00048 fps mocap to 30 fps
+
+    def on_keys(self, values32):
+        """The values at the samples when every sample is on a key, whatever the interpolation
+        (a curve passes through its keys)."""
+        return values32[self.key].astype(np.float64)
 
     def matches(self, frames32):
         return len(frames32) == len(self.frames32) and np.array_equal(frames32, self.frames32)
 
     def __call__(self, values32):
+        if self.all_on_keys:
+            return self.on_keys(values32)
+        y0 = values32[self.j].astype(np.float64)
+        y1 = values32[self.j + 1].astype(np.float64)
+        between = (y1 - y0) / self.span * self.dx + y0
+        if self.all_inside:
+            return between
         out = np.empty(self.size)
         out[self.nan] = np.nan
         out[self.left] = values32[0]
         out[self.right] = values32[-1]
         out[self.on_key] = values32[self.key]
-        y0 = values32[self.j].astype(np.float64)
-        y1 = values32[self.j + 1].astype(np.float64)
-        out[self.inside] = (y1 - y0) / self.span * self.dx + y0
+        out[self.inside] = between
         return out
 
 
@@ -361,10 +404,12 @@ def _curve_on_grid(c, grid, samplers=None):
     if len(fc.modifiers) == 0 and len(co):
         if len(co) == len(grid) and np.abs(co[:, 0] - grid).max() < 1e-6:
             return co[:, 1].astype(np.float64)
+        sampler = _sampler_for(samplers, c, grid)
+        if sampler is not None and sampler.all_on_keys:
+            return sampler.on_keys(co[:, 1])        # no interpolation to read
         interp = read_interpolation(fc)
         if fc.extrapolation == "CONSTANT":
             if np.all(interp[:-1] == LINEAR):
-                sampler = _sampler_for(samplers, c, grid)
                 if sampler is not None:
                     return sampler(co[:, 1])
                 return np.interp(grid, co[:, 0].astype(np.float64), co[:, 1].astype(np.float64))
@@ -392,7 +437,7 @@ def _sampler_for(samplers, curve, grid):
     return s if s.usable else None
 
 
-def _channels_on_grid(obj, skeleton, curves, grid, modes, euler=None):
+def _channels_on_grid(obj, skeleton, curves, grid, modes):
     """(frames, joints, k) rotation, location and scale arrays sampled on ``grid``.
 
     Channels without curves hold the pose bone's value: the (frames, joints, 3) arrays
@@ -401,10 +446,7 @@ def _channels_on_grid(obj, skeleton, curves, grid, modes, euler=None):
     scale) curve, that array is a ``constant_channel`` and takes no memory.
     """
     n, j = len(grid), skeleton.n_joints
-    by_bone = {}
-    for c in curves:
-        if c.bone in skeleton:
-            by_bone.setdefault(c.bone, []).append(c)
+    by_bone = _curves_by_bone(curves, skeleton)
     pbs = [obj.pose.bones[name] for name in skeleton.names]
     keyed = {c.prop for cs in by_bone.values() for c in cs}
     loc = _pose_values(pbs, "location", n, dense="location" in keyed)
@@ -416,25 +458,42 @@ def _channels_on_grid(obj, skeleton, curves, grid, modes, euler=None):
         pb = pbs[jid]
         mode = modes[name]
         rprop = rotation_prop(mode)
-        values = {"location": loc[:, jid], "scale": scale[:, jid], rprop: None}
-        done = set()
-        for c in by_bone.get(name, []):
-            if c.prop not in values:
-                continue                 # another mode's rotation curves: warned about on opening
-            if c.index < CHANNEL_SIZES[c.prop]:
-                if c.prop == rprop and values[rprop] is None:
-                    values[rprop] = np.empty((n, CHANNEL_SIZES[rprop]))
-                    values[rprop][...] = np.array(getattr(pb, rprop), np.float64)
-                values[c.prop][:, c.index] = _curve_on_grid(c, grid, samplers)
-                done.add("rotation" if c.prop == rprop else c.prop)
-        animated[name] = done
+        values = {"location": loc[:, jid], rprop: None, "scale": scale[:, jid]}
+        done = _sample_bone(pb, by_bone.get(name, []), grid, samplers, values)
+        animated[name] = {"rotation" if p == rprop else p for p in done}
         r = values[rprop]
         if r is None:                    # not animated: the bone's own rotation, every frame
             r = np.broadcast_to(np.array(getattr(pb, rprop), np.float64), (n, CHANNEL_SIZES[rprop]))
         rot[:, jid] = _to_quat(r, mode, name)
-        if euler is not None and rprop == "rotation_euler":
-            euler[jid] = r
     return rot, loc, scale, animated
+
+
+def _curves_by_bone(curves, skeleton):
+    by_bone = {}
+    for c in curves:
+        if c.bone in skeleton:
+            by_bone.setdefault(c.bone, []).append(c)
+    return by_bone
+
+
+def _sample_bone(pose_bone, curves, grid, samplers, arrays):
+    """Sample one bone's ``curves`` on ``grid`` into ``arrays`` {data property: (N, k) array or None}.
+
+    A property whose array is None gets a new one, holding the pose bone's value in
+    the components without a curve (as in playback). Curves of properties not in
+    ``arrays`` (another rotation mode's: warned about on opening) are skipped.
+    Returns the properties sampled.
+    """
+    done = set()
+    for c in curves:
+        if c.prop not in arrays or c.index >= CHANNEL_SIZES[c.prop]:
+            continue
+        if arrays[c.prop] is None:
+            arrays[c.prop] = np.empty((len(grid), CHANNEL_SIZES[c.prop]))
+            arrays[c.prop][...] = np.array(getattr(pose_bone, c.prop), np.float64)
+        arrays[c.prop][:, c.index] = _curve_on_grid(c, grid, samplers)
+        done.add(c.prop)
+    return done
 
 
 def _pose_values(pose_bones, prop, n_frames, dense):
@@ -524,23 +583,15 @@ def joint_channel_arrays(motion, jid, mode, props, rotation=None):
 _BATCH = 1 << 17    # joint-frames converted at once (bounds the temporaries of long takes)
 
 
-def rotation_values(motion, modes, euler_values=None):
+def rotation_values(motion, modes):
     """{joint id: (N, k) key values} of the rotation channels, for the joints in ``modes``.
 
     ``modes`` maps joint ids to rotation modes. Euler joints of one mode are converted
     together (``channel_values`` joint by joint gives the same numbers, slower).
-    ``euler_values`` {joint id: (N, 3)}: Euler angles the rotations were made from
-    (a resample's samples), used as they are where that is provably what the
-    conversion gives (see ``_euler_as_written``).
     """
     by_mode = {}
     out = {}
     for j, mode in modes.items():
-        if euler_values is not None and j in euler_values and mode not in ROTATION_PROPS:
-            e = _euler_as_written(euler_values[j], motion.rotations[:1, j], mode)
-            if e is not None:
-                out[j] = e
-                continue
         by_mode.setdefault(mode, []).append(j)
     n = max(1, motion.n_frames)
     for mode, joints in by_mode.items():
@@ -555,33 +606,6 @@ def rotation_values(motion, modes, euler_values=None):
             for k, j in enumerate(part):
                 out[j] = e[:, k]
     return out
-
-
-def _euler_as_written(e, q0, mode):
-    """``channel_values(euler_to_quat(e), mode)`` without the round trip, or None.
-
-    The conversion starts at Blender's plain decomposition of frame 0 and follows the
-    branch of that solution, unwrapped, unless a frame could switch branch. When ``e``
-    starts on that solution (modulo whole turns), stays on one branch (the middle
-    angle's cosine keeps its sign, away from gimbal lock) and never steps by pi or
-    more, the conversion gives ``e`` plus those whole turns (to rounding, far below
-    float32 key precision); otherwise None and the caller converts.
-    """
-    (_i, mid, _k), _parity = tf._order(mode)
-    if not len(e) or not np.isfinite(e).all():
-        return None
-    first = tf.quat_to_euler_compatible_many(q0[:, None], mode)[0, 0]
-    turns = np.round((first - e[0]) / (2.0 * np.pi))
-    shifted = e + 2.0 * np.pi * turns
-    if np.abs(shifted[0] - first).max() > 1e-9:
-        return None
-    c = np.cos(e[:, mid])
-    if not (np.all(c > 1e-4) or np.all(c < -1e-4)):   # Blender goes irregular below 16 FLT_EPSILON
-        return None
-    d = np.abs(np.diff(shifted, axis=0))
-    if len(d) and (d[:, 0] + d[:, 1] + d[:, 2]).max() >= np.pi - 1e-6:
-        return None
-    return shifted
 
 
 def write_joint_channels(container, pose_bone, arrays, frames, writer=None):
@@ -629,40 +653,44 @@ def undo_on_failure(obj):
         raise
 
 
-def write_action(obj, motion, name, frames, channels=None, rotation_modes=None, euler_values=None):
+def write_action(obj, motion, name, frames, channels=None, rotation_modes=None):
     """Write ``motion`` to a new action assigned to ``obj``; returns the action.
 
     ``frames`` are the Blender frames of the motion's frames; ``channels`` maps bone
-    names to the channel kinds to key (default: all); ``euler_values`` optionally gives
-    the Euler angles the rotations came from (see rotation_values). The source action
-    is untouched (and kept with a fake user if it would otherwise be orphaned).
+    names to the channel kinds to key (default: all). The source action is untouched
+    (and kept with a fake user if it would otherwise be orphaned).
     """
     frames = np.asarray(frames, np.float64)
     if len(frames) != motion.n_frames:
         raise ValueError(f"{len(frames)} frames given for a motion of {motion.n_frames}")
     channels = channels or default_channels(obj, motion.skeleton)
-    with undo_on_failure(obj):
-        return _write_new(obj, motion, name, frames, channels, rotation_modes, euler_values)
-
-
-def _write_new(obj, motion, name, frames, channels, rotation_modes, euler_values):
-    protect_current_action(obj)
-    action, container = compat.new_action_for(obj, name)
-    writer = KeyWriter(frames)
     modes = {}
     for jid, bone in enumerate(motion.skeleton.names):
         if "rotation" in (channels.get(bone) or ()):
             modes[jid] = (rotation_modes or {}).get(bone, obj.pose.bones[bone].rotation_mode)
-    rotations = rotation_values(motion, modes, euler_values)
+    rotations = rotation_values(motion, modes)
+    values = {}
     for jid, bone in enumerate(motion.skeleton.names):
         props = channels.get(bone)
-        if not props:
-            continue
-        pb = obj.pose.bones[bone]
-        mode = (rotation_modes or {}).get(bone, pb.rotation_mode)
-        arrays = joint_channel_arrays(motion, jid, mode, props, rotations.get(jid))
-        write_joint_channels(container, pb, arrays, frames, writer)
-    return action
+        if props:
+            mode = (rotation_modes or {}).get(bone, obj.pose.bones[bone].rotation_mode)
+            values[bone] = joint_channel_arrays(motion, jid, mode, props, rotations.get(jid))
+    return write_channels(obj, name, frames, values)
+
+
+def write_channels(obj, name, frames, values):
+    """A new action assigned to ``obj`` with LINEAR keys at ``frames``; returns it.
+
+    ``values`` {bone: {data property: (N, k) key values}}. The object's current action is
+    kept (with a fake user if it would otherwise be orphaned); on failure nothing is left.
+    """
+    with undo_on_failure(obj):
+        protect_current_action(obj)
+        action, container = compat.new_action_for(obj, name)
+        writer = KeyWriter(frames)
+        for bone, arrays in values.items():
+            write_joint_channels(container, obj.pose.bones[bone], arrays, frames, writer)
+        return action
 
 
 def copy_action_for(obj, source, name):

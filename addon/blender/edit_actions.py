@@ -74,10 +74,10 @@ def resample_action(obj, action=None, fps=None, duration=None, factor=None, meth
                     lowpass=False, set_scene=True, scene=None, progress=_noop, timings=None):
     """Resample to ``fps`` (default: the scene's), a ``duration`` (s) or a speed ``factor``.
 
-    With the default method the output poses are what Blender plays at the output
+    With the default method the output keys are what Blender plays at the output
     times: every F-curve is evaluated there (so 120 to 29.97 fps or 240 fps reads
-    between keys exactly as playback does). 'cubic' and ``lowpass`` resample the
-    source's own frames in the core instead. ``timings`` (a dict) receives the seconds
+    between keys exactly as playback does) and its values are written as they are.
+    'cubic' and ``lowpass`` resample the source's own frames in the core instead. ``timings`` (a dict) receives the seconds
     spent reading, in the core and writing.
     """
     phases = _Phases(timings)
@@ -91,39 +91,44 @@ def resample_action(obj, action=None, fps=None, duration=None, factor=None, meth
     phases.mark("read")
     progress(0.3)
     fps = src_fps if fps is None else edits.standard_rate(fps)
+    name = _resampled_name(src.action.name, fps if fps != src_fps else None, duration, factor)
+    start = float(np.round(frame_start))
     if method == "slerp" and not lowpass:
-        # Only the output times are evaluated: the source's own frames never become a Motion.
+        # What Blender plays at the output times, channel by channel, in each channel's own
+        # values: the source's frames never become a Motion and no rotation is converted.
         fps_out, speed, n = edits.output_plan(clip, fps, duration, factor)
         t = np.minimum(np.arange(n) / fps_out * speed, clip.duration)
         t[-1] = clip.duration
-        played = frame_start + t * (clip.fps * frame_step)
-        euler = {}
-        out, animated = src.sample(played, fps_out, euler=euler)
+        values = src.evaluate(frame_start + t * (clip.fps * frame_step))
+        src.release()
+        phases.mark("core")
+        progress(0.6)
+        frames = start + np.arange(n)
+        new = action_io.write_channels(obj, name, frames, values)
+        out_duration = (n - 1) / fps_out
     else:
-        euler = None
         motion, animated = src.sample(grid, clip.fps)
+        src.release()
         phases.mark("read")
         out = edits.resample(motion, fps=fps, duration=duration, factor=factor, method=method,
                              lowpass=lowpass)
         del motion
-    src.release()
-    phases.mark("core")
-    progress(0.6)
-    start = float(np.round(frame_start))
-    frames = start + np.arange(out.n_frames)
-    channels = {b: props for b, props in animated.items() if props}
-    name = _resampled_name(src.action.name, fps if fps != src_fps else None, duration, factor)
-    new = action_io.write_action(obj, out, name, frames, channels, src.modes, euler)
-    speed = clip.duration / out.duration if out.duration > 0 else 1.0
-    _copy_markers(src.action, new, lambda f: edits.retime_frame(f, frame_start, src_fps, out.fps, speed))
+        phases.mark("core")
+        progress(0.6)
+        fps_out, n, out_duration = out.fps, out.n_frames, out.duration
+        frames = start + np.arange(n)
+        channels = {b: props for b, props in animated.items() if props}
+        new = action_io.write_action(obj, out, name, frames, channels, src.modes)
+    speed = clip.duration / out_duration if out_duration > 0 else 1.0
+    _copy_markers(src.action, new, lambda f: edits.retime_frame(f, frame_start, src_fps, fps_out, speed))
     if set_scene:
-        scene.render.fps, scene.render.fps_base = scene_rate(out.fps)
+        scene.render.fps, scene.render.fps_base = scene_rate(fps_out)
         scene.frame_start, scene.frame_end = int(frames[0]), int(frames[-1])
     phases.mark("write")
     progress(1.0)
     message = (f"Resampled {src.action.name}: {clip.n_frames} frames at {clip.fps:.4g} fps to "
-               f"{out.n_frames} frames at {out.fps:.4g} fps ({new.name})")
-    data = _common(obj, new, [src.action], frames, out.fps)
+               f"{n} frames at {fps_out:.4g} fps ({new.name})")
+    data = _common(obj, new, [src.action], frames, fps_out)
     data["source_fps"] = clip.fps
     return EditResult(new, message, data, list(src.warnings))
 
