@@ -5,7 +5,7 @@ in the chroot of scripts/blender-chroot.sh, next to the PyPI bpy modules.
   its ``blender --command motion`` CLI;
 * ``scripts/motion_cli.py`` in the real binary gives the same F-curves as
   ``python -m addon.cli`` on bpy 5.0.1;
-* the GUI under Xvfb: Sidebar > Motion > Resample clicked with xdotool;
+* the GUI under Xvfb: Sidebar > Motion > Resample clicked with xdotool, then undone and redone;
 * files across versions: 4.2 (legacy actions) -> 5.0.1 / 4.3.2, 4.3.2 / 4.5 -> 5.0.1,
   5.0.1 -> 4.5, and 5.0 files refused by 4.2 / 4.3 with one clear error line.
 
@@ -416,7 +416,9 @@ def test_python_exit_code_makes_crashes_fail(box):
 
 # Runs inside the real Blender (GUI): Sidebar > Motion visible, armature selected; from a
 # timer: screenshot, find the Resample button, click it with xdotool, wait for the new
-# action, screenshot again, save a copy, quit.  Everything is logged to status.json.
+# action, screenshot again; press Ctrl+Z (the edit is undone: the old action, rate and frame
+# range are back and the new action is gone) and Ctrl+Shift+Z (redone); save a copy, quit.
+# Everything is logged to status.json.
 GUI_SCRIPT = r'''
 import json, os, subprocess, sys, time
 import bpy
@@ -522,6 +524,18 @@ def layout_estimate(rect):
     return int(l + (r - l - 22 * s) / 2), int(t + (44 + 6 * 25) * s)
 
 
+def scene_state(ob):
+    scene = bpy.context.scene
+    return {"action": ob.animation_data.action.name, "fps": scene.render.fps / scene.render.fps_base,
+            "frames": [scene.frame_start, scene.frame_end], "actions": sorted(a.name for a in bpy.data.actions)}
+
+
+def press(keys):
+    """Keys to the window under the pointer (no window manager: focus follows the pointer)."""
+    log("keys", keys)
+    subprocess.Popen(["xdotool", "key", "--clearmodifiers", keys])
+
+
 def tick():
     try:
         return step()
@@ -547,6 +561,7 @@ def step():
             o.select_set(o == ob)
         layer.objects.active = ob
         S["action"] = ob.animation_data.action.name
+        S["before"] = scene_state(ob)
         try:
             region.active_panel_category = "Motion"  # read-only until the sidebar has been drawn once
         except (TypeError, AttributeError) as exc:
@@ -593,10 +608,27 @@ def step():
     elif phase == "after" and waited > 1.0:
         scene = bpy.context.scene
         S["scene"] = [scene.render.fps / scene.render.fps_base, scene.frame_start, scene.frame_end]
+        S["after"] = scene_state(ob)
         screenshot("after_click.png")
-        bpy.ops.wm.save_as_mainfile(filepath=P["saved"], copy=True)
-        finish(True, "saved")
-        return None
+        press("ctrl+z")
+        goto("undoing")
+    elif phase == "undoing":
+        if ob.animation_data.action.name == S["action"]:
+            S["undone"] = scene_state(ob)
+            press("ctrl+shift+z")
+            goto("redoing")
+        elif waited > 5.0:
+            finish(False, "Ctrl+Z did not undo the edit: " + json.dumps(scene_state(ob)))
+            return None
+    elif phase == "redoing":
+        if ob.animation_data.action.name == S["new_action"]:
+            S["redone"] = scene_state(ob)
+            bpy.ops.wm.save_as_mainfile(filepath=P["saved"], copy=True)
+            finish(True, "saved")
+            return None
+        if waited > 5.0:
+            finish(False, "Ctrl+Shift+Z did not redo the edit: " + json.dumps(scene_state(ob)))
+            return None
     return 0.25
 
 
@@ -652,6 +684,12 @@ def test_gui_sidebar_resample_button_click(box, ext_zip, samples, tmp_path):
     x, y = status["clicks"][-1]
     assert left <= x < right and top <= y < bottom, status
     assert status["new_action"] == "Walk_30fps"
+    # Undo in the real GUI puts everything back (the new action is gone); redo brings the edit back.
+    before, after, undone, redone = (status[k] for k in ("before", "after", "undone", "redone"))
+    assert before["action"] == "Walk" and before["fps"] == 120 and "Walk_30fps" not in before["actions"]
+    assert after["fps"] == 30 and after["frames"] == [1, 67] and "Walk_30fps" in after["actions"]
+    assert undone == before, (undone, before)
+    assert redone == after, (redone, after)
     assert elapsed < GUI_TIMEOUT
     (saved,) = dump(box, "5.0.1", box.out / "after_gui.blend")
     assert saved["saved_by"][:2] == [4, 3]
