@@ -77,8 +77,8 @@ def resample_action(obj, action=None, fps=None, duration=None, factor=None, meth
     With the default method the output keys are what Blender plays at the output
     times: every F-curve is evaluated there (so 120 to 29.97 fps or 240 fps reads
     between keys exactly as playback does) and its values are written as they are.
-    'cubic' and ``lowpass`` resample the source's own frames in the core instead. ``timings`` (a dict) receives the seconds
-    spent reading, in the core and writing.
+    'cubic' and ``lowpass`` resample the source's own frames in the core instead.
+    ``timings`` (a dict) receives the seconds spent reading, in the core and writing.
     """
     phases = _Phases(timings)
     scene = scene or bpy.context.scene
