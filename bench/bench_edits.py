@@ -61,20 +61,21 @@ TARGETS = {                     # from the issue, judged on the longest take
 
 # --------------------------------------------------------------------------- measuring
 
-def rss_kb():
+def _status_kb(field):
+    """A kB field of /proc/self/status (VmRSS: resident now, VmHWM: its peak); 0 if absent."""
     with open("/proc/self/status") as f:
         for line in f:
-            if line.startswith("VmRSS:"):
+            if line.startswith(field + ":"):
                 return int(line.split()[1])
     return 0
+
+
+def rss_kb():
+    return _status_kb("VmRSS")
 
 
 def hwm_kb():
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmHWM:"):
-                return int(line.split()[1])
-    return 0
+    return _status_kb("VmHWM")
 
 
 def reset_hwm():

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import transforms as tf
+from .motion import is_constant
 
 _FLT_EPSILON = 1.1920928955078125e-07
 
@@ -146,7 +147,7 @@ def _fk_default(skeleton, q, loc, scl, keep, out):
     """
     n = skeleton.n_joints
     f = q.shape[0]
-    if scl is not None and np.all(scl[:1] == 1.0) and (scl.strides[0] == 0 or np.all(scl == 1.0)):
+    if scl is not None and np.all(scl[:1] == 1.0) and (is_constant(scl) or np.all(scl == 1.0)):
         scl = None                       # R @ diag(1) == R: skip the multiply
     connected = skeleton.connected
     drop_loc = connected.any()
