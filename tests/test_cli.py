@@ -85,6 +85,13 @@ def test_splice_from_blend_file_action(tmp_path, mocap_dir):
     s = json.loads(motion("splice", walk, "--upper", f"{tmp_path / 'wave.blend'}:cmu-13_26", "-o",
                           tmp_path / "s.blend", "--json").stdout)
     assert s["upper_action"] == "cmu-13_26"
+    # The input file itself as the upper file: its own action is used (Blender cannot append
+    # from the open file).
+    both = tmp_path / "both.blend"
+    motion("splice", tmp_path / "wave.blend", "--upper", f"{walk}", "-o", both)
+    s = json.loads(motion("splice", both, "--upper", f"{both}:cmu-13_26", "--lower", "cmu_12_01_walk",
+                          "-o", tmp_path / "s2.blend", "--json").stdout)
+    assert (s["upper_action"], s["lower_action"]) == ("cmu-13_26", "cmu_12_01_walk")
 
 
 def test_errors_are_one_line_exit_2_and_write_nothing(tmp_path, mocap_dir):
@@ -105,14 +112,16 @@ def test_errors_are_one_line_exit_2_and_write_nothing(tmp_path, mocap_dir):
         (["splice", walk, "--upper", "Nope", "-o", out], "no action named 'Nope'"),
         (["splice", walk, "--upper", mocap_dir / "131_01.bvh", "-o", out], "is missing from the upper"),
         (["splice", walk, "--upper", walk, "--weight", "3", "-o", out], "between 0 and 1"),
+        (["splice", walk, "--upper", f"{tmp_path / 'garbage.blend'}:Wave", "-o", out], "cannot open"),
         (["positions", walk, "--out", tmp_path / "p.txt"], "--out must end in .npz or .csv"),
         (["bogus"], "invalid choice"),
     ]
+    (tmp_path / "garbage.blend").write_bytes(b"not a blend file")
     for args, message in cases:
         line = error_line(motion(*args, check=False))
         assert message in line, (args, line)
         assert not out.exists()
-    assert [p.name for p in tmp_path.iterdir()] == []
+    assert [p.name for p in tmp_path.iterdir()] == ["garbage.blend"]
 
 
 def test_in_place_needs_the_flag_and_inputs_stay_untouched(tmp_path, mocap_dir):

@@ -197,6 +197,11 @@ def _load_upper(path, action_name, bvh_scale):
     """
     if not path.is_file():
         raise InputError(f"upper-body file not found: {path}")
+    if bpy.data.filepath and path.resolve() == Path(bpy.data.filepath).resolve():
+        # The file being edited (Blender cannot append from it): its actions are already here.
+        if not action_name:
+            raise InputError(f"{path.name} is the input file: name the upper action as {path.name}:ACTION")
+        return action_io.find_action(action_name), None, None, []
     scene = bpy.context.scene
     if path.suffix.lower() == ".bvh":
         # The lower file's scene keeps its fps: the upper clip's rate comes from its frame time.
@@ -207,7 +212,7 @@ def _load_upper(path, action_name, bvh_scale):
         action = arm.animation_data.action
         action.name = action_name or action.name
         return action, arm, bvh_fps(path), [arm]
-    with bpy.data.libraries.load(str(path), link=False) as (src, dst):
+    with files.append_from(path) as (src, dst):
         if action_name and action_name not in src.actions:
             raise InputError(f"{path.name} has no action named {action_name!r}")
         dst.objects = list(src.objects)

@@ -1,6 +1,7 @@
 """Opening inputs (.blend or .bvh) and saving results safely, for the CLI and batch jobs."""
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 from pathlib import Path
@@ -32,6 +33,18 @@ def open_input(path, bvh_scale=1.0, bvh_rotate_mode="NATIVE"):
     else:
         raise InputError(f"{path.name}: expected a .blend or .bvh file")
     return armatures()
+
+
+@contextlib.contextmanager
+def append_from(path):
+    """``bpy.data.libraries.load(path, link=False)`` with the checks of ``open_input``:
+    a file this Blender cannot read, or no .blend at all, is an InputError."""
+    _check_readable_version(path)
+    try:
+        with bpy.data.libraries.load(str(path), link=False) as (src, dst):
+            yield src, dst
+    except OSError as exc:
+        raise InputError(f"cannot open {path}: {_first_line(exc)}") from None
 
 
 def _check_readable_version(path):
