@@ -362,7 +362,7 @@ def baseline_bake_splice(w):
     restore = Restore(ob)
     sk = action_io.skeleton_from_armature(ob)
     from addon.core import edits
-    root = edits.default_splice_root(sk)
+    root = edits.splice.default_splice_root(sk)
     upper_bones = {sk.names[j] for j in sk.subtree(root)}
     upper = wave.animation_data.action.copy()
     upper.name = "wave_upper_only"
@@ -514,7 +514,7 @@ def bench_size(label, seconds, args):
     print("   I/O floors ...", flush=True)
     sk = action_io.skeleton_from_armature(w.walk)
     from addon.core import edits
-    root = edits.default_splice_root(sk)
+    root = edits.splice.default_splice_root(sk)
     subtree = {sk.names[j] for j in sk.subtree(root)}
     frozen_world = set(FREEZE_BONES) | {sk.names[a] for b in FREEZE_BONES for a in sk.ancestors(sk.index(b))}
     n_out = int(round((w.n_frames - 1) / workload.FPS * 30)) + 1
@@ -570,12 +570,12 @@ def bench_size(label, seconds, args):
         base["keyframe_insert_resample"] = baseline_keyframe_insert(
             w.walk, out, 1.0 + np.arange(out.n_frames), channels, src.modes)
         full = src.read(grid, clip_fps)
-        frozen = edits.freeze(full.motion, FREEZE_BONES)
+        frozen = edits.freeze.freeze(full.motion, FREEZE_BONES)
         base["keyframe_insert_freeze"] = baseline_keyframe_insert(
             w.walk, frozen, grid, {b: {"rotation"} for b in FREEZE_BONES}, src.modes)
         usrc = action_io.open_action(w.wave)
         upper = usrc.read(usrc.grid(), usrc.fps / action_io.grid_step(usrc.grid()))
-        spliced = edits.splice(full.motion, upper.motion, root=root)
+        spliced = edits.splice.splice(full.motion, upper.motion, root=root)
         base["keyframe_insert_splice"] = baseline_keyframe_insert(
             w.walk, spliced, grid, {b: {"rotation"} for b in subtree}, src.modes)
     return {"info": info, "ops": ops, "baselines": base}, w

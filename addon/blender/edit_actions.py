@@ -65,7 +65,7 @@ class _Clip:
 
 def scene_rate(fps):
     """(fps, fps_base) for Blender: integer fps over a base, e.g. 29.97 -> (30, 1.001)."""
-    fps = edits.standard_rate(fps)
+    fps = edits.resample.standard_rate(fps)
     whole = max(1, int(round(fps)))
     return whole, whole / fps
 
@@ -90,13 +90,13 @@ def resample_action(obj, action=None, fps=None, duration=None, factor=None, meth
     src_fps = src.fps
     phases.mark("read")
     progress(0.3)
-    fps = src_fps if fps is None else edits.standard_rate(fps)
+    fps = src_fps if fps is None else edits.resample.standard_rate(fps)
     name = _resampled_name(src.action.name, fps if fps != src_fps else None, duration, factor)
     start = float(np.round(frame_start))
     if method == "slerp" and not lowpass:
         # What Blender plays at the output times, channel by channel, in each channel's own
         # values: the source's frames never become a Motion and no rotation is converted.
-        fps_out, speed, n = edits.output_plan(clip, fps, duration, factor)
+        fps_out, speed, n = edits.resample.output_plan(clip, fps, duration, factor)
         t = np.minimum(np.arange(n) / fps_out * speed, clip.duration)
         t[-1] = clip.duration
         values = src.evaluate(frame_start + t * (clip.fps * frame_step))
@@ -110,7 +110,7 @@ def resample_action(obj, action=None, fps=None, duration=None, factor=None, meth
         motion, animated = src.sample(grid, clip.fps)
         src.release()
         phases.mark("read")
-        out = edits.resample(motion, fps=fps, duration=duration, factor=factor, method=method,
+        out = edits.resample.resample(motion, fps=fps, duration=duration, factor=factor, method=method,
                              lowpass=lowpass)
         del motion
         phases.mark("core")
@@ -120,7 +120,7 @@ def resample_action(obj, action=None, fps=None, duration=None, factor=None, meth
         channels = {b: props for b, props in animated.items() if props}
         new = action_io.write_action(obj, out, name, frames, channels, src.modes)
     speed = clip.duration / out_duration if out_duration > 0 else 1.0
-    _copy_markers(src.action, new, lambda f: edits.retime_frame(f, frame_start, src_fps, fps_out, speed))
+    _copy_markers(src.action, new, lambda f: edits.resample.retime_frame(f, frame_start, src_fps, fps_out, speed))
     if set_scene:
         scene.render.fps, scene.render.fps_base = scene_rate(fps_out)
         scene.frame_start, scene.frame_end = int(frames[0]), int(frames[-1])
@@ -194,7 +194,7 @@ def freeze_bones(obj, bones, action=None, value="frame", frame=None, rotation=No
             raise InputError(f"frame range {frame_range[0]:g}..{frame_range[1]:g} is empty")
     ref = frame if frame is not None else (frame_range[0] if frame_range is not None else read.frame_start)
     blend_frames = int(round(float(blend) / read.frame_step))
-    out = edits.freeze(read.motion, bones, value=value, frame=frame_index(read, ref), rotation=rotation,
+    out = edits.freeze.freeze(read.motion, bones, value=value, frame=frame_index(read, ref), rotation=rotation,
                        space=space, frame_range=rng, blend_in=blend_frames, blend_out=blend_frames, offset=offset)
     phases.mark("core")
     progress(0.6)
@@ -304,7 +304,7 @@ def splice_actions(obj, upper_action, upper_obj=None, lower_action=None, root=No
     if root is not None and root not in obj.pose.bones:
         raise InputError(f"armature {obj.name!r} has no bone named {root!r}")
     sk_l, sk_u = lower_src.skeleton, upper_src.skeleton
-    root = root or edits.default_splice_root(sk_l)
+    root = root or edits.splice.default_splice_root(sk_l)
     lower_ids = upper_ids = None
     if isinstance(space, str) and space.upper() == "LOCAL":
         lower_ids = sk_l.subtree(root)
@@ -316,7 +316,7 @@ def splice_actions(obj, upper_action, upper_obj=None, lower_action=None, root=No
     upper_src.release()
     phases.mark("read")
     progress(0.3)
-    out = edits.splice(lower.motion, upper.motion, root=root, weight=weight, space=space, timing=timing,
+    out = edits.splice.splice(lower.motion, upper.motion, root=root, weight=weight, space=space, timing=timing,
                        offset=float(offset) / lower.frame_step)
     upper.motion = None           # not needed for writing
     phases.mark("core")

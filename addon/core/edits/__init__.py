@@ -1,4 +1,6 @@
-"""Skeleton-level edits of Motions. Each returns a new Motion; inputs are never modified."""
-from .resample import output_plan, resample, retime_frame, standard_rate  # noqa: F401
-from .freeze import freeze  # noqa: F401
-from .splice import splice, default_splice_root  # noqa: F401
+"""Skeleton-level edits of Motions, one module each: ``f(motion, ...) -> Motion``.
+
+Inputs are never modified. Each module also declares its edit's options (the one
+place the CLI, operators and panels are generated from).
+"""
+from . import freeze, resample, splice  # noqa: F401

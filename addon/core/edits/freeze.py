@@ -21,7 +21,7 @@ import numpy as np
 from .. import fk
 from .. import transforms as tf
 from ..errors import InputError
-from ..motion import Motion
+from ..orientation import basis_for_world, mean_rotation, world_rotations_of_poses
 
 VALUES = ("frame", "rest", "mean", "custom")
 SPACES = ("LOCAL", "WORLD")
@@ -101,13 +101,6 @@ def _target(q, value, frame, frame_range, custom):
     return custom
 
 
-def mean_rotation(q):
-    """Mean of clustered rotations: sign-aligned to the first, summed, normalised."""
-    q = tf.quat_normalize(q)
-    aligned = np.where((q @ q[0] < 0)[:, None], -q, q)
-    return tf.quat_normalize(aligned.sum(axis=0))
-
-
 def _apply(q, target, weight, offset, frame):
     """Blend each frame from its own rotation toward the frozen (or offset) one."""
     if offset:
@@ -133,7 +126,7 @@ def _freeze_world(motion, rotations, ids, value, frame, frame_range, custom, wei
         return fk.local2global(sk, rot, motion.locations, motion.scales, joints=kept)
 
     g = poses(motion.rotations)
-    world = {j: _world_rotations(g[:, column[j]], rest_rot[j]) for j in ids}
+    world = {j: world_rotations_of_poses(g[:, column[j]], rest_rot[j]) for j in ids}
     targets = {j: _target(world[j], value, frame, frame_range, custom) for j in ids}
     frozen = set(ids)
     # Parent-first: a frozen joint's new world orientation depends on its (possibly edited) parent.
@@ -150,28 +143,3 @@ def _freeze_world(motion, rotations, ids, value, frame, frame_range, custom, wei
         rotations[:, j] = np.where(weight[:, None] == 0, original, tf.quat_slerp(original, solved, weight))
         if any(k in frozen and k != j for k in sk.subtree(j)):
             g = poses(rotations)
-
-
-def basis_for_world(sk, j, parent_pose, want_world, rest_rot_j):
-    """Basis rotations of joint j that give it skeleton-space rotations ``want_world`` (F, 4).
-
-    Its pose rotation is R(rotscale) R(basis) and W = pose rotation R(B)^-1, hence
-    R(basis) = R(rotscale)^-1 W R(B); ``parent_pose`` (F, 4, 4) is None for a root.
-    """
-    rotscale = fk.rotscale_from_parent(sk, j, parent_pose)
-    q_rs = tf.rotation_to_quat(rotscale[..., :3, :3])
-    q = tf.quat_multiply(tf.quat_multiply(tf.quat_conjugate(q_rs), want_world), rest_rot_j)
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
-
-
-def _world_rotations(g, rest_rot):
-    """W_j = R(G_j) @ R(B_j)^-1 as quaternions: (..., 4, 4) poses and (..., 4) rests to (..., 4)."""
-    return tf.quat_multiply(tf.rotation_to_quat(g[..., :3, :3]), tf.quat_conjugate(rest_rot))
-
-
-def world_rotations(motion, joints=None):
-    """Skeleton-space rotations from rest, W_j = R(G_j) R(B_j)^-1: (F, J, 4), or (F, K, 4) for ``joints``."""
-    sk = motion.skeleton
-    ids = list(range(sk.n_joints)) if joints is None else list(joints)
-    g = fk.local2global(sk, motion.rotations, motion.locations, motion.scales, joints=ids)
-    return _world_rotations(g, tf.matrix_to_quat(sk.rest_global[ids, :3, :3]))

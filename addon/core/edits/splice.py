@@ -26,12 +26,10 @@ from .. import fk
 from .. import transforms as tf
 from ..errors import InputError
 from ..motion import Motion, constant_channel, is_constant
-from .freeze import basis_for_world, world_rotations
+from ..orientation import UP, basis_for_world, heading_quat, world_rotations
 
 SPACES = ("LOCAL", "HEADING", "WORLD")
 TIMINGS = ("hold", "loop", "fit")
-FORWARD = np.array([0.0, -1.0, 0.0])  # Blender characters face -Y
-UP = np.array([0.0, 0.0, 1.0])
 
 
 def default_splice_root(skeleton, up=UP):
@@ -186,14 +184,3 @@ def _sample_quats(motion, q, t, loop):
     if motion.n_frames == 1:
         return q[seg]
     return tf.quat_slerp(q[seg], q[seg + 1], u)
-
-
-def heading_quat(w, up=UP, forward=FORWARD):
-    """Rotation about ``up`` that takes ``forward`` to w's forward projected on the ground."""
-    up = np.asarray(up, float)
-    fwd = tf.transform_vectors(tf.make_transform(tf.quat_to_matrix(w)), forward)
-    fwd = fwd - (fwd @ up)[..., None] * up
-    ref = forward - (forward @ up) * up
-    side = np.cross(up, ref)
-    angle = np.arctan2(fwd @ side, fwd @ ref)
-    return tf.axis_angle_to_quat(np.concatenate([angle[..., None], np.broadcast_to(up, angle.shape + (3,))], -1))

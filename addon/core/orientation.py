@@ -1,0 +1,61 @@
+"""Skeleton-space orientations of joints, shared by the edits that hold or transfer them.
+
+A joint's world orientation is measured from its rest orientation, in skeleton axes:
+``W_j = R(G_j) @ R(B_j)^-1`` with G the posed and B the rest transform (both in
+skeleton space), so the rest pose has W = identity. Quaternions are w-first.
+
+Up and forward default to Blender's character convention (+Z up, facing -Y) in
+skeleton space.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import fk
+from . import transforms as tf
+
+FORWARD = np.array([0.0, -1.0, 0.0])  # Blender characters face -Y
+UP = np.array([0.0, 0.0, 1.0])
+
+
+def world_rotations_of_poses(poses: np.ndarray, rest_rot_wxyz: np.ndarray) -> np.ndarray:
+    """W_j = R(G_j) @ R(B_j)^-1 as quaternions: (..., 4, 4) poses and (..., 4) rests to (..., 4)."""
+    return tf.quat_multiply(tf.rotation_to_quat(poses[..., :3, :3]), tf.quat_conjugate(rest_rot_wxyz))
+
+
+def world_rotations(motion, joints=None) -> np.ndarray:
+    """Skeleton-space rotations from rest, W_j = R(G_j) R(B_j)^-1: (F, J, 4), or (F, K, 4) for ``joints``."""
+    sk = motion.skeleton
+    ids = list(range(sk.n_joints)) if joints is None else list(joints)
+    g = fk.local2global(sk, motion.rotations, motion.locations, motion.scales, joints=ids)
+    return world_rotations_of_poses(g, tf.matrix_to_quat(sk.rest_global[ids, :3, :3]))
+
+
+def basis_for_world(sk, j: int, parent_pose, want_world_wxyz: np.ndarray, rest_rot_wxyz: np.ndarray) -> np.ndarray:
+    """Basis rotations of joint j that give it skeleton-space rotations ``want_world_wxyz`` (F, 4).
+
+    Its pose rotation is R(rotscale) R(basis) and W = pose rotation R(B)^-1, hence
+    R(basis) = R(rotscale)^-1 W R(B); ``parent_pose`` (F, 4, 4) is None for a root.
+    """
+    rotscale = fk.rotscale_from_parent(sk, j, parent_pose)
+    q_rs = tf.rotation_to_quat(rotscale[..., :3, :3])
+    q = tf.quat_multiply(tf.quat_multiply(tf.quat_conjugate(q_rs), want_world_wxyz), rest_rot_wxyz)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def mean_rotation(q_wxyz: np.ndarray) -> np.ndarray:
+    """Mean of clustered rotations (N, 4): sign-aligned to the first, summed, normalised."""
+    q = tf.quat_normalize(q_wxyz)
+    aligned = np.where((q @ q[0] < 0)[:, None], -q, q)
+    return tf.quat_normalize(aligned.sum(axis=0))
+
+
+def heading_quat(w_wxyz: np.ndarray, up: np.ndarray = UP, forward: np.ndarray = FORWARD) -> np.ndarray:
+    """Rotation about ``up`` that takes ``forward`` to w's forward projected on the ground."""
+    up = np.asarray(up, float)
+    fwd = tf.transform_vectors(tf.make_transform(tf.quat_to_matrix(w_wxyz)), forward)
+    fwd = fwd - (fwd @ up)[..., None] * up
+    ref = forward - (forward @ up) * up
+    side = np.cross(up, ref)
+    angle = np.arctan2(fwd @ side, fwd @ ref)
+    return tf.axis_angle_to_quat(np.concatenate([angle[..., None], np.broadcast_to(up, angle.shape + (3,))], -1))
