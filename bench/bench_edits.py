@@ -3,7 +3,7 @@
 Run it through ``bench/run.sh`` (sets up the venv, one BLAS thread, a throw-away Blender
 user folder). For every take length it builds the workload (``workload.py``), then times:
 
-* our operations (``addon.blender.edit_actions``), with the file already open: the best
+* our operations (the registry's edits, ``addon.blender.edits``), with the file already open: the best
   of ``--repeat`` runs, split into read / core / write by the ``timings`` hook, then one
   more run for peak memory;
 * Blender's Bake Action (``bpy.ops.nla.bake``): step 4 for the resample, step 1 for the
@@ -43,7 +43,11 @@ import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 import workload  # noqa: E402
-from addon.blender import action_io, compat, edit_actions  # noqa: E402
+from addon.blender import compat, read, write  # noqa: E402
+from addon.blender.armature import skeleton_from_armature  # noqa: E402
+from addon.blender.channels import LINEAR, bone_name_from_path  # noqa: E402
+from addon.blender.edits import EditContext, edit_named  # noqa: E402
+from addon.core.edits import resample as core_resample  # noqa: E402
 from addon.core import fk  # noqa: E402
 
 FREEZE_BONES = ["Head", "RightHand"]
@@ -217,16 +221,23 @@ def nla_bake(ob, n_frames, step):
 
 # --------------------------------------------------------------------------- our operations
 
+def run_edit(name, ob, timings, **options):
+    """The edit as the CLI and operators run it, with its phase timings."""
+    edit = edit_named(name)
+    return edit(ob, edit.options(**options), EditContext(timings=timings))
+
+
 def op_resample(ob):
-    return lambda t: edit_actions.resample_action(ob, fps=30, set_scene=False, timings=t)
+    return lambda t: run_edit("resample", ob, t, fps=30, set_scene=False)
 
 
 def op_freeze(ob, space):
-    return lambda t: edit_actions.freeze_bones(ob, FREEZE_BONES, space=space, timings=t)
+    first = float(ob.animation_data.action.frame_range[0])
+    return lambda t: run_edit("freeze", ob, t, bones=tuple(FREEZE_BONES), frame=first, space=space)
 
 
 def op_splice(ob, upper):
-    return lambda t: edit_actions.splice_actions(ob, upper.animation_data.action, upper_obj=upper, timings=t)
+    return lambda t: run_edit("splice", ob, t, upper_action=upper.animation_data.action.name)
 
 
 def run_op(name, ob, op, repeat, memory=True):
@@ -261,7 +272,7 @@ def run_op(name, ob, op, repeat, memory=True):
 def curves_of(ob, bones=None, props=None):
     out = []
     for fc in container(ob).fcurves:
-        bone, prop = action_io.bone_name_from_path(fc.data_path)
+        bone, prop = bone_name_from_path(fc.data_path)
         if (bones is None or bone in bones) and (props is None or prop in props):
             out.append(fc)
     return out
@@ -288,7 +299,7 @@ def floor_write(ob, specs, n_keys):
     co = np.empty(2 * n_keys, np.float32)
     co[0::2] = np.arange(1, n_keys + 1)
     co[1::2] = np.linspace(0, 1, n_keys)
-    ip = np.full(n_keys, action_io.LINEAR, np.uint8)
+    ip = np.full(n_keys, LINEAR, np.uint8)
     t = time.perf_counter()
     _action, bag = compat.new_action_for(ob, "io_floor")
     for path, index, group in specs:
@@ -302,7 +313,7 @@ def floor_write(ob, specs, n_keys):
 
 
 def spec(fc):
-    bone, _prop = action_io.bone_name_from_path(fc.data_path)
+    bone, _prop = bone_name_from_path(fc.data_path)
     return fc.data_path, fc.array_index, bone
 
 
@@ -360,14 +371,14 @@ def baseline_bake_splice(w):
     """The built-in splice: NLA walk strip, upper-body-only wave strip above (REPLACE), baked."""
     ob, wave = w.walk, w.wave
     restore = Restore(ob)
-    sk = action_io.skeleton_from_armature(ob)
+    sk = skeleton_from_armature(ob)
     from addon.core import edits
     root = edits.splice.default_splice_root(sk)
     upper_bones = {sk.names[j] for j in sk.subtree(root)}
     upper = wave.animation_data.action.copy()
     upper.name = "wave_upper_only"
     bag = compat.channels_for(wave, upper) if not compat.HAS_SLOTS else _first_bag(upper)
-    for fc in [fc for fc in bag.fcurves if action_io.bone_name_from_path(fc.data_path)[0] not in upper_bones]:
+    for fc in [fc for fc in bag.fcurves if bone_name_from_path(fc.data_path)[0] not in upper_bones]:
         bag.fcurves.remove(fc)
     ad = ob.animation_data
     lower_action = ad.action
@@ -402,7 +413,7 @@ def baseline_keyframe_insert(ob, motion, frames, channels, modes):
     for j, name in enumerate(motion.skeleton.names):
         props = channels.get(name, ())
         mode = modes[name]
-        arr = action_io.joint_channel_arrays(motion, j, mode, props)
+        arr = write.joint_channel_arrays(motion, j, mode, props)
         if arr:
             values[name] = arr
     compat.new_action_for(ob, "keyframe_insert_loop")
@@ -512,12 +523,12 @@ def bench_size(label, seconds, args):
 
     # I/O floors (always measured: they are cheap).
     print("   I/O floors ...", flush=True)
-    sk = action_io.skeleton_from_armature(w.walk)
+    sk = skeleton_from_armature(w.walk)
     from addon.core import edits
     root = edits.splice.default_splice_root(sk)
     subtree = {sk.names[j] for j in sk.subtree(root)}
     frozen_world = set(FREEZE_BONES) | {sk.names[a] for b in FREEZE_BONES for a in sk.ancestors(sk.index(b))}
-    n_out = int(round((w.n_frames - 1) / workload.FPS * 30)) + 1
+    n_out = core_resample.plan(workload.FPS, w.n_frames, 30.0).n
     rot_props = {"rotation_euler", "rotation_quaternion"}
     for suffix, ob in (("", w.walk), ("_quat", w.walk_quat)):
         all_curves = curves_of(ob)
@@ -540,15 +551,15 @@ def bench_size(label, seconds, args):
 
     # FK over the whole take.
     print("   FK ...", flush=True)
-    read = action_io.read_action(w.walk)
-    m = read.motion
+    action_read = read.read_action(w.walk)
+    m = action_read.motion
     jf = m.n_frames * m.skeleton.n_joints
     base.update(bench_fk(m, r))
     if run_baselines:
         print("   FK per-frame Python loop ...", flush=True)
         loop_s = fk_python_loop(m)
         base["fk_python_loop"] = {"wall_s": loop_s, "joint_frames": jf, "joint_frames_per_s": jf / loop_s}
-    del read, m
+    del action_read, m
 
     if run_baselines:
         print("   nla.bake(step=4) ...", flush=True)
@@ -559,22 +570,20 @@ def bench_size(label, seconds, args):
         base["bake_splice"] = baseline_bake_splice(w)
     if run_baselines and seconds <= 10:
         print("   keyframe_insert loops ...", flush=True)
-        src = action_io.open_action(w.walk)
+        src = read.open_action(w.walk)
         grid = src.grid()
-        clip_fps = src.fps / action_io.grid_step(grid)
-        t_out = np.minimum(np.arange(n_out) / 30.0, (len(grid) - 1) / clip_fps)
-        t_out[-1] = (len(grid) - 1) / clip_fps
-        played = float(grid[0]) + t_out * (clip_fps * float(action_io.grid_step(grid)))
+        clip_fps = src.grid_fps(grid)
+        t_out = core_resample.plan(clip_fps, len(grid), 30.0).source_times
+        played = float(grid[0]) + t_out * (clip_fps * float(read.grid_step(grid)))
         out, animated = src.sample(played, 30.0)
         channels = {b: p for b, p in animated.items() if p}
         base["keyframe_insert_resample"] = baseline_keyframe_insert(
             w.walk, out, 1.0 + np.arange(out.n_frames), channels, src.modes)
-        full = src.read(grid, clip_fps)
+        full = src.read(grid)
         frozen = edits.freeze.freeze(full.motion, FREEZE_BONES)
         base["keyframe_insert_freeze"] = baseline_keyframe_insert(
             w.walk, frozen, grid, {b: {"rotation"} for b in FREEZE_BONES}, src.modes)
-        usrc = action_io.open_action(w.wave)
-        upper = usrc.read(usrc.grid(), usrc.fps / action_io.grid_step(usrc.grid()))
+        upper = read.open_action(w.wave).read()
         spliced = edits.splice.splice(full.motion, upper.motion, root=root)
         base["keyframe_insert_splice"] = baseline_keyframe_insert(
             w.walk, spliced, grid, {b: {"rotation"} for b in subtree}, src.modes)
@@ -824,7 +833,7 @@ def main(argv=None):
                "maxrss_delta_mb": "change of getrusage(RUSAGE_SELF).ru_maxrss over the operation, measured "
                                   "after resetting the peak (clear_refs resets it too): about rss_peak_mb",
                "py_peak_by_phase_mb": "tracemalloc peak within each phase (read, core, write)",
-               "read_s/core_s/write_s": "edit_actions timings hook: read = foreach_get of the keys, checks and "
+               "read_s/core_s/write_s": "EditContext timings: read = foreach_get of the keys, checks and "
                                         "sampling to quaternions; core = the numpy edit (for the default "
                                         "resample: evaluating the curves at the output times); write = channel "
                                         "values, action copy, F-curves and foreach_set",

@@ -62,7 +62,8 @@ import numpy as np  # noqa: E402
 from mathutils import Quaternion, Vector  # noqa: E402
 
 from addon.blender import compat  # noqa: E402
-from addon.blender.action_io import rotation_prop, write_fcurve  # noqa: E402
+from addon.blender.channels import rotation_prop  # noqa: E402
+from addon.blender.write import write_fcurve  # noqa: E402
 
 ARMATURE = "Humanoid"
 WALK_FPS, JUMP_FPS = 120, 24

@@ -4,10 +4,21 @@
 #                                   the bpy tests on bpy 4.2.23 LTS, and the bpy tests inside the
 #                                   real Blender 4.3.2 binary (scripts/test-in-blender.sh)
 #   MOTION_TOOLKIT_MATRIX=full ...  every test on 5.0.1, 4.5.15 and 4.2.23, and inside 4.3.2
+#   scripts/test.sh --fast          the fast suite only: core, adapter, UI and parser tests on bpy 5.0.1
+#                                   (no subprocesses, no slow or real-Blender tests; under a minute)
 #   scripts/test.sh -k splice       extra arguments go to pytest (main version only)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export OPENBLAS_NUM_THREADS=1
+START=$SECONDS
+trap 'echo "== scripts/test.sh: $((SECONDS - START)) s in all" >&2' EXIT
+if [ "${1:-}" = "--fast" ]; then
+    shift
+    py="$(scripts/setup.sh 5.0.1 | tail -n 1)"
+    echo "== fast suite on bpy 5.0.1" >&2
+    "$py" -m pytest -p no:cacheprovider -q -m "not slow and not bpy_module and not real_blender" "$@"
+    exit $?
+fi
 run_version() {
     local version="$1"; shift
     local py
@@ -19,8 +30,8 @@ if [ "${MOTION_TOOLKIT_MATRIX:-}" = "full" ]; then
     for v in 5.0.1 4.5.15 4.2.23; do run_version "$v" "$@"; done
 else
     run_version 5.0.1 "$@"
-    # The oldest LTS too, on everything but the real-Blender and slow runs (5.0.1 covered those).
-    run_version 4.2.23 -m "not real_blender and not slow" "$@"
+    # The oldest LTS too, on everything but the real-Blender tests and the benchmark (5.0.1 runs those).
+    run_version 4.2.23 -m "not real_blender and not bench" "$@"
 fi
 echo "== bpy tests inside the real Blender 4.3.2 binary" >&2
 scripts/test-in-blender.sh "$@"

@@ -125,3 +125,33 @@ def core_order(ob, skeleton):
     """Index array mapping skeleton joint ids to ob.pose.bones order."""
     names = [pb.name for pb in ob.pose.bones]
     return np.array([names.index(n) for n in skeleton.names])
+
+
+def world_heads_and_rotations(bpy, ob, frames):
+    """Bone heads in world space (F, J, 3) and rotations from rest W = R(pose) R(rest)^-1 (F, J, 3, 3)."""
+    pose = blender_pose_matrices(bpy, ob, frames)
+    mw = np.array(ob.matrix_world)
+    heads = pose[..., :3, 3] @ mw[:3, :3].T + mw[:3, 3]
+    rest = np.array([np.array(b.matrix_local)[:3, :3] for b in ob.data.bones])
+    w = pose[..., :3, :3] @ np.swapaxes(rest, -1, -2)
+    return heads, w
+
+
+def rotation_angle(a, b):
+    """Angles (radians) between rotation matrices."""
+    r = np.swapaxes(a, -1, -2) @ b
+    skew = np.stack([r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0], r[..., 1, 0] - r[..., 0, 1]], -1)
+    return np.arctan2(np.linalg.norm(skew, axis=-1) / 2, (np.trace(r, axis1=-2, axis2=-1) - 1) / 2)
+
+
+def curves_by_path(ob, action):
+    from addon.blender import compat
+    from addon.blender.read import read_keys
+    return {(fc.data_path, fc.array_index): read_keys(fc) for fc in compat.channels_for(ob, action).fcurves}
+
+
+def run_edit(name, ob, **options):
+    """Run edit ``name`` of the registry on ``ob`` with these options (the operators' and CLI's path)."""
+    from addon.blender.edits import edit_named
+    edit = edit_named(name)
+    return edit(ob, edit.options(**options))

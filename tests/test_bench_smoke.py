@@ -13,7 +13,7 @@ import pytest
 from tests.conftest import REPO, _bpy
 
 pytestmark = [pytest.mark.skipif(_bpy is None, reason="the benchmark needs the bpy module (run scripts/setup.sh)"),
-              pytest.mark.bpy_module, pytest.mark.slow]
+              pytest.mark.bpy_module, pytest.mark.slow, pytest.mark.bench]
 
 OPS = ("resample", "freeze_local", "freeze_world", "splice",
        "resample_quat", "freeze_local_quat", "freeze_world_quat", "splice_quat")

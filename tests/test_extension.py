@@ -239,7 +239,7 @@ def test_install_run_disable_reenable_uninstall(bpy, built_zip, no_repo_addon, c
         assert bpy.ops.motion.freeze_joints(bones=ob.pose.bones[1].name, value="frame", frame=1) == {"FINISHED"}
         if SAMPLE.is_file():
             assert bpy.ops.motion.splice_upper_body(upper_action="Wave") == {"FINISHED"}
-        assert bpy.context.scene.motion_toolkit.resample_fps == 30.0
+        assert bpy.context.scene.motion_toolkit.resample.fps == 30.0
 
         # Disable, enable again, disable: nothing is left behind, nothing is registered twice.
         addon_utils.disable(MODULE, default_set=True)

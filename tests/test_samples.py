@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.bpy_module  # subprocesses of the bpy-module Python
+pytestmark = [pytest.mark.bpy_module, pytest.mark.slow]  # subprocesses of the bpy-module Python
 
 REPO = Path(__file__).resolve().parents[1]
 SCRIPT = REPO / "scripts" / "make_samples.py"
@@ -51,7 +51,7 @@ def fcurves_of(ob, action):
 
 def summary(bpy, ob):
     """What must not drift between the script and the committed files."""
-    from addon.blender.action_io import read_action
+    from addon.blender.read import read_action
     from addon.blender.positions import world_positions
     scene = bpy.context.scene
     out = {"fps": (scene.render.fps, scene.render.fps_base, scene.frame_start, scene.frame_end),
@@ -82,7 +82,8 @@ def test_script_prints_one_line_per_file_and_leaves_nothing_else(generated):
 
 def test_walk_wave_file(bpy, generated):
     from addon.blender import compat
-    from addon.blender.action_io import LINEAR, read_action
+    from addon.blender.channels import LINEAR
+    from addon.blender.read import read_action
     ob = open_blend(bpy, generated[0] / WALK_WAVE)
     scene = bpy.context.scene
     assert (scene.render.fps, scene.render.fps_base, scene.frame_start, scene.frame_end) == (120, 1.0, 1, 265)
@@ -132,7 +133,7 @@ def test_walk_wave_file(bpy, generated):
 
 
 def test_jump_file(bpy, generated):
-    from addon.blender.action_io import read_action
+    from addon.blender.read import read_action
     ob = open_blend(bpy, generated[0] / JUMP)
     scene = bpy.context.scene
     assert (scene.render.fps, scene.render.fps_base, scene.frame_start, scene.frame_end) == (24, 1.0, 1, 30)

@@ -1,10 +1,12 @@
 """Armature objects to core Skeletons."""
 from __future__ import annotations
 
+import bpy
 import numpy as np
 
 from ..core import Skeleton
 from ..core.errors import InputError
+from . import compat
 
 
 def require_armature(obj):
@@ -31,3 +33,18 @@ def skeleton_from_armature(obj):
         local_location=[b.use_local_location for b in bones],
         connected=[b.use_connect for b in bones],
     )
+
+
+def owner_armature(action, default):
+    """The armature an action belongs to (its rest pose defines the rotations)."""
+    users = [o for o in bpy.data.objects if o.type == "ARMATURE" and o.animation_data
+             and o.animation_data.action == action]
+    if users:
+        return default if default in users else users[0]
+    if compat.HAS_SLOTS:
+        for slot in action.slots:
+            ob = bpy.data.objects.get(slot.identifier[2:])
+            if ob is not None and ob.type == "ARMATURE" and slot.identifier.startswith("OB") and ob != default \
+                    and slot.identifier != "OBSlot":
+                return ob
+    return default

@@ -8,13 +8,17 @@ are treated as legacy (its F-curves still live on ``Action.fcurves``).
            (``animation_data.action_slot``) in the action's keyframe strip.
 * 5.0:     ``Action.fcurves`` is gone; ``channelbag.fcurves.new`` takes ``group_name``.
 * 5.0:     selection moved from ``Bone.select`` to ``PoseBone.select``.
+
+Where Blender ships a helper for slotted actions (``bpy_extras.anim_utils``:
+``action_get_channelbag_for_slot`` from 4.5, ``action_ensure_channelbag_for_slot``
+from 5.0) it is used; the fallbacks here do the same for 4.4 and for 4.2/4.3.
 """
 from __future__ import annotations
 
 import bpy
+from bpy_extras import anim_utils
 
 HAS_SLOTS = bpy.app.version >= (4, 4, 0) and hasattr(bpy.types, "ActionSlot")
-HAS_LEGACY_FCURVES = "fcurves" in bpy.types.Action.bl_rna.properties
 POSE_BONE_HAS_SELECT = "select" in bpy.types.PoseBone.bl_rna.properties
 _SLOT_TYPES = ("OBJECT", "UNSPECIFIED")
 
@@ -46,12 +50,28 @@ def channels_for(obj, action):
     slot = slot_for(obj, action)
     if slot is None:
         return None
+    return _get_channelbag(action, slot)
+
+
+def _channelbag_for_slot(action, slot):
+    """The first channelbag of ``slot`` in any layer and strip (4.4's missing helper)."""
     for layer in action.layers:
         for strip in layer.strips:
             bag = strip.channelbag(slot)
             if bag is not None:
                 return bag
     return None
+
+
+def _ensure_channelbag_for_slot(action, slot):
+    """A layer, a keyframe strip and ``slot``'s channelbag in it (4.4/4.5's missing helper)."""
+    layer = action.layers[0] if len(action.layers) else action.layers.new("Layer")
+    strip = layer.strips[0] if len(layer.strips) else layer.strips.new(type="KEYFRAME")
+    return strip.channelbag(slot, ensure=True)
+
+
+_get_channelbag = getattr(anim_utils, "action_get_channelbag_for_slot", _channelbag_for_slot)
+_ensure_channelbag = getattr(anim_utils, "action_ensure_channelbag_for_slot", _ensure_channelbag_for_slot)
 
 
 def assign_action(obj, action, slot_identifier=None):
@@ -75,9 +95,7 @@ def new_action_for(obj, name):
         return action, action
     if ad.action_slot is None:
         ad.action_slot = action.slots.new(id_type="OBJECT", name=obj.name)
-    layer = action.layers[0] if len(action.layers) else action.layers.new("Layer")
-    strip = layer.strips[0] if len(layer.strips) else layer.strips.new(type="KEYFRAME")
-    return action, strip.channelbag(ad.action_slot, ensure=True)
+    return action, _ensure_channelbag(action, ad.action_slot)
 
 
 def new_fcurve(container, data_path, index, group):

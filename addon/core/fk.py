@@ -13,15 +13,20 @@ joint and frame instead of being bound by memory traffic on (frames, joints, 4, 
 """
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import numpy as np
 
 from . import transforms as tf
 from .motion import is_constant
+from .skeleton import Skeleton
+from .transforms import Matrix4, QuatWXYZ, Vector3
 
 _FLT_EPSILON = 1.1920928955078125e-07
 
 
-def basis_matrices(rotations, locations=None, scales=None):
+def basis_matrices(rotations: QuatWXYZ, locations: Vector3 | None = None,
+                   scales: Vector3 | None = None) -> Matrix4:
     """(..., 4) quaternions, (..., 3) locations and scales to (..., 4, 4) basis matrices."""
     rotations = np.asarray(rotations, dtype=np.float64)
     out = np.empty(rotations.shape[:-1] + (4, 4))
@@ -34,7 +39,9 @@ def basis_matrices(rotations, locations=None, scales=None):
     return _by_blocks(out, rotations, locations, scales)
 
 
-def _by_blocks(out, rotations, locations, scales):
+def _by_blocks(out: Matrix4, rotations: QuatWXYZ, locations: Vector3 | None,
+               scales: Vector3 | None) -> Matrix4:
+    """``_basis_block`` over blocks of the leading axis (about _BLOCK matrices each)."""
     n = out.shape[0]
     step = max(1, _BLOCK // max(1, int(np.prod(out.shape[1:-2], dtype=np.int64))))
     for a in range(0, n, step):
@@ -47,7 +54,8 @@ def _by_blocks(out, rotations, locations, scales):
 _BLOCK = 1 << 13   # joint-frames per block (about 1 MB of 4x4 matrices)
 
 
-def _basis_block(out, q, locations, scales, constant_part=True):
+def _basis_block(out: Matrix4, q: QuatWXYZ, locations: Vector3 | None, scales: Vector3 | None,
+                 constant_part: bool = True) -> None:
     """Write [R(q) @ diag(scale), location; 0 0 0 1] into ``out`` (..., 4, 4).
 
     ``constant_part=False`` leaves the bottom row (and, without locations, the
@@ -84,7 +92,9 @@ def _basis_block(out, q, locations, scales, constant_part=True):
         out[..., 3, 3] = 1.0
 
 
-def local2global(skeleton, rotations, locations=None, scales=None, joints=None, out=None):
+def local2global(skeleton: Skeleton, rotations: QuatWXYZ, locations: Vector3 | None = None,
+                 scales: Vector3 | None = None, joints: Iterable[int] | None = None,
+                 out: Matrix4 | None = None) -> Matrix4:
     """Skeleton-space transforms of every joint: (..., J, 4, 4).
 
     ``rotations`` (..., J, 4) w-first quaternions (normalised here), ``locations`` and
@@ -95,6 +105,25 @@ def local2global(skeleton, rotations, locations=None, scales=None, joints=None, 
     one across calls saves allocating, and first touching, a large array each time).
     """
     rotations = np.asarray(rotations, dtype=np.float64)
+    keep = _kept_joints(skeleton, rotations, locations, scales, joints)
+    n = skeleton.n_joints
+    out = _result_array(out, rotations.shape[:-2] + (len(keep), 4, 4))
+    result = out.reshape((-1, len(keep), 4, 4))
+    q = rotations.reshape((-1, n, 4))
+    loc = None if locations is None else np.asarray(locations, dtype=np.float64).reshape((-1, n, 3))
+    scl = None if scales is None else np.asarray(scales, dtype=np.float64).reshape((-1, n, 3))
+    if skeleton.is_default_inheritance:
+        _fk_default(skeleton, q, loc, scl, keep, result)
+    elif joints is None:
+        result[...] = _fk_blender(skeleton, q, loc, scl)
+    else:
+        _fk_blender_blocks(skeleton, q, loc, scl, keep, result)
+    return out
+
+
+def _kept_joints(skeleton: Skeleton, rotations: QuatWXYZ, locations: Vector3 | None,
+                 scales: Vector3 | None, joints: Iterable[int] | None) -> list[int]:
+    """The ids of the joints to return, after checking the channels' shapes and the ids."""
     n = skeleton.n_joints
     if rotations.shape[-2:] != (n, 4):
         raise ValueError(f"rotations must have shape (..., {n}, 4), got {rotations.shape}")
@@ -105,40 +134,46 @@ def local2global(skeleton, rotations, locations=None, scales=None, joints=None, 
     keep = list(range(n)) if joints is None else [int(j) for j in joints]
     if any(not 0 <= j < n for j in keep):
         raise ValueError(f"joint ids must be in 0..{n - 1}, got {joints}")
-    shape = batch + (len(keep), 4, 4)
+    return keep
+
+
+def _result_array(out: Matrix4 | None, shape: tuple[int, ...]) -> Matrix4:
+    """A new array of ``shape``, or ``out`` once checked to be a C-contiguous float64 one of it."""
     if out is None:
-        out = np.empty(shape)
-    elif out.shape != shape or out.dtype != np.float64 or not out.flags.c_contiguous:
+        return np.empty(shape)
+    if out.shape != shape or out.dtype != np.float64 or not out.flags.c_contiguous:
         raise ValueError(f"out must be a C-contiguous float64 array of shape {shape}, "
                          f"got {out.dtype} {out.shape}")
-    result = out.reshape((-1, len(keep), 4, 4))
-    q = rotations.reshape((-1, n, 4))
-    loc = None if locations is None else np.asarray(locations, dtype=np.float64).reshape((-1, n, 3))
-    scl = None if scales is None else np.asarray(scales, dtype=np.float64).reshape((-1, n, 3))
-    if skeleton.is_default_inheritance:
-        _fk_default(skeleton, q, loc, scl, keep, result)
-    elif joints is None:
-        result[...] = _fk_blender(skeleton, q, loc, scl)
-    else:
-        step = max(1, _BLOCK // n)
-        for a in range(0, q.shape[0], step):
-            e = a + step
-            result[a:e] = _fk_blender(skeleton, q[a:e], None if loc is None else loc[a:e],
-                                      None if scl is None else scl[a:e])[:, keep]
     return out
 
 
-def _fk_blender(skeleton, q, loc, scl):
+def _drop_connected(loc: Vector3 | None, connected: np.ndarray) -> Vector3 | None:
+    """Locations (..., J, 3) with the connected joints' set to zero (Blender ignores them)."""
+    if loc is not None and connected.any():
+        loc = np.where(connected[:, None], 0.0, loc)
+    return loc
+
+
+def _fk_blender(skeleton: Skeleton, q: QuatWXYZ, loc: Vector3 | None, scl: Vector3 | None) -> Matrix4:
     """Every Blender inheritance option: whole (frames, J, 4, 4) arrays, joint by joint."""
-    if loc is not None and skeleton.connected.any():
-        loc = np.where(skeleton.connected[:, None], 0.0, loc)
-    return _chain_blender(skeleton, basis_matrices(q, loc, scl))
+    return _chain_blender(skeleton, basis_matrices(q, _drop_connected(loc, skeleton.connected), scl))
+
+
+def _fk_blender_blocks(skeleton: Skeleton, q: QuatWXYZ, loc: Vector3 | None, scl: Vector3 | None,
+                       keep: list[int], out: Matrix4) -> None:
+    """``_fk_blender`` in blocks of frames, the ``keep`` joints of each copied to ``out`` (frames, K, 4, 4)."""
+    step = max(1, _BLOCK // skeleton.n_joints)
+    for a in range(0, q.shape[0], step):
+        e = a + step
+        out[a:e] = _fk_blender(skeleton, q[a:e], None if loc is None else loc[a:e],
+                               None if scl is None else scl[a:e])[:, keep]
 
 
 _BLOCK_ITEM = np.dtype((np.void, 16 * 8))   # one 4x4 float64 matrix as a single item
 
 
-def _fk_default(skeleton, q, loc, scl, keep, out):
+def _fk_default(skeleton: Skeleton, q: QuatWXYZ, loc: Vector3 | None, scl: Vector3 | None,
+                keep: list[int], out: Matrix4) -> None:
     """``G_j = G_parent @ rest_local2parent_j @ basis_j``, blocks of frames, joint-major inside.
 
     Per block: the basis matrices written joint-major, (J, frames, 4, 4), so that every
@@ -149,8 +184,6 @@ def _fk_default(skeleton, q, loc, scl, keep, out):
     f = q.shape[0]
     if scl is not None and np.all(scl[:1] == 1.0) and (is_constant(scl) or np.all(scl == 1.0)):
         scl = None                       # R @ diag(1) == R: skip the multiply
-    connected = skeleton.connected
-    drop_loc = connected.any()
     rest = skeleton.rest_local2parent[:, None]          # (J, 1, 4, 4)
     parents = skeleton.parents.tolist()
     out_items = out.reshape(f, len(keep), 16).view(_BLOCK_ITEM)[..., 0]   # (F, K) matrices as items
@@ -160,28 +193,39 @@ def _fk_default(skeleton, q, loc, scl, keep, out):
     buf[..., 3, 3] = 1.0
     for a in range(0, f, step):
         e = min(f, a + step)
-        c = e - a
-        b = buf[:, :c]
-        lb = None if loc is None else loc[a:e]
-        if lb is not None and drop_loc:
-            lb = np.where(connected[:, None], 0.0, lb)
-        # Quaternion components as contiguous (J, c) arrays: the element-wise maths then runs on
-        # unit-stride data (reading them straight from (c, J, 4) strides by 32 bytes).
-        qc = np.ascontiguousarray(np.moveaxis(q[a:e], -1, 0).transpose(0, 2, 1))
-        _basis_block(b, np.moveaxis(qc, 0, -1), None if lb is None else lb.transpose(1, 0, 2),
-                     None if scl is None else scl[a:e].transpose(1, 0, 2), constant_part=False)
-        local = np.matmul(rest, b)
-        g = np.empty_like(local)
-        for j, p in enumerate(parents):
-            if p < 0:
-                g[j] = local[j]
-            else:
-                np.matmul(g[p], local[j], out=g[j])
-        items = g.reshape(n, c, 16).view(_BLOCK_ITEM)[..., 0]
+        b = buf[:, :e - a]
+        _joint_major_basis(b, q[a:e], _drop_connected(None if loc is None else loc[a:e], skeleton.connected),
+                           None if scl is None else scl[a:e])
+        g = _chain_default(np.matmul(rest, b), parents)
+        items = g.reshape(n, e - a, 16).view(_BLOCK_ITEM)[..., 0]
         out_items[a:e] = (items if keep_all else items[keep]).T
 
 
-def _chain_blender(skeleton, basis):
+def _joint_major_basis(out: Matrix4, q: QuatWXYZ, loc: Vector3 | None, scl: Vector3 | None) -> None:
+    """Basis matrices of channels (frames, J, ...) written joint-major into ``out`` (J, frames, 4, 4).
+
+    ``out``'s bottom row, and its translation column when ``loc`` is None, are left as they are.
+    """
+    # Quaternion components as contiguous (J, frames) arrays: the element-wise maths then runs on
+    # unit-stride data (reading them straight from (frames, J, 4) strides by 32 bytes).
+    qc = np.ascontiguousarray(np.moveaxis(q, -1, 0).transpose(0, 2, 1))
+    _basis_block(out, np.moveaxis(qc, 0, -1), None if loc is None else loc.transpose(1, 0, 2),
+                 None if scl is None else scl.transpose(1, 0, 2), constant_part=False)
+
+
+def _chain_default(local: Matrix4, parents: list[int]) -> Matrix4:
+    """``G_j = G_parent @ local_j`` (``G_root = local_root``) for joint-major (J, frames, 4, 4)."""
+    g = np.empty_like(local)
+    for j, p in enumerate(parents):
+        if p < 0:
+            g[j] = local[j]
+        else:
+            np.matmul(g[p], local[j], out=g[j])
+    return g
+
+
+def _chain_blender(skeleton: Skeleton, basis: Matrix4) -> Matrix4:
+    """Skeleton-space poses (frames, J, 4, 4) from basis matrices, with each joint's bone options."""
     out = np.empty_like(basis)
     rest_global = skeleton.rest_global
     for j, p in enumerate(skeleton.parents):
@@ -203,7 +247,7 @@ def _chain_blender(skeleton, basis):
     return out
 
 
-def rotscale_from_parent(skeleton, j, parent_pose):
+def rotscale_from_parent(skeleton: Skeleton, j: int, parent_pose: Matrix4 | None) -> Matrix4:
     """Blender's rotscale matrix of joint j: its pose is ``rotscale @ basis`` (rotation part).
 
     ``parent_pose`` (..., 4, 4) is the parent's skeleton-space pose (ignored for roots).
@@ -216,37 +260,14 @@ def rotscale_from_parent(skeleton, j, parent_pose):
                              skeleton.inherit_scale[j], bool(skeleton.local_location[j]))[0]
 
 
-def _parent_transform(parent_pose, parent_rest, offs, use_rotation, scale_mode, local_location):
+def _parent_transform(parent_pose: Matrix4, parent_rest: Matrix4, offs: Matrix4, use_rotation: bool,
+                      scale_mode: str, local_location: bool) -> tuple[Matrix4, Matrix4, Vector3 | None]:
     """Blender's rotscale and location matrices for a child bone (and its post-scale)."""
     full = use_rotation and scale_mode == "FULL"
-    post = None
     if full:
-        rotscale = parent_pose @ offs
+        rotscale, post = parent_pose @ offs, None
     else:
-        if use_rotation:
-            t = parent_pose.copy()
-            if scale_mode in ("NONE", "AVERAGE"):
-                t = orthogonalize_stable(t, normalize=True)
-            elif scale_mode == "ALIGNED":
-                t = orthogonalize_stable(t, normalize=False)
-                post = np.linalg.norm(t[..., :3, :3], axis=-2)
-                t[..., :3, :3] /= np.where(post == 0, 1.0, post)[..., None, :]
-            elif scale_mode == "NONE_LEGACY":
-                n = np.linalg.norm(t[..., :3, :3], axis=-2)
-                t[..., :3, :3] /= np.where(n == 0, 1.0, n)[..., None, :]
-        else:
-            t = np.broadcast_to(parent_rest, parent_pose.shape).copy()
-            if scale_mode == "FULL":
-                t[..., :3, :3] *= np.linalg.norm(parent_pose[..., :3, :3], axis=-2)[..., None, :]
-            elif scale_mode == "FIX_SHEAR":
-                t[..., :3, :3] *= size_fix_shear(parent_pose)[..., None, :]
-            elif scale_mode == "ALIGNED":
-                post = size_fix_shear(parent_pose)
-        if scale_mode == "AVERAGE":
-            t[..., :3, :3] *= np.cbrt(np.abs(np.linalg.det(parent_pose[..., :3, :3])))[..., None, None]
-        rotscale = t @ offs
-        if scale_mode == "FIX_SHEAR":
-            rotscale = orthogonalize_stable(rotscale, normalize=False)
+        rotscale, post = _partial_rotscale(parent_pose, parent_rest, offs, use_rotation, scale_mode)
     if not local_location:
         loc_mat = parent_pose.copy()
         loc_mat[..., :3, 3] = tf.transform_points(parent_pose, offs[:3, 3])
@@ -257,7 +278,52 @@ def _parent_transform(parent_pose, parent_rest, offs, use_rotation, scale_mode, 
     return rotscale, loc_mat, post
 
 
-def size_fix_shear(m):
+def _partial_rotscale(parent_pose: Matrix4, parent_rest: Matrix4, offs: Matrix4, use_rotation: bool,
+                      scale_mode: str) -> tuple[Matrix4, Vector3 | None]:
+    """The rotscale matrix (and post-scale) of a child that does not inherit the full parent pose."""
+    if use_rotation:
+        t, post = _parent_rotation(parent_pose, scale_mode)
+    else:
+        t, post = _parent_rest_scaled(parent_pose, parent_rest, scale_mode)
+    if scale_mode == "AVERAGE":
+        t[..., :3, :3] *= np.cbrt(np.abs(np.linalg.det(parent_pose[..., :3, :3])))[..., None, None]
+    rotscale = t @ offs
+    if scale_mode == "FIX_SHEAR":
+        rotscale = orthogonalize_stable(rotscale, normalize=False)
+    return rotscale, post
+
+
+def _parent_rotation(parent_pose: Matrix4, scale_mode: str) -> tuple[Matrix4, Vector3 | None]:
+    """Inherit rotation: the parent pose, with its scale removed as ``scale_mode`` says (and post-scale)."""
+    t = parent_pose.copy()
+    post = None
+    if scale_mode in ("NONE", "AVERAGE"):
+        t = orthogonalize_stable(t, normalize=True)
+    elif scale_mode == "ALIGNED":
+        t = orthogonalize_stable(t, normalize=False)
+        post = np.linalg.norm(t[..., :3, :3], axis=-2)
+        t[..., :3, :3] /= np.where(post == 0, 1.0, post)[..., None, :]
+    elif scale_mode == "NONE_LEGACY":
+        n = np.linalg.norm(t[..., :3, :3], axis=-2)
+        t[..., :3, :3] /= np.where(n == 0, 1.0, n)[..., None, :]
+    return t, post
+
+
+def _parent_rest_scaled(parent_pose: Matrix4, parent_rest: Matrix4,
+                        scale_mode: str) -> tuple[Matrix4, Vector3 | None]:
+    """No rotation inherited: the parent's rest, with the pose's scale as ``scale_mode`` says (and post-scale)."""
+    t = np.broadcast_to(parent_rest, parent_pose.shape).copy()
+    post = None
+    if scale_mode == "FULL":
+        t[..., :3, :3] *= np.linalg.norm(parent_pose[..., :3, :3], axis=-2)[..., None, :]
+    elif scale_mode == "FIX_SHEAR":
+        t[..., :3, :3] *= size_fix_shear(parent_pose)[..., None, :]
+    elif scale_mode == "ALIGNED":
+        post = size_fix_shear(parent_pose)
+    return t, post
+
+
+def size_fix_shear(m: Matrix4) -> Vector3:
     """Blender's mat4_to_size_fix_shear: column lengths scaled to the true volume."""
     m3 = m[..., :3, :3]
     size = np.linalg.norm(m3, axis=-2)
@@ -267,7 +333,7 @@ def size_fix_shear(m):
     return size * fac[..., None]
 
 
-def orthogonalize_stable(m, normalize):
+def orthogonalize_stable(m: Matrix4, normalize: bool) -> Matrix4:
     """Blender's orthogonalize_m4_stable(m, axis=Y): remove shear, keep the Y axis."""
     m = np.array(m, dtype=np.float64, copy=True)
     v1, v2, v3 = m[..., :3, 1], m[..., :3, 0], m[..., :3, 2]
@@ -301,12 +367,13 @@ def orthogonalize_stable(m, normalize):
     return m
 
 
-def joint_positions(global_transforms):
+def joint_positions(global_transforms: Matrix4) -> Vector3:
     """Origins of (..., 4, 4) transforms: (..., 3)."""
     return np.asarray(global_transforms)[..., :3, 3].copy()
 
 
-def point_in_other_frame(global_transforms, point, from_joint, to_joint):
+def point_in_other_frame(global_transforms: Matrix4, point: Vector3, from_joint: int | None,
+                         to_joint: int | None) -> Vector3:
     """Coordinates in ``to_joint``'s frame of ``point`` given in ``from_joint``'s frame.
 
     ``global_transforms`` (..., J, 4, 4) from ``local2global``; either joint may be

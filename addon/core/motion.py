@@ -3,9 +3,8 @@
 A pose holds, per joint, a local rotation (w-first quaternion), a location (the
 root's translation, and any other joint's offset channel) and a scale, all in the
 joint's local space (Blender's ``matrix_basis`` channels). A ``Motion`` stores poses
-sampled at a fixed rate as dense arrays (frames x joints x ...); a ``KeyframedMotion``
-stores poses at arbitrary increasing times. Both are sampled by time with
-``sample(t)``: find the segment, the normalised time ``u`` within it, then slerp
+sampled at a fixed rate as dense arrays (frames x joints x ...) and is sampled by time
+with ``sample(t)``: find the segment, the normalised time ``u`` within it, then slerp
 rotations and lerp locations and scales.
 
 Times are seconds; ``Motion`` frame k is at ``start_time + k / fps``.
@@ -22,26 +21,29 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from . import transforms as tf
+from .skeleton import Skeleton
+from .transforms import QuatWXYZ, Vector3
 
 # t * fps within this relative distance of an integer is that integer, so every
 # k / fps maps back to frame k exactly despite rounding (e.g. fps = 30000/1001).
 _SNAP = 1e-9
 
 
-def constant_channel(values, n_frames):
+def constant_channel(values: npt.ArrayLike, n_frames: int) -> np.ndarray:
     """(n_frames, ...) read-only view of ``values`` (one pose's channel) on every frame."""
     values = np.asarray(values, dtype=np.float64)
     return np.broadcast_to(values, (int(n_frames),) + values.shape)
 
 
-def is_constant(a):
+def is_constant(a: np.ndarray) -> bool:
     """True for a channel array that holds one pose on every frame (``constant_channel``)."""
     return a.ndim > 0 and (a.shape[0] <= 1 or a.strides[0] == 0)
 
 
-def _take(a, index):
+def _take(a: np.ndarray, index: npt.ArrayLike) -> np.ndarray:
     """``a[index]`` for frame indices, as a view where no copy is needed.
 
     A constant channel stays constant; an increasing run of consecutive frames is a
@@ -61,19 +63,19 @@ def _take(a, index):
 @dataclass(eq=False)
 class Pose:
     """Arrays with a leading batch shape: rotations (..., J, 4), locations and scales (..., J, 3)."""
-    rotations: np.ndarray
-    locations: np.ndarray
-    scales: np.ndarray
+    rotations: QuatWXYZ     # (..., J, 4)
+    locations: Vector3      # (..., J, 3)
+    scales: Vector3         # (..., J, 3)
 
 
-def _channels(skeleton, frames, rotations, locations, scales):
+def _channels(skeleton: Skeleton, rotations: QuatWXYZ, locations: Vector3 | None,
+              scales: Vector3 | None) -> tuple[QuatWXYZ, Vector3, Vector3]:
+    """The channels as float64 arrays (absent ones constant: zero locations, unit scales), checked."""
     n = skeleton.n_joints
     rotations = np.asarray(rotations, dtype=np.float64)
     if rotations.ndim != 3 or rotations.shape[1:] != (n, 4):
         raise ValueError(f"rotations must have shape (frames, {n}, 4), got {rotations.shape}")
     f = rotations.shape[0]
-    if frames is not None and f != frames:
-        raise ValueError(f"expected {frames} poses, got {f}")
     if f < 1:
         raise ValueError("a motion needs at least one pose")
     locations = constant_channel(np.zeros((n, 3)), f) if locations is None else np.asarray(locations, np.float64)
@@ -89,7 +91,7 @@ def _channels(skeleton, frames, rotations, locations, scales):
     return rotations, locations, scales
 
 
-def _sample_segments(motion, seg, u):
+def _sample_segments(motion: Motion, seg: np.ndarray, u: np.ndarray) -> Pose:
     """Poses between pose(seg) and pose(seg + 1) at u; only one gather when every u is 0."""
     if not np.any(u):  # every time falls on a stored pose (e.g. same-rate sampling)
         return motion.pose(seg)
@@ -100,7 +102,7 @@ def _sample_segments(motion, seg, u):
                 _lerp(motion.scales, a.scales, b.scales, uu))
 
 
-def _lerp(stored, a, b, u):
+def _lerp(stored: np.ndarray, a: np.ndarray, b: np.ndarray, u: np.ndarray) -> np.ndarray:
     """a + (b - a) u for samples a, b of the channel ``stored`` (a itself if it never moves)."""
     return a if is_constant(stored) else a + (b - a) * u
 
@@ -108,39 +110,49 @@ def _lerp(stored, a, b, u):
 class Motion:
     """Poses at a fixed frame rate: ``fps`` poses per second, ``n_frames`` in all."""
 
-    def __init__(self, skeleton, fps, rotations, locations=None, scales=None, start_time=0.0):
+    skeleton: Skeleton
+    fps: float
+    start_time: float       # seconds, the time of frame 0
+    rotations: QuatWXYZ     # (F, J, 4)
+    locations: Vector3      # (F, J, 3)
+    scales: Vector3         # (F, J, 3)
+
+    def __init__(self, skeleton: Skeleton, fps: float, rotations: QuatWXYZ, locations: Vector3 | None = None,
+                 scales: Vector3 | None = None, start_time: float = 0.0) -> None:
         fps = float(fps)
         if not np.isfinite(fps) or fps <= 0:
             raise ValueError(f"fps must be a positive number, got {fps}")
         self.skeleton = skeleton
         self.fps = fps
         self.start_time = float(start_time)
-        self.rotations, self.locations, self.scales = _channels(skeleton, None, rotations, locations, scales)
+        self.rotations, self.locations, self.scales = _channels(skeleton, rotations, locations, scales)
 
     @property
-    def n_frames(self):
+    def n_frames(self) -> int:
         return self.rotations.shape[0]
 
-    def __len__(self):
+    def __len__(self) -> int:
         return self.n_frames
 
     @property
-    def dt(self):
+    def dt(self) -> float:
         return 1.0 / self.fps
 
     @property
-    def duration(self):
+    def duration(self) -> float:
         """(N - 1) * dt: the time from the first pose to the last."""
         return (self.n_frames - 1) / self.fps
 
     @property
-    def times(self):
+    def times(self) -> np.ndarray:
+        """(N,) the time of every frame, seconds."""
         return self.start_time + np.arange(self.n_frames) / self.fps
 
-    def pose(self, frame):
+    def pose(self, frame: npt.ArrayLike) -> Pose:
+        """The stored poses at frame indices ``frame`` (any shape), views where possible (see _take)."""
         return Pose(_take(self.rotations, frame), _take(self.locations, frame), _take(self.scales, frame))
 
-    def segment(self, t, loop=False):
+    def segment(self, t: npt.ArrayLike, loop: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Segment index floor((t - start) / dt) and normalised time u in [0, 1] for times t.
 
         Times outside the motion clamp to its ends (or wrap when ``loop``). The last
@@ -149,80 +161,24 @@ class Motion:
         f = (np.asarray(t, dtype=np.float64) - self.start_time) * self.fps
         return _segment_from_frame(f, self.n_frames, loop)
 
-    def sample(self, t, loop=False):
+    def sample(self, t: npt.ArrayLike, loop: bool = False) -> Pose:
         """Poses at times t (any shape): Pose with arrays of shape t.shape + (J, ...)."""
         seg, u = self.segment(t, loop)
         if self.n_frames == 1:
             return self.pose(np.zeros_like(seg))
         return _sample_segments(self, seg, u)
 
-    def with_rotations(self, rotations):
+    def with_rotations(self, rotations: QuatWXYZ) -> Motion:
         """A Motion with new ``rotations`` and this one's locations and scales (shared, not copied)."""
         return Motion(self.skeleton, self.fps, rotations, self.locations, self.scales, self.start_time)
 
-    def copy(self):
+    def copy(self) -> Motion:
         """A deep copy: every channel a new writable array (constant ones too)."""
         return Motion(self.skeleton, self.fps, self.rotations.copy(), self.locations.copy(),
                       self.scales.copy(), self.start_time)
 
 
-class KeyframedMotion:
-    """Poses at increasing, not necessarily uniform, times ``times`` (seconds)."""
-
-    def __init__(self, skeleton, times, rotations, locations=None, scales=None):
-        times = np.asarray(times, dtype=np.float64).reshape(-1)
-        if times.size < 1 or not np.isfinite(times).all():
-            raise ValueError("key times must be finite and at least one")
-        if np.any(np.diff(times) <= 0):
-            raise ValueError("key times must be strictly increasing")
-        self.skeleton = skeleton
-        self.times = times
-        self.rotations, self.locations, self.scales = _channels(skeleton, times.size, rotations, locations, scales)
-
-    @property
-    def n_keys(self):
-        return self.times.size
-
-    @property
-    def duration(self):
-        return float(self.times[-1] - self.times[0])
-
-    def pose(self, key):
-        return Pose(_take(self.rotations, key), _take(self.locations, key), _take(self.scales, key))
-
-    def segment(self, t, loop=False):
-        t = np.asarray(t, dtype=np.float64)
-        t0, t1 = self.times[0], self.times[-1]
-        if loop and t1 > t0:
-            t = t0 + np.mod(t - t0, t1 - t0)
-        t = np.clip(t, t0, t1)
-        n = self.times.size
-        if n == 1:
-            return np.zeros(t.shape, np.int64), np.zeros(t.shape)
-        # A time a rounding error away from a key is that key, so keys are exact.
-        near = np.clip(np.searchsorted(self.times, t), 1, n - 1)
-        near = np.where(np.abs(self.times[near - 1] - t) < np.abs(self.times[near] - t), near - 1, near)
-        key_t = self.times[near]
-        t = np.where(np.abs(t - key_t) <= _SNAP * np.maximum(1.0, np.abs(key_t)), key_t, t)
-        seg = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, n - 2)
-        u = (t - self.times[seg]) / (self.times[seg + 1] - self.times[seg])
-        return seg, u
-
-    def sample(self, t, loop=False):
-        seg, u = self.segment(t, loop)
-        if self.n_keys == 1:
-            return self.pose(seg)
-        return _sample_segments(self, seg, u)
-
-    def resampled(self, fps):
-        """The fixed-rate Motion through these keys, starting at the first key."""
-        n = int(np.floor(self.duration * fps + _SNAP)) + 1
-        t = self.times[0] + np.arange(n) / fps
-        p = self.sample(t)
-        return Motion(self.skeleton, fps, p.rotations, p.locations, p.scales, start_time=self.times[0])
-
-
-def _segment_from_frame(f, n_frames, loop):
+def _segment_from_frame(f: np.ndarray, n_frames: int, loop: bool) -> tuple[np.ndarray, np.ndarray]:
     """Segment and u for fractional frame positions f (0 = first pose)."""
     last = n_frames - 1
     nearest = np.round(f)

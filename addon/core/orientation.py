@@ -9,21 +9,26 @@ skeleton space.
 """
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import numpy as np
 
 from . import fk
 from . import transforms as tf
+from .motion import Motion
+from .skeleton import Skeleton
+from .transforms import Matrix4, QuatWXYZ, Vector3
 
-FORWARD = np.array([0.0, -1.0, 0.0])  # Blender characters face -Y
-UP = np.array([0.0, 0.0, 1.0])
+FORWARD: Vector3 = np.array([0.0, -1.0, 0.0])  # Blender characters face -Y
+UP: Vector3 = np.array([0.0, 0.0, 1.0])
 
 
-def world_rotations_of_poses(poses: np.ndarray, rest_rot_wxyz: np.ndarray) -> np.ndarray:
+def world_rotations_of_poses(poses: Matrix4, rest_rot_wxyz: QuatWXYZ) -> QuatWXYZ:
     """W_j = R(G_j) @ R(B_j)^-1 as quaternions: (..., 4, 4) poses and (..., 4) rests to (..., 4)."""
     return tf.quat_multiply(tf.rotation_to_quat(poses[..., :3, :3]), tf.quat_conjugate(rest_rot_wxyz))
 
 
-def world_rotations(motion, joints=None) -> np.ndarray:
+def world_rotations(motion: Motion, joints: Iterable[int] | None = None) -> QuatWXYZ:
     """Skeleton-space rotations from rest, W_j = R(G_j) R(B_j)^-1: (F, J, 4), or (F, K, 4) for ``joints``."""
     sk = motion.skeleton
     ids = list(range(sk.n_joints)) if joints is None else list(joints)
@@ -31,7 +36,8 @@ def world_rotations(motion, joints=None) -> np.ndarray:
     return world_rotations_of_poses(g, tf.matrix_to_quat(sk.rest_global[ids, :3, :3]))
 
 
-def basis_for_world(sk, j: int, parent_pose, want_world_wxyz: np.ndarray, rest_rot_wxyz: np.ndarray) -> np.ndarray:
+def basis_for_world(sk: Skeleton, j: int, parent_pose: Matrix4 | None, want_world_wxyz: QuatWXYZ,
+                    rest_rot_wxyz: QuatWXYZ) -> QuatWXYZ:
     """Basis rotations of joint j that give it skeleton-space rotations ``want_world_wxyz`` (F, 4).
 
     Its pose rotation is R(rotscale) R(basis) and W = pose rotation R(B)^-1, hence
@@ -43,14 +49,14 @@ def basis_for_world(sk, j: int, parent_pose, want_world_wxyz: np.ndarray, rest_r
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
-def mean_rotation(q_wxyz: np.ndarray) -> np.ndarray:
+def mean_rotation(q_wxyz: QuatWXYZ) -> QuatWXYZ:
     """Mean of clustered rotations (N, 4): sign-aligned to the first, summed, normalised."""
     q = tf.quat_normalize(q_wxyz)
     aligned = np.where((q @ q[0] < 0)[:, None], -q, q)
     return tf.quat_normalize(aligned.sum(axis=0))
 
 
-def heading_quat(w_wxyz: np.ndarray, up: np.ndarray = UP, forward: np.ndarray = FORWARD) -> np.ndarray:
+def heading_quat(w_wxyz: QuatWXYZ, up: Vector3 = UP, forward: Vector3 = FORWARD) -> QuatWXYZ:
     """Rotation about ``up`` that takes ``forward`` to w's forward projected on the ground."""
     up = np.asarray(up, float)
     fwd = tf.transform_vectors(tf.make_transform(tf.quat_to_matrix(w_wxyz)), forward)

@@ -13,27 +13,37 @@ rotation and full scale, local location, not connected) give the textbook chain
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TypeAlias
 
 import numpy as np
+import numpy.typing as npt
 
 from . import transforms as tf
+from .transforms import Matrix4
 
 INHERIT_SCALE_MODES = ("FULL", "FIX_SHEAR", "ALIGNED", "AVERAGE", "NONE", "NONE_LEGACY")
+
+JointRef: TypeAlias = int | np.integer | str   # a joint id (0..J-1, parent-first) or its name
 
 
 @dataclass(frozen=True, eq=False)
 class Skeleton:
-    names: tuple
-    parents: np.ndarray                      # (J,) int, -1 for roots
-    rest_local2parent: np.ndarray            # (J, 4, 4)
-    inherit_rotation: np.ndarray = None      # (J,) bool
-    inherit_scale: tuple = None              # (J,) of INHERIT_SCALE_MODES
-    local_location: np.ndarray = None        # (J,) bool
-    connected: np.ndarray = None             # (J,) bool: location channels are ignored
-    _index: dict = field(init=False, repr=False)
+    """Joints in parent-first order. Given as sequences; stored as a tuple and read-only arrays.
 
-    def __post_init__(self):
+    A flag left None takes its default for every joint (shown in brackets).
+    """
+    names: tuple[str, ...]                          # (J,) unique
+    parents: np.ndarray                             # (J,) int64, -1 for roots
+    rest_local2parent: Matrix4                      # (J, 4, 4)
+    inherit_rotation: np.ndarray | None = None      # (J,) bool [True]
+    inherit_scale: tuple[str, ...] | None = None    # (J,) of INHERIT_SCALE_MODES ["FULL"]
+    local_location: np.ndarray | None = None        # (J,) bool [True]
+    connected: np.ndarray | None = None             # (J,) bool [False]: location channels are ignored
+    _index: dict[str, int] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
         n = len(self.names)
         parents = np.asarray(self.parents, dtype=np.int64).reshape(-1)
         rest = np.asarray(self.rest_local2parent, dtype=np.float64)
@@ -56,11 +66,7 @@ class Skeleton:
         set_(self, "inherit_rotation", _flags(self.inherit_rotation, n, True))
         set_(self, "local_location", _flags(self.local_location, n, True))
         set_(self, "connected", _flags(self.connected, n, False))
-        modes = ("FULL",) * n if self.inherit_scale is None else tuple(self.inherit_scale)
-        unknown = set(modes) - set(INHERIT_SCALE_MODES)
-        if len(modes) != n or unknown:
-            raise ValueError(f"inherit_scale must list one of {INHERIT_SCALE_MODES} per joint")
-        set_(self, "inherit_scale", modes)
+        set_(self, "inherit_scale", _scale_modes(self.inherit_scale, n))
         set_(self, "_index", {name: i for i, name in enumerate(self.names)})
         for arr in (self.parents, self.rest_local2parent, self.inherit_rotation,
                     self.local_location, self.connected):
@@ -68,7 +74,8 @@ class Skeleton:
 
     # ----------------------------------------------------------------- construction
     @classmethod
-    def from_rest_global(cls, names, parent_names, rest_global, **flags):
+    def from_rest_global(cls, names: Sequence[str], parent_names: Sequence[str | None], rest_global: Matrix4,
+                         **flags: Sequence | None) -> Skeleton:
         """Build from armature-space rest matrices, reordering joints parent-first.
 
         ``parent_names[i]`` is the parent of ``names[i]`` or None. Flag arrays in
@@ -92,13 +99,13 @@ class Skeleton:
 
     # ----------------------------------------------------------------- queries
     @property
-    def n_joints(self):
+    def n_joints(self) -> int:
         return len(self.names)
 
-    def __len__(self):
+    def __len__(self) -> int:
         return len(self.names)
 
-    def index(self, name_or_id):
+    def index(self, name_or_id: JointRef) -> int:
         """Joint id for a name (or an id, checked)."""
         if isinstance(name_or_id, (int, np.integer)):
             if not 0 <= name_or_id < len(self.names):
@@ -109,30 +116,31 @@ class Skeleton:
         except KeyError:
             raise KeyError(f"no joint named {name_or_id!r}") from None
 
-    def __contains__(self, name):
+    def __contains__(self, name: object) -> bool:
         return name in self._index
 
     @property
-    def roots(self):
+    def roots(self) -> list[int]:
         return [int(j) for j in np.flatnonzero(self.parents < 0)]
 
-    def children(self, joint):
+    def children(self, joint: JointRef) -> list[int]:
         j = self.index(joint)
         return [int(c) for c in np.flatnonzero(self.parents == j)]
 
     @property
-    def end_effectors(self):
+    def end_effectors(self) -> list[int]:
         """Joints without children (the leaves of the tree)."""
         has_child = np.zeros(len(self.names), bool)
         has_child[self.parents[self.parents >= 0]] = True
         return [int(j) for j in np.flatnonzero(~has_child)]
 
-    def subtree(self, joint):
+    def subtree(self, joint: JointRef) -> list[int]:
         """Ids of ``joint`` and all its descendants, ascending (parent-first)."""
         inside = self.subtree_mask(joint)
         return [int(j) for j in np.flatnonzero(inside)]
 
-    def subtree_mask(self, joint):
+    def subtree_mask(self, joint: JointRef) -> np.ndarray:
+        """(J,) bool: True for ``joint`` and all its descendants."""
         j = self.index(joint)
         inside = np.zeros(len(self.names), bool)
         inside[j] = True
@@ -141,7 +149,7 @@ class Skeleton:
             inside[k] = p >= 0 and inside[p]
         return inside
 
-    def ancestors(self, joint):
+    def ancestors(self, joint: JointRef) -> list[int]:
         """Ids from the joint's parent up to its root."""
         out, p = [], self.parents[self.index(joint)]
         while p >= 0:
@@ -149,11 +157,11 @@ class Skeleton:
             p = self.parents[p]
         return out
 
-    def depth(self, joint):
+    def depth(self, joint: JointRef) -> int:
         return len(self.ancestors(joint))
 
     @property
-    def rest_global(self):
+    def rest_global(self) -> Matrix4:
         """(J, 4, 4) rest transforms in skeleton space (Blender's ``matrix_local``)."""
         out = self.rest_local2parent.copy()
         for j, p in enumerate(self.parents):
@@ -162,18 +170,19 @@ class Skeleton:
         return out
 
     @property
-    def is_default_inheritance(self):
+    def is_default_inheritance(self) -> bool:
         """True when every joint uses the textbook chain (no special bone options)."""
         return (bool(self.inherit_rotation.all()) and bool(self.local_location.all())
                 and all(m == "FULL" for m in self.inherit_scale))
 
-    def size(self):
+    def size(self) -> float:
         """A length scale: the largest extent of the rest joint positions (at least 1e-9)."""
         p = self.rest_global[:, :3, 3]
         return float(max(np.ptp(p, axis=0).max(initial=0.0), 1e-9))
 
 
-def _flags(value, n, default):
+def _flags(value: npt.ArrayLike | None, n: int, default: bool) -> np.ndarray:
+    """(n,) bool flags, a copy of ``value`` or ``default`` for every joint."""
     if value is None:
         return np.full(n, default, dtype=bool)
     arr = np.asarray(value, dtype=bool).reshape(-1).copy()
@@ -182,9 +191,18 @@ def _flags(value, n, default):
     return arr
 
 
-def _parent_first_order(names, parent_names):
+def _scale_modes(value: Sequence[str] | None, n: int) -> tuple[str, ...]:
+    """One of INHERIT_SCALE_MODES per joint, "FULL" for every joint by default."""
+    modes = ("FULL",) * n if value is None else tuple(value)
+    unknown = set(modes) - set(INHERIT_SCALE_MODES)
+    if len(modes) != n or unknown:
+        raise ValueError(f"inherit_scale must list one of {INHERIT_SCALE_MODES} per joint")
+    return modes
+
+
+def _parent_first_order(names: list[str], parent_names: Sequence[str | None]) -> list[int]:
     """Depth-first order keeping siblings in their given order; rejects cycles."""
-    kids = {}
+    kids: dict[str | None, list[int]] = {}
     for i, p in enumerate(parent_names):
         kids.setdefault(p, []).append(i)
     order, stack = [], list(reversed(kids.get(None, [])))

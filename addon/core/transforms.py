@@ -18,7 +18,25 @@ raises ``ValueError`` naming the expected trailing shape.
 """
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import TypeAlias
+
 import numpy as np
+import numpy.typing as npt
+
+# The conventions above, in the types. Each alias is a float64 ndarray with the given
+# trailing axes after any batch axes; a parameter typed with one also accepts whatever
+# np.asarray turns into it (lists, tuples).
+QuatWXYZ: TypeAlias = np.ndarray      # (..., 4) unit quaternions (w, x, y, z), w first
+Matrix3: TypeAlias = np.ndarray       # (..., 3, 3) rotations (or rotation times scale), act on column vectors
+Matrix4: TypeAlias = np.ndarray       # (..., 4, 4) homogeneous [R d; 0 1], act on column vectors
+Vector3: TypeAlias = np.ndarray       # (..., 3) points, directions, locations or scales
+EulerRadians: TypeAlias = np.ndarray  # (..., 3) Euler angles in radians, stored (x, y, z) whatever the order
+AxisAngle: TypeAlias = np.ndarray     # (..., 4) (angle, x, y, z), angle in radians first
+EulerOrder: TypeAlias = str           # one of EULER_ORDERS (Blender's names)
+
+# A batched kernel ``kernel(out_block, *arg_blocks)`` marked with its ``out_ndim`` (see _kernel).
+_Kernel: TypeAlias = Callable[..., None]
 
 EULER_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
 
@@ -30,7 +48,7 @@ _EULER_AXES = {
 _FLT_EPSILON = 1.1920928955078125e-07
 
 
-def _check(a, tail, name):
+def _check(a: npt.ArrayLike, tail: tuple[int, ...], name: str) -> np.ndarray:
     a = np.asarray(a, dtype=np.float64)
     if a.shape[-len(tail):] != tail or a.ndim < len(tail):
         raise ValueError(f"{name} must have shape (..., {', '.join(map(str, tail))}), got {a.shape}")
@@ -43,7 +61,7 @@ def _check(a, tail, name):
 _BLOCK = 1 << 14
 
 
-def _blockwise(kernel, out, *args):
+def _blockwise(kernel: _Kernel, out: np.ndarray, *args: np.ndarray) -> np.ndarray:
     """Run ``kernel(out_block, *arg_blocks)`` over blocks of the leading batch axis.
 
     The batch is ``out``'s shape without the kernel's ``out_ndim`` trailing axes;
@@ -67,8 +85,9 @@ def _blockwise(kernel, out, *args):
     return out
 
 
-def _kernel(out_ndim):
-    def mark(fn):
+def _kernel(out_ndim: int) -> Callable[[_Kernel], _Kernel]:
+    """Mark a kernel with the number of trailing axes of its output (for _blockwise)."""
+    def mark(fn: _Kernel) -> _Kernel:
         fn.out_ndim = out_ndim
         return fn
     return mark
@@ -76,7 +95,7 @@ def _kernel(out_ndim):
 
 # --------------------------------------------------------------------------- 4x4 transforms
 
-def make_transform(rotation=None, translation=None):
+def make_transform(rotation: Matrix3 | None = None, translation: Vector3 | None = None) -> Matrix4:
     """Homogeneous ``[R d; 0 1]`` from a (..., 3, 3) rotation and a (..., 3) translation."""
     if rotation is None and translation is None:
         return np.eye(4)
@@ -90,34 +109,34 @@ def make_transform(rotation=None, translation=None):
     return out
 
 
-def rigid_inverse(m):
+def rigid_inverse(m: Matrix4) -> Matrix4:
     """Inverse of a rigid ``[R d; 0 1]``: ``[R^T, -R^T d; 0 1]``."""
     m = _check(m, (4, 4), "transform")
     rt = np.swapaxes(m[..., :3, :3], -1, -2)
     return make_transform(rt, -np.einsum("...ij,...j->...i", rt, m[..., :3, 3]))
 
 
-def affine_inverse(m):
+def affine_inverse(m: Matrix4) -> Matrix4:
     """Inverse of an affine ``[A d; 0 1]`` (A may scale or shear)."""
     m = _check(m, (4, 4), "transform")
     ai = np.linalg.inv(m[..., :3, :3])
     return make_transform(ai, -np.einsum("...ij,...j->...i", ai, m[..., :3, 3]))
 
 
-def transform_points(m, p):
+def transform_points(m: Matrix4, p: Vector3) -> Vector3:
     """Apply (..., 4, 4) transforms to (..., 3) points (w = 1)."""
     m = _check(m, (4, 4), "transform")
     p = _check(p, (3,), "points")
     return np.einsum("...ij,...j->...i", m[..., :3, :3], p) + m[..., :3, 3]
 
 
-def transform_vectors(m, v):
+def transform_vectors(m: Matrix4, v: Vector3) -> Vector3:
     """Apply (..., 4, 4) transforms to (..., 3) direction vectors (w = 0)."""
     m = _check(m, (4, 4), "transform")
     return np.einsum("...ij,...j->...i", m[..., :3, :3], _check(v, (3,), "vectors"))
 
 
-def rotation_about_axis(axis, angle):
+def rotation_about_axis(axis: str, angle: npt.ArrayLike) -> Matrix3:
     """3x3 rotation about 'X', 'Y' or 'Z' by ``angle`` radians (batched over angle)."""
     a = np.asarray(angle, dtype=np.float64)
     c, s = np.cos(a), np.sin(a)
@@ -134,7 +153,7 @@ def rotation_about_axis(axis, angle):
 
 # --------------------------------------------------------------------------- quaternions
 
-def quat_identity(shape=()):
+def quat_identity(shape: int | tuple[int, ...] = ()) -> QuatWXYZ:
     """Identity quaternions of batch shape ``shape``."""
     shape = (shape,) if isinstance(shape, (int, np.integer)) else tuple(shape)
     q = np.zeros(shape + (4,))
@@ -142,31 +161,32 @@ def quat_identity(shape=()):
     return q
 
 
-def quat_normalize(q):
+def quat_normalize(q: QuatWXYZ) -> QuatWXYZ:
+    """Quaternions divided by their length (any non-zero length)."""
     q = _check(q, (4,), "quaternion")
     return _blockwise(_normalize_kernel, np.empty(q.shape), q)
 
 
-def _sum_squares(q):
+def _sum_squares(q: np.ndarray) -> np.ndarray:
     """w^2 + x^2 + y^2 + z^2, summed left to right: bit for bit what np.sum(q*q, -1) gives."""
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     return w * w + x * x + y * y + z * z
 
 
-def _check_nonzero(n2):
+def _check_nonzero(n2: np.ndarray) -> None:
     if np.any(n2 == 0):
         raise ValueError("cannot normalize a zero quaternion")
 
 
 @_kernel(1)
-def _normalize_kernel(out, q):
+def _normalize_kernel(out: QuatWXYZ, q: QuatWXYZ) -> None:
     n = np.sqrt(_sum_squares(q))   # == np.linalg.norm(q, axis=-1)
     _check_nonzero(n)
     for i in range(4):
         np.divide(q[..., i], n, out=out[..., i])
 
 
-def quat_multiply(a, b):
+def quat_multiply(a: QuatWXYZ, b: QuatWXYZ) -> QuatWXYZ:
     """Hamilton product ``a * b`` (apply ``b`` first, then ``a``)."""
     a = _check(a, (4,), "quaternion")
     b = _check(b, (4,), "quaternion")
@@ -176,7 +196,7 @@ def quat_multiply(a, b):
 
 
 @_kernel(1)
-def _multiply_kernel(out, a, b):
+def _multiply_kernel(out: QuatWXYZ, a: QuatWXYZ, b: QuatWXYZ) -> None:
     aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
     bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
     out[..., 0] = aw * bw - ax * bx - ay * by - az * bz
@@ -185,25 +205,26 @@ def _multiply_kernel(out, a, b):
     out[..., 3] = aw * bz + ax * by - ay * bx + az * bw
 
 
-def quat_conjugate(q):
+def quat_conjugate(q: QuatWXYZ) -> QuatWXYZ:
+    """(w, -x, -y, -z): the inverse rotation of a unit quaternion."""
     q = _check(q, (4,), "quaternion")
     return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
-def quat_inverse(q):
+def quat_inverse(q: QuatWXYZ) -> QuatWXYZ:
     """Inverse of any non-zero quaternion (the conjugate for unit ones)."""
     q = _check(q, (4,), "quaternion")
     return quat_conjugate(q) / np.sum(q * q, axis=-1, keepdims=True)
 
 
-def quat_to_matrix(q):
+def quat_to_matrix(q: QuatWXYZ) -> Matrix3:
     """(..., 4) quaternions (normalized first) to (..., 3, 3) rotation matrices."""
     q = _check(q, (4,), "quaternion")
     return _blockwise(_to_matrix_kernel, np.empty(q.shape[:-1] + (3, 3)), q)
 
 
 @_kernel(2)
-def _to_matrix_kernel(out, q):
+def _to_matrix_kernel(out: Matrix3, q: QuatWXYZ) -> None:
     n = np.sqrt(_sum_squares(q))
     _check_nonzero(n)
     w, x, y, z = q[..., 0] / n, q[..., 1] / n, q[..., 2] / n, q[..., 3] / n
@@ -218,7 +239,7 @@ def _to_matrix_kernel(out, q):
     out[..., 2, 2] = 1 - 2 * (x * x + y * y)
 
 
-def rotation_to_quat(m):
+def rotation_to_quat(m: Matrix3) -> QuatWXYZ:
     """Unit quaternions of the rotation in (..., 3, 3) rotation-times-scale matrices.
 
     Columns are normalised first (exact for any rotation times a scale; with shear it
@@ -229,7 +250,7 @@ def rotation_to_quat(m):
     return matrix_to_quat(m / np.where(n == 0, 1.0, n))
 
 
-def matrix_to_quat(m):
+def matrix_to_quat(m: Matrix3) -> QuatWXYZ:
     """(..., 3, 3) rotation matrices to unit quaternions with w >= 0.
 
     Each element uses the stable branch of its largest quaternion component.
@@ -239,7 +260,7 @@ def matrix_to_quat(m):
 
 
 @_kernel(1)
-def _from_matrix_kernel(out, m):
+def _from_matrix_kernel(out: QuatWXYZ, m: Matrix3) -> None:
     m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
     s21, s02, s10 = m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]
     a01, a02, a12 = m[..., 0, 1] + m[..., 1, 0], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1]
@@ -256,7 +277,7 @@ def _from_matrix_kernel(out, m):
     np.negative(out, out=out, where=out[..., :1] < 0)
 
 
-def quat_hemisphere_continuity(q, axis=0):
+def quat_hemisphere_continuity(q: QuatWXYZ, axis: int = 0) -> QuatWXYZ:
     """Flip signs along ``axis`` so consecutive quaternions have a non-negative dot.
 
     Blender interpolates quaternion F-curves component-wise, so keys must stay in one
@@ -272,7 +293,7 @@ def quat_hemisphere_continuity(q, axis=0):
     return np.moveaxis(q, 0, axis)
 
 
-def quat_slerp(a, b, u):
+def quat_slerp(a: QuatWXYZ, b: QuatWXYZ, u: npt.ArrayLike) -> QuatWXYZ:
     """Shortest-path spherical interpolation from ``a`` (u=0) to ``b`` (u=1).
 
     ``u`` broadcasts against the batch shape. At u=0 and u=1 the inputs are returned
@@ -288,7 +309,7 @@ def quat_slerp(a, b, u):
 
 
 @_kernel(1)
-def _slerp_kernel(out, a_in, b_in, u):
+def _slerp_kernel(out: QuatWXYZ, a_in: QuatWXYZ, b_in: QuatWXYZ, u: np.ndarray) -> None:
     if np.all((u == 0) | (u == 1)):  # on the samples themselves: nothing to interpolate
         _check_nonzero(_sum_squares(a_in))
         _check_nonzero(_sum_squares(b_in))
@@ -313,7 +334,7 @@ def _slerp_kernel(out, a_in, b_in, u):
     np.copyto(out, np.where(u == 1, b_in, res))
 
 
-def quat_angle(a, b):
+def quat_angle(a: QuatWXYZ, b: QuatWXYZ) -> np.ndarray:
     """Angle in radians of the rotation taking ``a`` to ``b`` (0..pi), precise near 0."""
     d = quat_multiply(quat_conjugate(quat_normalize(a)), quat_normalize(b))
     return 2.0 * np.arctan2(np.linalg.norm(d[..., 1:], axis=-1), np.abs(d[..., 0]))
@@ -321,7 +342,7 @@ def quat_angle(a, b):
 
 # --------------------------------------------------------------------------- axis-angle
 
-def axis_angle_to_quat(aa):
+def axis_angle_to_quat(aa: AxisAngle) -> QuatWXYZ:
     """(..., 4) ``(angle, x, y, z)`` to quaternions; a zero axis gives the identity."""
     aa = _check(aa, (4,), "axis-angle")
     axis = aa[..., 1:]
@@ -332,7 +353,7 @@ def axis_angle_to_quat(aa):
     return np.where(n > 0, q, quat_identity())
 
 
-def quat_to_axis_angle(q):
+def quat_to_axis_angle(q: QuatWXYZ) -> AxisAngle:
     """Quaternions to ``(angle, x, y, z)`` with angle in [0, 2pi); identity gives axis Y."""
     q = quat_normalize(q)
     w = np.clip(q[..., :1], -1.0, 1.0)
@@ -344,14 +365,15 @@ def quat_to_axis_angle(q):
 
 # --------------------------------------------------------------------------- Euler angles
 
-def _order(order):
+def _order(order: EulerOrder) -> tuple[tuple[int, int, int], int]:
+    """The axes (first, second, third) and parity of an Euler order, or ValueError."""
     try:
         return _EULER_AXES[order]
     except KeyError:
         raise ValueError(f"Euler order must be one of {', '.join(EULER_ORDERS)}, got {order!r}") from None
 
 
-def euler_to_matrix(e, order="XYZ"):
+def euler_to_matrix(e: EulerRadians, order: EulerOrder = "XYZ") -> Matrix3:
     """(..., 3) Euler angles (x, y, z) to rotation matrices; 'XYZ' gives Rz @ Ry @ Rx."""
     e = _check(e, (3,), "Euler angles")
     _order(order)
@@ -362,13 +384,14 @@ def euler_to_matrix(e, order="XYZ"):
     return m
 
 
-def euler_to_quat(e, order="XYZ"):
+def euler_to_quat(e: EulerRadians, order: EulerOrder = "XYZ") -> QuatWXYZ:
+    """(..., 3) Euler angles (x, y, z) to quaternions, the rotation ``euler_to_matrix`` gives."""
     e = _check(e, (3,), "Euler angles")
     _order(order)
     return _blockwise(_euler_to_quat_kernel(order), np.empty(e.shape[:-1] + (4,)), e)
 
 
-def _euler_to_quat_kernel(order):
+def _euler_to_quat_kernel(order: EulerOrder) -> _Kernel:
     """q = q3 * q2 * q1 for the axes (a1, a2, a3) of ``order``, in closed form.
 
     With ck, sk the cosine and sine of half the angle about axis ak and P = +1 for the
@@ -377,11 +400,10 @@ def _euler_to_quat_kernel(order):
     """
     (a1, a2, a3), parity = _order(order)
     sign = -1.0 if parity else 1.0
-    idx = [i for i in (a1, a2, a3)]
 
     @_kernel(1)
-    def kernel(out, e):
-        h1, h2, h3 = 0.5 * e[..., idx[0]], 0.5 * e[..., idx[1]], 0.5 * e[..., idx[2]]
+    def kernel(out: QuatWXYZ, e: EulerRadians) -> None:
+        h1, h2, h3 = 0.5 * e[..., a1], 0.5 * e[..., a2], 0.5 * e[..., a3]
         c1, s1, c2, s2, c3, s3 = np.cos(h1), np.sin(h1), np.cos(h2), np.sin(h2), np.cos(h3), np.sin(h3)
         c1c2, s1s2, s1c2, c1s2 = c1 * c2, s1 * s2, s1 * c2, c1 * s2
         out[..., 0] = c1c2 * c3 + sign * (s1s2 * s3)
@@ -391,7 +413,7 @@ def _euler_to_quat_kernel(order):
     return kernel
 
 
-def _matrix_to_euler_two(m, order):
+def _matrix_to_euler_two(m: Matrix3, order: EulerOrder) -> tuple[EulerRadians, EulerRadians]:
     """Blender's mat3_normalized_to_eulo2: both solutions, (..., 3) each."""
     _order(order)
     out = np.empty(m.shape[:-2] + (2, 3))
@@ -399,17 +421,18 @@ def _matrix_to_euler_two(m, order):
     return out[..., 0, :], out[..., 1, :]
 
 
-def _euler_two_kernel(order):
+def _euler_two_kernel(order: EulerOrder) -> _Kernel:
     (i, j, k), parity = _order(order)
 
     @_kernel(2)
-    def kernel(out, m):
+    def kernel(out: np.ndarray, m: Matrix3) -> None:
         # Blender indexes mat[col][row]; numpy M[row, col]. So C m[a][b] == M[..., b, a].
         _two_solutions(lambda a, b: m[..., b, a], i, j, k, parity, out)
     return kernel
 
 
-def _two_solutions(c, i, j, k, parity, out):
+def _two_solutions(c: Callable[[int, int], np.ndarray], i: int, j: int, k: int, parity: int,
+                   out: np.ndarray) -> None:
     """Blender's mat3_normalized_to_eulo2 from entries c(a, b) (C order), into out[..., 0/1, :]."""
     cy = np.hypot(c(i, i), c(i, j))
     e1, e2 = out[..., 0, :], out[..., 1, :]
@@ -424,21 +447,21 @@ def _two_solutions(c, i, j, k, parity, out):
         np.negative(out, out=out)
 
 
-def _quat_euler_two_kernel(order):
+def _quat_euler_two_kernel(order: EulerOrder) -> _Kernel:
     """Both Euler solutions straight from quaternions (the rotation matrix entries the
     decomposition reads, from the normalised quaternion, without building the matrix)."""
     (i, j, k), parity = _order(order)
 
     @_kernel(2)
-    def kernel(out, q):
+    def kernel(out: np.ndarray, q: QuatWXYZ) -> None:
         w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
         n2 = w * w + x * x + y * y + z * z
         _check_nonzero(n2)
         s = 2.0 / n2
         v = (x, y, z)
-        entries = {}
+        entries: dict[tuple[int, int], np.ndarray] = {}
 
-        def c(a, b):                 # C m[a][b] == M[b, a]
+        def c(a: int, b: int) -> np.ndarray:   # C m[a][b] == M[b, a]
             key = (b, a)
             if key not in entries:
                 r, col = key
@@ -454,7 +477,7 @@ def _quat_euler_two_kernel(order):
     return kernel
 
 
-def matrix_to_euler(m, order="XYZ"):
+def matrix_to_euler(m: Matrix3, order: EulerOrder = "XYZ") -> EulerRadians:
     """Rotation matrices to Euler angles, Blender's choice of the two solutions.
 
     Blender picks the solution with the smaller sum of absolute angles.
@@ -465,12 +488,13 @@ def matrix_to_euler(m, order="XYZ"):
     return np.where(pick1[..., None], e1, e2)
 
 
-def _wrap_toward(e, ref):
+def _wrap_toward(e: EulerRadians, ref: EulerRadians) -> EulerRadians:
     """Add multiples of 2pi to each angle so it is within pi of ``ref``."""
     return e + 2.0 * np.pi * np.round((ref - e) / (2.0 * np.pi))
 
 
-def matrix_to_euler_compatible(m, order="XYZ", reference=None):
+def matrix_to_euler_compatible(m: Matrix3, order: EulerOrder = "XYZ",
+                               reference: EulerRadians | None = None) -> EulerRadians:
     """Euler angles for a sequence (axis 0 = time), continuous from frame to frame.
 
     Follows Blender's ``to_euler(order, compat)`` applied frame after frame: of the
@@ -483,7 +507,8 @@ def matrix_to_euler_compatible(m, order="XYZ", reference=None):
     return euler_compatible_many(m[:, None], order, ref)[:, 0]
 
 
-def euler_compatible_many(m, order="XYZ", reference=None):
+def euler_compatible_many(m: Matrix3, order: EulerOrder = "XYZ",
+                          reference: EulerRadians | None = None) -> EulerRadians:
     """``matrix_to_euler_compatible`` for several sequences at once: (N, K, 3, 3) -> (N, K, 3).
 
     Sequence k is ``m[:, k]`` (``reference`` (K, 3) or None); each gets what
@@ -497,7 +522,8 @@ def euler_compatible_many(m, order="XYZ", reference=None):
     return _compatible_from_two(e1, e2, first)
 
 
-def quat_to_euler_compatible_many(q, order="XYZ", reference=None):
+def quat_to_euler_compatible_many(q: QuatWXYZ, order: EulerOrder = "XYZ",
+                                  reference: EulerRadians | None = None) -> EulerRadians:
     """Quaternion sequences (N, K, 4) to continuous Euler angles (N, K, 3).
 
     ``euler_compatible_many(quat_to_matrix(q), order, reference)`` computed directly from
@@ -516,7 +542,7 @@ def quat_to_euler_compatible_many(q, order="XYZ", reference=None):
     return _compatible_from_two(e1, e2, first)
 
 
-def _compatible_from_two(e1, e2, first):
+def _compatible_from_two(e1: EulerRadians, e2: EulerRadians, first: EulerRadians) -> EulerRadians:
     """The compatible sequence (N, K, 3) from both solutions per frame and the seed ``first`` (K, 3)."""
     # Fast path: stay on the branch chosen for the first frame and unwrap. It is
     # Blender's answer unless the motion crosses gimbal lock, which the check detects.
@@ -540,13 +566,13 @@ def _compatible_from_two(e1, e2, first):
     return out
 
 
-def _l1(d):
+def _l1(d: np.ndarray) -> np.ndarray:
     """Sum of absolute values over the last axis (3), added left to right like np.sum."""
     a = np.abs(d)
     return a[..., 0] + a[..., 1] + a[..., 2]
 
 
-def _unwrap(p):
+def _unwrap(p: np.ndarray) -> np.ndarray:
     """np.unwrap(p, axis=0), the same arithmetic, computed only where a step reaches pi."""
     dd = p[1:] - p[:-1]
     big = np.abs(dd) >= np.pi
@@ -562,7 +588,7 @@ def _unwrap(p):
     return up
 
 
-def _greedy_compatible(e1, e2, p):
+def _greedy_compatible(e1: EulerRadians, e2: EulerRadians, p: EulerRadians) -> EulerRadians:
     """Frame f takes whichever of e1[f], e2[f] (each wrapped toward frame f-1) is closer.
 
     ``p`` is the frame before the first. Gives the numbers of a loop over frames, in
@@ -574,56 +600,69 @@ def _greedy_compatible(e1, e2, p):
     """
     n = len(e1)
     out = np.empty_like(e1)
-    two_pi = 2.0 * np.pi
     p = np.asarray(p, dtype=np.float64)
     f = 0
     while f < n:
         a, b = _wrap_toward(e1[f], p), _wrap_toward(e2[f], p)
         on_e1 = np.sum(np.abs(a - p)) <= np.sum(np.abs(b - p))
         out[f] = p = a if on_e1 else b
-        f += 1
-        base_all, other_all = (e1, e2) if on_e1 else (e2, e1)
-        window = 16
-        while f < n:
-            w = min(window, n - f)
-            base, other = base_all[f:f + w], other_all[f:f + w]
-            turns = np.empty_like(base)
-            turns[0] = np.round((p - base[0]) / two_pi)
-            turns[1:] = np.round((base[:-1] - base[1:]) / two_pi)
-            m = np.cumsum(turns, axis=0)
-            seq = base + two_pi * m                      # == _wrap_toward(base, prev) where exact
-            prev = np.concatenate([p[None], seq[:-1]])
-            exact = np.all(np.round((prev - base) / two_pi) == m, axis=-1)
-            alt = _wrap_toward(other, prev)
-            c_seq = np.sum(np.abs(seq - prev), axis=-1)
-            c_alt = np.sum(np.abs(alt - prev), axis=-1)
-            stay = (c_seq <= c_alt) if on_e1 else (c_alt > c_seq)   # ties go to e1, as in the rule
-            bad = np.flatnonzero(~(stay & exact))
-            k = int(bad[0]) if bad.size else w
-            out[f:f + k] = seq[:k]
-            if k:
-                p = seq[k - 1]
-            f += k
-            if k < w:
-                break
-            window *= 2
+        base, other = (e1, e2) if on_e1 else (e2, e1)
+        f, p = _run_on_branch(base, other, on_e1, f + 1, p, out)
     return out
 
 
-def _orthonormal(m):
+def _run_on_branch(base: EulerRadians, other: EulerRadians, on_e1: bool, f: int, p: EulerRadians,
+                   out: EulerRadians) -> tuple[int, EulerRadians]:
+    """Write frames f, f+1, ... of ``base``'s branch into ``out`` while the rule stays on it.
+
+    ``p`` is frame f-1's angles. Windows of 16, 32, 64, ... frames are checked at once.
+    Returns the first frame not taken (``len(out)`` when the run reaches the end) and
+    the angles of the frame before it.
+    """
+    n = len(base)
+    window = 16
+    while f < n:
+        w = min(window, n - f)
+        seq, k = _branch_window(base[f:f + w], other[f:f + w], on_e1, p)
+        out[f:f + k] = seq[:k]
+        if k:
+            p = seq[k - 1]
+        f += k
+        if k < w:
+            break
+        window *= 2
+    return f, p
+
+
+def _branch_window(base: EulerRadians, other: EulerRadians, on_e1: bool,
+                   p: EulerRadians) -> tuple[EulerRadians, int]:
+    """``base`` (W, 3) unwrapped frame after frame from ``p``, and how many leading frames stay on it."""
+    two_pi = 2.0 * np.pi
+    turns = np.empty_like(base)
+    turns[0] = np.round((p - base[0]) / two_pi)
+    turns[1:] = np.round((base[:-1] - base[1:]) / two_pi)
+    m = np.cumsum(turns, axis=0)
+    seq = base + two_pi * m                      # == _wrap_toward(base, prev) where exact
+    prev = np.concatenate([p[None], seq[:-1]])
+    exact = np.all(np.round((prev - base) / two_pi) == m, axis=-1)
+    alt = _wrap_toward(other, prev)
+    c_seq = np.sum(np.abs(seq - prev), axis=-1)
+    c_alt = np.sum(np.abs(alt - prev), axis=-1)
+    stay = (c_seq <= c_alt) if on_e1 else (c_alt > c_seq)   # ties go to e1, as in the rule
+    bad = np.flatnonzero(~(stay & exact))
+    return seq, (int(bad[0]) if bad.size else len(base))
+
+
+def _orthonormal(m: Matrix3) -> Matrix3:
     """Remove scale from rotation-like matrices (columns normalized)."""
     return _blockwise(_orthonormal_kernel, np.empty(m.shape), m)
 
 
 @_kernel(2)
-def _orthonormal_kernel(out, m):
+def _orthonormal_kernel(out: Matrix3, m: Matrix3) -> None:
     for c in range(3):
         a, b, d = m[..., 0, c], m[..., 1, c], m[..., 2, c]
         n = np.sqrt(a * a + b * b + d * d)               # == np.linalg.norm(m, axis=-2)
         n = np.where(n == 0, 1.0, n)
         for r in range(3):
             np.divide(m[..., r, c], n, out=out[..., r, c])
-
-
-def quat_to_euler(q, order="XYZ"):
-    return matrix_to_euler(quat_to_matrix(q), order)

@@ -1,15 +1,20 @@
-"""Thin operators: a cheap poll that says why, then read, core, write, report."""
+"""One thin operator per edit of the registry: a cheap poll that says why, then the edit, then a report.
+
+Each operator class is made from its ``Edit`` entry (``addon.blender.edits.EDITS``):
+its properties from the options declaration (``ui.props``), its redo panel draws
+the options that apply, and ``execute`` runs the same code path as the CLI.
+"""
+from __future__ import annotations
+
 import bpy
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, StringProperty
 
-from ..core import transforms as tf
+from ..blender.edits import EDITS, Edit, EditContext
 from ..core.errors import InputError
-from ..blender import compat, edit_actions
-from ..blender.action_io import find_action
-from . import settings as S
+from ..core.options import applies, fields
+from . import props
 
 
-def armature_poll(cls, context, need_action=True):
+def armature_poll(cls, context, need_action: bool = True) -> bool:
     ob = context.object
     if ob is None or ob.type != "ARMATURE":
         cls.poll_message_set("Select an armature (the active object is not one)")
@@ -23,14 +28,22 @@ def armature_poll(cls, context, need_action=True):
     return True
 
 
-class _MotionOperator:
+class MotionOperator:
+    """The behaviour every edit operator shares; ``edit`` is set on each generated class."""
     bl_options = {"REGISTER", "UNDO"}
+    edit: Edit
+
+    @classmethod
+    def poll(cls, context):
+        return armature_poll(cls, context, need_action=cls.edit.needs_action)
 
     def execute(self, context):
         wm = context.window_manager
         wm.progress_begin(0.0, 1.0)
         try:
-            result = self.run(context, wm.progress_update)
+            options = props.options_from(self.edit.options, self)
+            result = self.edit(context.object, options, EditContext(scene=context.scene,
+                                                                    progress=wm.progress_update))
         except InputError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -44,109 +57,55 @@ class _MotionOperator:
         self.report({"INFO"}, result.message)
         return {"FINISHED"}
 
-
-class MOTION_OT_resample(_MotionOperator, bpy.types.Operator):
-    """Rebuild the action at another frame rate, duration or speed, keeping its timing"""
-    bl_idname = "motion.resample"
-    bl_label = "Resample Motion"
-
-    action: StringProperty(name="Action", description="Source action (default: the armature's)")
-    target: EnumProperty(name="Target", items=S.RESAMPLE_TARGETS, default="FPS")
-    fps: FloatProperty(name="FPS", default=30.0, min=0.001, soft_max=240.0, precision=3)
-    duration: FloatProperty(name="Duration", default=1.0, min=0.001)
-    factor: FloatProperty(name="Speed", default=1.0, min=0.001, soft_max=10.0)
-    method: EnumProperty(name="Method", items=S.RESAMPLE_METHODS, default="slerp")
-    lowpass: BoolProperty(name="Low-pass", default=False)
-    set_scene: BoolProperty(name="Set Scene FPS", default=True)
-
-    @classmethod
-    def poll(cls, context):
-        return armature_poll(cls, context)
-
-    def run(self, context, progress):
-        t = self.target
-        return edit_actions.resample_action(
-            context.object, find_action(self.action), fps=self.fps if t == "FPS" else None,
-            duration=self.duration if t == "DURATION" else None, factor=self.factor if t == "FACTOR" else None,
-            method=self.method, lowpass=self.lowpass, set_scene=self.set_scene, scene=context.scene,
-            progress=progress)
+    def draw(self, context):
+        """The Adjust Last Operation panel: the options that apply, in declaration order."""
+        layout = self.layout
+        layout.use_property_split = True
+        try:
+            current = props.options_from(self.edit.options, self)
+        except InputError:
+            current = None
+        draw_fields(layout, self, self.edit.options, current, panel=False)
 
 
-class MOTION_OT_freeze_joints(_MotionOperator, bpy.types.Operator):
-    """Hold the selected bones at a constant rotation, or add a constant offset to them"""
-    bl_idname = "motion.freeze_joints"
-    bl_label = "Freeze Joints"
-
-    bones: StringProperty(name="Bones", description="Comma-separated bone names (default: the selected bones)")
-    action: StringProperty(name="Action", description="Source action (default: the armature's)")
-    value: EnumProperty(name="Hold", items=S.FREEZE_VALUES, default="frame")
-    frame: IntProperty(name="Frame", default=1, description="Frame to hold, or the offset's reference frame")
-    rotation: FloatVectorProperty(name="Rotation", size=3, subtype="EULER", unit="ROTATION")
-    order: EnumProperty(name="Order", items=S.ROTATION_ORDERS, default="XYZ")
-    quaternion: FloatVectorProperty(name="Quaternion", size=4, subtype="QUATERNION", default=(1.0, 0.0, 0.0, 0.0))
-    space: EnumProperty(name="Space", items=S.FREEZE_SPACES, default="LOCAL")
-    use_range: BoolProperty(name="Range", default=False)
-    frame_start: IntProperty(name="Start", default=1)
-    frame_end: IntProperty(name="End", default=100)
-    blend: IntProperty(name="Blend", default=0, min=0)
-    offset: BoolProperty(name="Offset", default=False)
-    children: BoolProperty(name="Children", default=False)
-
-    @classmethod
-    def poll(cls, context):
-        return armature_poll(cls, context)
-
-    def run(self, context, progress):
-        ob = context.object
-        bones = [b.strip() for b in self.bones.split(",") if b.strip()]
-        if not bones:
-            bones = [pb.name for pb in ob.pose.bones if compat.is_pose_bone_selected(pb)]
-        if not bones:
-            raise InputError("select the bones to freeze (none are selected)")
-        rotation = self.custom_rotation() if self.value == "custom" else None
-        if self.offset and self.value == "frame":
-            raise InputError("an offset needs a target other than the frame itself: choose Rest, Mean or Custom")
-        return edit_actions.freeze_bones(
-            ob, bones, find_action(self.action), value=self.value, frame=self.frame, rotation=rotation,
-            space=self.space, frame_range=(self.frame_start, self.frame_end) if self.use_range else None,
-            blend=self.blend, offset=self.offset, children=self.children, scene=context.scene, progress=progress)
+def draw_fields(layout, owner, options_type: type, current, panel: bool, skip=()) -> None:
+    """Draw ``owner``'s properties for the fields that apply to ``current`` (all when None)."""
+    for f in fields(options_type):
+        if not props.in_owner(f, panel) or f.name in skip or (current is not None and not applies(current, f)):
+            continue
+        if f.spec.kind == "frame_range":
+            use, start, end = props.prop_names(f)
+            layout.prop(owner, use)
+            if getattr(owner, use):
+                col = layout.column(align=True)
+                col.prop(owner, start)
+                col.prop(owner, end)
+        elif f.spec.kind == "rotation":
+            order, euler, quaternion = props.prop_names(f)
+            layout.prop(owner, order)
+            layout.prop(owner, quaternion if getattr(owner, order) == "QUATERNION" else euler)
+        elif f.spec.kind == "bone" and context_armature() is not None:
+            layout.prop_search(owner, f.name, context_armature().data, "bones")
+        else:
+            layout.prop(owner, f.name)
 
 
-    def custom_rotation(self):
-        if self.order != "QUATERNION":
-            return tf.euler_to_quat(list(self.rotation), self.order)
-        if not any(self.quaternion):
-            raise InputError("the custom quaternion must not be all zeros")
-        return list(self.quaternion)
+def context_armature():
+    ob = bpy.context.object
+    return ob if ob is not None and ob.type == "ARMATURE" else None
 
 
-class MOTION_OT_splice_upper_body(_MotionOperator, bpy.types.Operator):
-    """Splice the upper body of one action onto the lower body of another"""
-    bl_idname = "motion.splice_upper_body"
-    bl_label = "Splice Upper Body"
+def make_operator(edit: Edit) -> type:
+    return type(f"MOTION_OT_{edit.operator}", (MotionOperator, bpy.types.Operator), {
+        "bl_idname": f"motion.{edit.operator}",
+        "bl_label": edit.label,
+        "bl_description": edit.description,
+        "edit": edit,
+        "__annotations__": props.properties(edit.options, panel=False),
+    })
 
-    upper_action: StringProperty(name="Upper Body", description="Action for the splice root's subtree")
-    lower_action: StringProperty(name="Lower Body", description="Default: the armature's current action")
-    root_bone: StringProperty(name="Root Bone", description="Default: the lowest joint above the legs")
-    weight: FloatProperty(name="Weight", default=1.0, min=0.0, max=1.0, subtype="FACTOR")
-    space: EnumProperty(name="Space", items=S.SPLICE_SPACES, default="LOCAL")
-    timing: EnumProperty(name="Timing", items=S.SPLICE_TIMINGS, default="hold")
-    offset: FloatProperty(name="Offset", default=0.0, description="Start the upper motion this many frames later")
 
-    @classmethod
-    def poll(cls, context):
-        return armature_poll(cls, context, need_action=False)
-
-    def run(self, context, progress):
-        ob = context.object
-        if not self.upper_action:
-            raise InputError("choose the upper-body action")
-        lower = find_action(self.lower_action)
-        if lower is None and not (ob.animation_data and ob.animation_data.action):
-            raise InputError(f"armature {ob.name!r} has no action: choose a lower-body action")
-        return edit_actions.splice_actions(
-            ob, find_action(self.upper_action), None, lower, root=self.root_bone or None, weight=self.weight,
-            space=self.space, timing=self.timing, offset=self.offset, scene=context.scene, progress=progress)
+OPERATORS = tuple(make_operator(e) for e in EDITS)
 
 
 class MOTION_MT_edit(bpy.types.Menu):
@@ -154,23 +113,20 @@ class MOTION_MT_edit(bpy.types.Menu):
     bl_label = "Motion"
 
     def draw(self, context):
-        layout = self.layout
-        layout.operator(MOTION_OT_resample.bl_idname, text="Resample...")
-        layout.operator(MOTION_OT_freeze_joints.bl_idname, text="Freeze Joints...")
-        layout.operator(MOTION_OT_splice_upper_body.bl_idname, text="Splice Upper Body...")
+        for op in OPERATORS:
+            self.layout.operator(op.bl_idname, text=op.bl_label.replace(" Motion", "") + "...")
 
 
 def _menu_entry(self, context):
     self.layout.menu(MOTION_MT_edit.bl_idname)
 
 
-CLASSES = (MOTION_OT_resample, MOTION_OT_freeze_joints, MOTION_OT_splice_upper_body, MOTION_MT_edit)
 MENUS = ("VIEW3D_MT_pose", "VIEW3D_MT_object_animation")
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(OPERATORS + (MOTION_MT_edit,))
 
 
 def register():
-    for cls in CLASSES:
-        bpy.utils.register_class(cls)
+    _register_classes()
     for menu in MENUS:
         getattr(bpy.types, menu).append(_menu_entry)
 
@@ -178,5 +134,4 @@ def register():
 def unregister():
     for menu in MENUS:
         getattr(bpy.types, menu).remove(_menu_entry)
-    for cls in reversed(CLASSES):
-        bpy.utils.unregister_class(cls)
+    _unregister_classes()

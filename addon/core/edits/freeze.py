@@ -16,19 +16,87 @@ to 0 over ``blend_in`` frames before and ``blend_out`` frames after (smoothstep)
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .. import fk
 from .. import transforms as tf
 from ..errors import InputError
+from ..motion import Motion
+from ..options import Choice, Cli, Options, option, parse_frame_range, parse_names, parse_numbers
 from ..orientation import basis_for_world, mean_rotation, world_rotations_of_poses
 
-VALUES = ("frame", "rest", "mean", "custom")
-SPACES = ("LOCAL", "WORLD")
+VALUE_CHOICES = (Choice("frame", "Frame", "The pose at a frame"),
+                 Choice("rest", "Rest Pose", "The rest pose"),
+                 Choice("mean", "Mean", "The mean rotation over the range"),
+                 Choice("custom", "Custom", "A rotation you enter"))
+SPACE_CHOICES = (Choice("LOCAL", "Local", "Constant rotation relative to the parent"),
+                 Choice("WORLD", "World", "Constant orientation in armature space while the parent moves"))
+VALUES = tuple(c.id for c in VALUE_CHOICES)
+SPACES = tuple(c.id for c in SPACE_CHOICES)
 
 
-def freeze(motion, joints, value="frame", frame=0, rotation=None, space="LOCAL", frame_range=None,
-           blend_in=0, blend_out=0, offset=False):
+def parse_euler_degrees(text: str, flag: str) -> tuple:
+    """``X,Y,Z[:ORDER]`` in degrees (default order XYZ) to a w-first quaternion."""
+    angles, _, order = text.partition(":")
+    order = (order or "XYZ").upper()
+    if order not in tf.EULER_ORDERS:
+        raise InputError(f"{flag} order must be one of {', '.join(tf.EULER_ORDERS)}, got {order!r}")
+    return tuple(float(v) for v in tf.euler_to_quat(np.radians(parse_numbers(angles, 3, flag)), order))
+
+
+def parse_quaternion(text: str, flag: str) -> tuple:
+    """``W,X,Y,Z``, normalised."""
+    q = np.array(parse_numbers(text, 4, flag))
+    if np.linalg.norm(q) == 0:
+        raise InputError(f"{flag} must not be all zeros")
+    return tuple(float(v) for v in q / np.linalg.norm(q))
+
+
+@dataclass(frozen=True)
+class FreezeOptions(Options):
+    """Freeze joints: hold bones at a constant rotation, or add a constant offset to them."""
+    bones: tuple = option((), "bones", "Bones", "Bones to freeze, comma-separated (default: the selected bones)",
+                          in_panel=False,
+                          cli=Cli(metavar="A,B", required=True, parse=parse_names, help="bone names, comma-separated"))
+    action: str = option("", "action", "Action", "Source action (default: the armature's current one)",
+                         cli=Cli(flags=("--action",), metavar="X", help="action to read (default: the armature's)"))
+    value: str = option("frame", "choice", "Hold", "What the bones hold", choices=VALUE_CHOICES,
+                        cli=Cli(choice_flags=("rest", "mean"), group="value"))
+    frame: float | None = option(None, "frame", "Frame", "Frame to hold, or the offset's reference frame",
+                                 shown=lambda o: o.value == "frame" or o.offset,
+                                 cli=Cli(metavar="N", help="hold the pose at frame N (with --rest/--mean/--euler/"
+                                                           "--quat: the offset's reference)"))
+    rotation_wxyz: tuple | None = option(
+        None, "rotation", "Rotation", "The rotation to hold, relative to the rest pose",
+        shown=lambda o: o.value == "custom",
+        cli=Cli(flags=("--euler",), metavar="X,Y,Z[:ORDER]", parse=parse_euler_degrees, group="value",
+                sets={"value": "custom"}, help="hold a rotation in degrees (default XYZ)",
+                extra=(("--quat", "W,X,Y,Z", "hold a quaternion", parse_quaternion),)))
+    space: str = option("LOCAL", "choice", "Space", "Where the rotation is held", choices=SPACE_CHOICES)
+    frame_range: tuple | None = option(None, "frame_range", "Range", "Freeze only a frame range",
+                                       cli=Cli(flags=("--range",), metavar="A:B", parse=parse_frame_range,
+                                               help="frames to freeze (default: all)"))
+    blend: float = option(0.0, "frames", "Blend", "Blend-in and blend-out frames", unit="FRAMES", min=0.0,
+                          cli=Cli(metavar="N", help="blend-in and blend-out frames"))
+    offset: bool = option(False, "bool", "Offset", "Add a constant offset to the joints' motion instead of holding",
+                          cli=Cli(help="add a constant offset instead of holding"))
+    children: bool = option(False, "bool", "Children", "Also freeze the bones' children",
+                            cli=Cli(help="also freeze the bones' children"))
+
+    def check(self) -> None:
+        if self.offset and self.value == "frame":
+            raise InputError("an offset needs a target other than the frame itself: "
+                             "rest, mean or a custom rotation (--rest, --mean, --euler or --quat)")
+        if self.value == "frame" and self.frame is None:
+            raise InputError("choose what to hold: --frame N, --rest, --mean, --euler X,Y,Z or --quat W,X,Y,Z")
+        if self.value == "custom" and self.rotation_wxyz is None:
+            raise InputError("a custom freeze value needs a rotation")
+
+
+def freeze(motion: Motion, joints, value: str = "frame", frame: int = 0, rotation_wxyz=None, space: str = "LOCAL",
+           frame_range: tuple | None = None, blend_in: int = 0, blend_out: int = 0, offset: bool = False) -> Motion:
     """A new Motion whose ``joints`` hold a rotation (or carry an offset) in ``space``.
 
     ``frame`` is the reference frame (motion frame index) for ``value='frame'`` and for
@@ -49,10 +117,11 @@ def freeze(motion, joints, value="frame", frame=0, rotation=None, space="LOCAL",
         raise InputError(f"frame range {a}..{b} is outside the motion's frames 0..{n - 1}")
     if not 0 <= int(frame) <= n - 1:
         raise InputError(f"reference frame {frame} is outside the motion's frames 0..{n - 1}")
+    rotation = None
     if value == "custom":
-        if rotation is None:
+        if rotation_wxyz is None:
             raise InputError("a custom freeze value needs a rotation")
-        rotation = tf.quat_normalize(np.asarray(rotation, float).reshape(4))
+        rotation = tf.quat_normalize(np.asarray(rotation_wxyz, float).reshape(4))
     if offset and value == "frame":
         raise InputError("an offset needs a target other than the reference frame itself "
                          "(rest, mean or a custom rotation)")

@@ -4,23 +4,96 @@ Output sample k is at output time k / fps_out and reads the source at time
 ``min(k / fps_out * speed, source.duration)``: the first and last poses are the
 source's first and last, nothing is extrapolated. ``speed`` is 1 for a pure
 frame-rate change, ``D_src / D_out`` for a target duration, and the factor itself
-for a speed factor.
+for a speed factor. ``plan`` computes this timing once for every caller.
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
 from .. import transforms as tf
 from ..errors import InputError
 from ..motion import Motion
+from ..options import Choice, Cli, Options, option, parse_rate
 
-METHODS = ("slerp", "cubic")
+TARGETS = (Choice("FPS", "Frame Rate", "Same timing at another frame rate"),
+           Choice("DURATION", "Duration", "Stretch or squash the action to a duration in seconds"),
+           Choice("FACTOR", "Speed", "Play the action faster or slower by a factor"))
+METHOD_CHOICES = (Choice("slerp", "Slerp", "Linear in time, spherical for rotations"),
+                  Choice("cubic", "Smooth", "Cubic (Catmull-Rom) through the source poses"))
+METHODS = tuple(c.id for c in METHOD_CHOICES)
+
+
+@dataclass(frozen=True)
+class ResampleOptions(Options):
+    """Resample: rebuild an action at another frame rate, duration or speed."""
+    action: str = option("", "action", "Action", "Source action (default: the armature's current one)",
+                         cli=Cli(flags=("--action",), metavar="X", help="action to read (default: the armature's)"))
+    target: str = option("FPS", "choice", "Target", "What to change: the frame rate, the duration or the speed",
+                         choices=TARGETS, cli=None)
+    fps: float = option(30.0, "float", "FPS", "Frame rate of the new action (29.97 means 30000/1001)",
+                        unit="FPS", min=0.0, min_exclusive=True, soft_max=240.0, precision=3,
+                        shown=lambda o: o.target == "FPS",
+                        cli=Cli(parse=parse_rate, group="target", required=True, sets={"target": "FPS"},
+                                help="target frame rate: 30, 29.97 or 30000/1001"))
+    duration: float = option(1.0, "float", "Duration", "Duration of the new action in seconds",
+                             unit="SECONDS", min=0.0, min_exclusive=True, shown=lambda o: o.target == "DURATION",
+                             cli=Cli(metavar="S", group="target", sets={"target": "DURATION"},
+                                     help="target duration in seconds"))
+    factor: float = option(1.0, "float", "Speed", "Speed factor (2 plays twice as fast)",
+                           unit="FACTOR", min=0.0, min_exclusive=True, soft_max=10.0,
+                           shown=lambda o: o.target == "FACTOR",
+                           cli=Cli(metavar="K", group="target", sets={"target": "FACTOR"},
+                                   help="speed factor (2 = twice as fast)"))
+    method: str = option("slerp", "choice", "Method", "How poses between source frames are made",
+                         choices=METHOD_CHOICES)
+    lowpass: bool = option(False, "bool", "Low-pass", "Filter before downsampling",
+                           cli=Cli(help="low-pass filter before downsampling"))
+    set_scene: bool = option(True, "bool", "Set Scene FPS",
+                             "Set the scene's fps and frame range so timing is unchanged",
+                             cli=Cli(flags=("--keep-scene-fps",), invert=True,
+                                     help="leave the scene's fps and frame range alone"))
+
+    def target_fps(self) -> float | None:
+        return self.fps if self.target == "FPS" else None
+
+    def target_duration(self) -> float | None:
+        return self.duration if self.target == "DURATION" else None
+
+    def target_factor(self) -> float | None:
+        return self.factor if self.target == "FACTOR" else None
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The output's timing: ``n`` samples at ``fps``, reading the source at ``source_times``."""
+    fps: float
+    speed: float
+    n: int
+    source_duration: float
+
+    @property
+    def source_times(self) -> np.ndarray:
+        """Source seconds of every output sample; the last is exactly the source's last pose."""
+        t = np.minimum(np.arange(self.n) / self.fps * self.speed, self.source_duration)
+        t[-1] = self.source_duration
+        return t
+
+    @property
+    def duration(self) -> float:
+        return (self.n - 1) / self.fps
+
+    @property
+    def retime_speed(self) -> float:
+        """Source seconds per output second actually achieved (rounding to whole frames)."""
+        return self.source_duration / self.duration if self.duration > 0 else 1.0
 
 
 _NTSC_BASES = (24, 30, 48, 60, 120, 240)
 
 
-def standard_rate(fps):
+def standard_rate(fps: float) -> float:
     """A typed 23.976, 29.97 or 59.94 means the NTSC rate n * 1000 / 1001; others are kept."""
     fps = float(fps)
     whole = round(fps * 1.001)
@@ -29,9 +102,11 @@ def standard_rate(fps):
     return fps
 
 
-def output_plan(source, fps=None, duration=None, factor=None):
-    """(fps_out, speed, n_frames) for a target fps, duration (seconds) or speed factor."""
-    fps_out = source.fps if fps is None else float(fps)
+def plan(source_fps: float, source_frames: int, fps: float | None = None, duration: float | None = None,
+         factor: float | None = None) -> Plan:
+    """The output timing for a target fps (default: the source's), duration (seconds) or speed factor."""
+    source_duration = (source_frames - 1) / source_fps
+    fps_out = source_fps if fps is None else float(fps)
     if not np.isfinite(fps_out) or fps_out <= 0:
         raise InputError(f"target frame rate must be positive, got {fps_out:g}")
     if duration is not None and factor is not None:
@@ -41,26 +116,26 @@ def output_plan(source, fps=None, duration=None, factor=None):
         duration = float(duration)
         if not np.isfinite(duration) or duration <= 0:
             raise InputError(f"target duration must be positive seconds, got {duration:g}")
-        if source.duration == 0:
+        if source_duration == 0:
             raise InputError("a single-pose motion has no duration to stretch")
-        speed = source.duration / duration
+        speed = source_duration / duration
     if factor is not None:
         speed = float(factor)
         if not np.isfinite(speed) or speed <= 0:
             raise InputError(f"speed factor must be positive, got {speed:g}")
-    n = int(round(source.duration / speed * fps_out)) + 1
-    return fps_out, speed, n
+    n = int(round(source_duration / speed * fps_out)) + 1
+    return Plan(fps_out, speed, n, source_duration)
 
 
-def resample(source, fps=None, duration=None, factor=None, method="slerp", lowpass=False):
+def resample(source: Motion, fps: float | None = None, duration: float | None = None, factor: float | None = None,
+             method: str = "slerp", lowpass: bool = False) -> Motion:
     """A new Motion at ``fps`` (default: the source's) retimed by ``duration`` or ``factor``."""
     if method not in METHODS:
         raise InputError(f"resample method must be one of {', '.join(METHODS)}, got {method!r}")
-    fps_out, speed, n = output_plan(source, fps, duration, factor)
-    times = np.minimum(np.arange(n) / fps_out * speed, source.duration)
-    times[-1] = source.duration  # land exactly on the last pose
+    timing = plan(source.fps, source.n_frames, fps, duration, factor)
+    fps_out, times = timing.fps, timing.source_times
     src = source
-    rate_out = fps_out / speed  # source seconds per output sample, as a rate
+    rate_out = fps_out / timing.speed  # source seconds per output sample, as a rate
     if lowpass and rate_out < source.fps:
         src = _lowpassed(source, source.fps / rate_out)
     if method == "cubic":
@@ -71,7 +146,7 @@ def resample(source, fps=None, duration=None, factor=None, method="slerp", lowpa
     return Motion(source.skeleton, fps_out, rot, loc, scale)
 
 
-def retime_frame(frame, frame_start, source_fps, target_fps, speed):
+def retime_frame(frame, frame_start: float, source_fps: float, target_fps: float, speed: float):
     """Where source frame ``frame`` lands in the output (same start frame)."""
     t = (np.asarray(frame, float) - frame_start) / source_fps
     return frame_start + t / speed * target_fps

@@ -8,10 +8,11 @@ from tests.conftest import SHARED_MOCAP
 BVH_FILES = sorted(p.name for p in SHARED_MOCAP.glob("*.bvh")) or ["cmu_12_01_walk.bvh"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rotate_mode", ["NATIVE", "QUATERNION"])
 @pytest.mark.parametrize("name", BVH_FILES)
 def test_fk_matches_blender_on_real_mocap(bpy, mocap_dir, name, rotate_mode):
-    from addon.blender.action_io import read_action
+    from addon.blender.read import read_action
     from addon.blender.files import import_bvh
     from addon.core import fk
     ob = import_bvh(mocap_dir / name, rotate_mode=rotate_mode)  # the importer's default options otherwise
@@ -34,7 +35,7 @@ def _fcurves(ob):
 
 def test_fairmotion_reference_positions(bpy, mocap_dir):
     """fairmotion's own test numbers for its synthetic file (BVH Y-up; Blender (x, -z, y))."""
-    from addon.blender.action_io import read_action
+    from addon.blender.read import read_action
     from addon.blender.files import import_bvh
     from addon.blender.positions import world_positions
     ob = import_bvh(mocap_dir / "fairmotion_sinusoidal.bvh")
@@ -49,14 +50,13 @@ def test_fairmotion_reference_positions(bpy, mocap_dir):
 
 def test_unkeyed_channels_are_read_as_constants(bpy, walk):
     """The importer keys the root's location and every rotation: the rest is stored once."""
-    from addon.blender.action_io import grid_step, open_action
+    from addon.blender.read import open_action
     from addon.core.motion import is_constant
     src = open_action(walk)
     grid = src.grid()
-    fps = src.fps / grid_step(grid)
-    full = src.read(grid, fps).motion
+    full = src.read(grid).motion
     sub_ids = full.skeleton.subtree("Spine1")
-    sub = src.read(grid, fps, joints=sub_ids).motion
+    sub = src.read(grid, joints=sub_ids).motion
     assert is_constant(full.scales) and not is_constant(full.locations)
     assert is_constant(sub.locations) and is_constant(sub.scales)
     assert sub.locations.shape == (len(grid), len(sub_ids), 3)

@@ -28,13 +28,18 @@ def test_poll_messages_say_why(bpy, addon):
         bpy.ops.motion.resample()
 
 
-def test_resample_operator_reports_and_keeps_source(bpy, addon):
+def test_resample_operator_reports_and_keeps_source(bpy, addon, capfd):
     ob = make_rig(bpy)
+    capfd.readouterr()
     source = ob.animation_data.action
     assert bpy.ops.motion.resample(target="FACTOR", factor=2.0) == {"FINISHED"}
     new = ob.animation_data.action
     assert new != source and source.use_fake_user
-    assert new.frame_range[:] == (1.0, float(round(29 / 2) + 1))  # round(duration * fps) + 1 keys
+    # 30 frames at 24 fps played twice as fast: 29 / 2 = 14.5 frame steps, rounded (half to even) to 14.
+    assert new.frame_range[:] == (1.0, 15.0)
+    # Headless Blender prints an operator's reports.
+    out = capfd.readouterr()
+    assert "Info: Resampled Walk: 30 frames at 24 fps to 15 frames at 24 fps (Walk_x2)" in out.out + out.err
 
 
 def test_freeze_operator_on_selected_bones_and_errors(bpy, addon):
@@ -101,24 +106,24 @@ def test_freeze_operator_custom_euler_and_quaternion(bpy, addon):
     ob = make_rig(bpy)
     ob.pose.bones["Head"].rotation_mode = "QUATERNION"
     source = ob.animation_data.action
-    assert bpy.ops.motion.freeze_joints(bones="Head", value="custom", order="QUATERNION",
-                                        quaternion=(0.0, 0.0, 0.0, 2.0)) == {"FINISHED"}
+    assert bpy.ops.motion.freeze_joints(bones="Head", value="custom", rotation_order="QUATERNION",
+                                        rotation_quaternion=(0.0, 0.0, 0.0, 2.0)) == {"FINISHED"}
     for f in (1, 15, 30):
         bpy.context.scene.frame_set(f)
         np.testing.assert_allclose(ob.pose.bones["Head"].rotation_quaternion, [0, 0, 0, 1], atol=1e-6)
     ob.animation_data.action = source
-    assert bpy.ops.motion.freeze_joints(bones="Head", value="custom", order="ZYX",
-                                        rotation=(0.0, 0.0, math.radians(90))) == {"FINISHED"}
+    assert bpy.ops.motion.freeze_joints(bones="Head", value="custom", rotation_order="ZYX",
+                                        rotation_euler=(0.0, 0.0, math.radians(90))) == {"FINISHED"}
     bpy.context.scene.frame_set(7)
     q = np.array(ob.pose.bones["Head"].rotation_quaternion)
     np.testing.assert_allclose(abs(q @ [math.cos(math.pi / 4), 0, 0, math.sin(math.pi / 4)]), 1.0, atol=1e-6)
     with pytest.raises(RuntimeError, match="must not be all zeros"):
-        bpy.ops.motion.freeze_joints(bones="Head", value="custom", order="QUATERNION", quaternion=(0, 0, 0, 0))
+        bpy.ops.motion.freeze_joints(bones="Head", value="custom", rotation_order="QUATERNION", rotation_quaternion=(0, 0, 0, 0))
 
 
 @pytest.mark.parametrize("edit", ["resample", "freeze"])
 def test_a_failed_write_leaves_the_source_assigned_and_no_new_action(bpy, addon, monkeypatch, edit):
-    from addon.blender import action_io
+    from addon.blender import write
     ob = make_rig(bpy)
     source = ob.animation_data.action
     names = {a.name for a in bpy.data.actions}
@@ -129,8 +134,8 @@ def test_a_failed_write_leaves_the_source_assigned_and_no_new_action(bpy, addon,
         if len(calls) > 1:
             raise MemoryError("simulated failure half-way through writing")
         return real(*args, **kwargs)
-    real = action_io.write_joint_channels
-    monkeypatch.setattr(action_io, "write_joint_channels", broken)
+    real = write.write_joint_channels
+    monkeypatch.setattr(write, "write_joint_channels", broken)
     with pytest.raises(RuntimeError, match="simulated failure"):
         if edit == "resample":
             bpy.ops.motion.resample(fps=12)

@@ -11,9 +11,8 @@ motion frames back to Blender frames.
 """
 from __future__ import annotations
 
-import contextlib
-import re
 from dataclasses import dataclass, field
+from typing import Any
 
 import bpy
 import numpy as np
@@ -24,21 +23,9 @@ from ..core import transforms as tf
 from ..core.errors import InputError
 from . import compat
 from .armature import require_armature, skeleton_from_armature
+from .channels import CHANNEL_SIZES, CONSTANT, LINEAR, bone_name_from_path, rotation_prop
 
-# property -> number of array components, for the pose bone channels the reader knows
-CHANNEL_SIZES = {"location": 3, "rotation_quaternion": 4, "rotation_euler": 3,
-                 "rotation_axis_angle": 4, "scale": 3}
-ROTATION_PROPS = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}
-_BONE_PATH = re.compile(r'^pose\.bones\["((?:[^"\\]|\\.)*)"\]\.(\w+)$')
-_INTERP = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items
-LINEAR = _INTERP["LINEAR"].value
-CONSTANT = _INTERP["CONSTANT"].value
 _GRID_TOL = 1e-4  # frames: keys closer than this to a grid point are on it
-
-
-def rotation_prop(mode):
-    """The pose bone property that holds rotations in ``mode``."""
-    return ROTATION_PROPS.get(mode, "rotation_euler")
 
 
 def effective_fps(scene):
@@ -48,15 +35,21 @@ def effective_fps(scene):
     return float(fps)
 
 
+@dataclass(frozen=True)
+class ActionRef:
+    """An action to read, the armature whose rest pose plays it, and its rate if it came from elsewhere."""
+    action: Any                     # None: the armature's own action
+    owner: Any = None               # None: found from the action's users and slots
+    fps: float | None = None        # None: the scene's
+
+
 @dataclass
 class ActionRead:
     """A motion read from an action, and what it takes to write one back."""
     motion: Motion
     action: object
     frames: np.ndarray                  # Blender frame of every motion frame
-    scene_fps: float
     rotation_modes: dict                # bone name -> rotation mode
-    animated: dict                      # bone name -> {'location', 'rotation', 'scale'}
     warnings: list = field(default_factory=list)
 
     @property
@@ -81,14 +74,9 @@ class _Curve:
     co: np.ndarray = None               # (K, 2) float32 frames, values, as Blender stores them
     shared: bool = False                # keyed on exactly the same frames as every other curve
 
-    @property
-    def keys(self):
-        """(K, 2) float64 frames and values."""
-        return self.co.astype(np.float64)
-
 
 @dataclass
-class _Source:
+class ActionSource:
     """An action opened for reading: its bone F-curves (keys read once), before sampling."""
     obj: object
     action: object
@@ -98,8 +86,13 @@ class _Source:
     modes: dict
     warnings: list
 
-    def grid(self, frame_range=None):
+    def grid(self, frame_range=None) -> np.ndarray:
+        """The Blender frames to sample (see ``_sample_grid``)."""
         return _sample_grid(self.curves, frame_range, self.action)
+
+    def grid_fps(self, grid) -> float:
+        """Samples per second on ``grid`` (the scene's fps over the grid's step)."""
+        return self.fps / grid_step(grid)
 
     def sample(self, grid, motion_fps, joints=None):
         """(Motion, animated) at Blender frames ``grid``; ``joints`` limits it to those ids.
@@ -134,16 +127,11 @@ class _Source:
         for c in self.curves:
             c.co = None
 
-    def read(self, grid, motion_fps, joints=None):
-        motion, animated = self.sample(grid, motion_fps, joints)
-        return ActionRead(motion, self.action, grid, self.fps, self.modes, animated, list(self.warnings))
-
-
-def bone_name_from_path(path):
-    m = _BONE_PATH.match(path)
-    if not m:
-        return None, None
-    return m.group(1).replace('\\"', '"').replace("\\\\", "\\"), m.group(2)
+    def read(self, grid=None, joints=None) -> ActionRead:
+        """The action sampled on ``grid`` (default: ``self.grid()``), for ``joints`` (default: all)."""
+        grid = self.grid() if grid is None else grid
+        motion, _ = self.sample(grid, self.grid_fps(grid), joints)
+        return ActionRead(motion, self.action, grid, self.modes, list(self.warnings))
 
 
 def read_keys(fcurve):
@@ -175,8 +163,7 @@ def read_action(obj, action=None, scene=None, frame_range=None, fps=None):
     ``fps`` overrides the scene's frame rate (for actions imported from elsewhere).
     """
     src = open_action(obj, action, scene, fps)
-    grid = src.grid(frame_range)
-    return src.read(grid, src.fps / grid_step(grid))
+    return src.read(src.grid(frame_range))
 
 
 def grid_step(grid):
@@ -184,7 +171,7 @@ def grid_step(grid):
 
 
 def open_action(obj, action=None, scene=None, fps=None):
-    """The checks and key reads of ``read_action``, before sampling (a ``_Source``)."""
+    """The checks and key reads of ``read_action``, before sampling (a ``ActionSource``)."""
     require_armature(obj)
     scene = scene or bpy.context.scene
     if action is None:
@@ -208,7 +195,7 @@ def open_action(obj, action=None, scene=None, fps=None):
     if wrong_mode:
         warnings.append("rotation curves of another rotation mode are ignored, as in playback: "
                         + ", ".join(wrong_mode))
-    return _Source(obj, action, skeleton, fps, curves, modes, warnings)
+    return ActionSource(obj, action, skeleton, fps, curves, modes, warnings)
 
 
 def _sub_skeleton(skeleton, joints):
@@ -515,205 +502,3 @@ def _to_quat(values, mode, bone):
         return tf.axis_angle_to_quat(values)
     return tf.euler_to_quat(values, mode)
 
-
-# --------------------------------------------------------------------------- writing
-
-def channel_values(quats, mode, previous=None):
-    """Quaternions (N, 4) of one joint as the key values of its rotation mode.
-
-    Quaternions keep one hemisphere and Eulers stay compatible frame to frame,
-    because Blender interpolates the stored numbers component by component.
-    """
-    if mode == "QUATERNION":
-        q = tf.quat_hemisphere_continuity(quats)
-        if previous is not None and np.dot(q[0], previous) < 0:
-            q = -q
-        return q
-    if mode == "AXIS_ANGLE":
-        aa = tf.quat_to_axis_angle(tf.quat_hemisphere_continuity(quats))
-        return aa
-    ref = None if previous is None else np.asarray(previous, np.float64)[None]
-    return tf.quat_to_euler_compatible_many(np.asarray(quats, np.float64)[:, None], mode, ref)[:, 0]
-
-
-def write_fcurve(container, data_path, index, group, frames, values):
-    """One F-curve with LINEAR keys at ``frames``, written in bulk."""
-    return KeyWriter(frames).write(container, data_path, index, group, values)
-
-
-class KeyWriter:
-    """Writes LINEAR F-curves keyed on one frame grid, reusing its buffers curve after curve.
-
-    ``co`` is a float32 buffer with the frames filled in once (float32 is what Blender
-    stores: a float64 buffer costs a conversion on every write).
-    """
-
-    def __init__(self, frames):
-        frames = np.asarray(frames)
-        self.n = len(frames)
-        self.co = np.empty(2 * self.n, np.float32)
-        self.co[0::2] = frames
-        self.interpolation = np.full(self.n, LINEAR, np.uint8)   # raw storage type: 4x faster than int32
-
-    def write(self, container, data_path, index, group, values):
-        fc = compat.new_fcurve(container, data_path, index, group)
-        kp = fc.keyframe_points
-        kp.add(self.n)
-        self.co[1::2] = values
-        kp.foreach_set("co", self.co)
-        kp.foreach_set("interpolation", self.interpolation)
-        return fc
-
-
-def joint_channel_arrays(motion, jid, mode, props, rotation=None):
-    """{data property: (N, k) values} for one joint's channels in ``props``.
-
-    ``rotation``: the joint's rotation key values when already computed (rotation_values).
-    """
-    out = {}
-    if "location" in props:
-        out["location"] = motion.locations[:, jid]
-    if "rotation" in props:
-        out[rotation_prop(mode)] = channel_values(motion.rotations[:, jid], mode) if rotation is None else rotation
-    if "scale" in props:
-        out["scale"] = motion.scales[:, jid]
-    return out
-
-
-_BATCH = 1 << 17    # joint-frames converted at once (bounds the temporaries of long takes)
-
-
-def rotation_values(motion, modes):
-    """{joint id: (N, k) key values} of the rotation channels, for the joints in ``modes``.
-
-    ``modes`` maps joint ids to rotation modes. Euler joints of one mode are converted
-    together (``channel_values`` joint by joint gives the same numbers, slower).
-    """
-    by_mode = {}
-    out = {}
-    for j, mode in modes.items():
-        by_mode.setdefault(mode, []).append(j)
-    n = max(1, motion.n_frames)
-    for mode, joints in by_mode.items():
-        if mode in ROTATION_PROPS:
-            for j in joints:
-                out[j] = channel_values(motion.rotations[:, j], mode)
-            continue
-        step = max(1, _BATCH // n)
-        for a in range(0, len(joints), step):
-            part = joints[a:a + step]
-            e = tf.quat_to_euler_compatible_many(motion.rotations[:, part], mode)
-            for k, j in enumerate(part):
-                out[j] = e[:, k]
-    return out
-
-
-def write_joint_channels(container, pose_bone, arrays, frames, writer=None):
-    writer = writer or KeyWriter(frames)
-    for prop, values in arrays.items():
-        path = pose_bone.path_from_id(prop)
-        for i in range(values.shape[1]):
-            writer.write(container, path, i, pose_bone.name, values[:, i])
-
-
-def default_channels(obj, skeleton):
-    """Every channel of every bone, except location on connected bones (Blender ignores it)."""
-    return {name: ({"rotation", "scale"} if skeleton.connected[j] else {"location", "rotation", "scale"})
-            for j, name in enumerate(skeleton.names)}
-
-
-def protect_current_action(obj):
-    """Give the object's current action a fake user if reassigning would orphan it."""
-    ad = obj.animation_data
-    if ad is not None and ad.action is not None and ad.action.users <= 1 and not ad.action.use_fake_user:
-        ad.action.use_fake_user = True
-
-
-@contextlib.contextmanager
-def undo_on_failure(obj):
-    """If the block raises, delete the actions it made and give ``obj`` back its action.
-
-    So a failed edit never leaves a half-written action assigned.
-    """
-    ad = obj.animation_data
-    previous = ad.action if ad else None
-    slot_id = compat.slot_identifier(obj)
-    fake = previous.use_fake_user if previous is not None else None
-    before = set(bpy.data.actions)
-    try:
-        yield
-    except BaseException:
-        for action in set(bpy.data.actions) - before:
-            bpy.data.actions.remove(action)
-        if previous is not None:
-            compat.assign_action(obj, previous, slot_id)
-            previous.use_fake_user = fake
-        elif obj.animation_data is not None:
-            obj.animation_data.action = None
-        raise
-
-
-def write_action(obj, motion, name, frames, channels=None, rotation_modes=None):
-    """Write ``motion`` to a new action assigned to ``obj``; returns the action.
-
-    ``frames`` are the Blender frames of the motion's frames; ``channels`` maps bone
-    names to the channel kinds to key (default: all). The source action is untouched
-    (and kept with a fake user if it would otherwise be orphaned).
-    """
-    frames = np.asarray(frames, np.float64)
-    if len(frames) != motion.n_frames:
-        raise ValueError(f"{len(frames)} frames given for a motion of {motion.n_frames}")
-    channels = channels or default_channels(obj, motion.skeleton)
-    modes = {}
-    for jid, bone in enumerate(motion.skeleton.names):
-        if "rotation" in (channels.get(bone) or ()):
-            modes[jid] = (rotation_modes or {}).get(bone, obj.pose.bones[bone].rotation_mode)
-    rotations = rotation_values(motion, modes)
-    values = {}
-    for jid, bone in enumerate(motion.skeleton.names):
-        props = channels.get(bone)
-        if props:
-            mode = (rotation_modes or {}).get(bone, obj.pose.bones[bone].rotation_mode)
-            values[bone] = joint_channel_arrays(motion, jid, mode, props, rotations.get(jid))
-    return write_channels(obj, name, frames, values)
-
-
-def write_channels(obj, name, frames, values):
-    """A new action assigned to ``obj`` with LINEAR keys at ``frames``; returns it.
-
-    ``values`` {bone: {data property: (N, k) key values}}. The object's current action is
-    kept (with a fake user if it would otherwise be orphaned); on failure nothing is left.
-    """
-    with undo_on_failure(obj):
-        protect_current_action(obj)
-        action, container = compat.new_action_for(obj, name)
-        writer = KeyWriter(frames)
-        for bone, arrays in values.items():
-            write_joint_channels(container, obj.pose.bones[bone], arrays, frames, writer)
-        return action
-
-
-def copy_action_for(obj, source, name):
-    """A copy of ``source`` assigned to ``obj`` (same slot), and its container."""
-    slot_id = None
-    if compat.HAS_SLOTS:
-        slot = compat.slot_for(obj, source)
-        slot_id = slot.identifier if slot is not None else None
-    protect_current_action(obj)
-    action = source.copy()
-    action.name = name
-    action.use_fake_user = False
-    compat.assign_action(obj, action, slot_id)
-    container = compat.channels_for(obj, action)
-    return action, container
-
-
-def remove_channel_curves(container, bone, props):
-    """Remove the F-curves of ``bone`` for the given data properties."""
-    doomed = []
-    for fc in container.fcurves:
-        b, p = bone_name_from_path(fc.data_path)
-        if b == bone and p in props:
-            doomed.append(fc)
-    for fc in doomed:
-        container.fcurves.remove(fc)

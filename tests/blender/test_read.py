@@ -1,4 +1,4 @@
-"""The adapter against Blender's own evaluation: FK, reading every channel kind, round trips."""
+"""Reading actions (addon.blender.read) against Blender's own evaluation: FK, every channel kind, bad input."""
 import numpy as np
 import pytest
 
@@ -24,7 +24,7 @@ def assert_matches_blender(bpy, ob, read, tol_rel=1e-5):
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_fk_matches_blender_default_flags(bpy, seed):
-    from addon.blender.action_io import read_action
+    from addon.blender.read import read_action
     rng = np.random.default_rng(seed)
     ob = random_tree(bpy, 25, rng, object_matrix=None)
     animate_randomly(bpy, ob, rng, frames=np.arange(1, 13), scale_sigma=0.3)
@@ -34,7 +34,7 @@ def test_fk_matches_blender_default_flags(bpy, seed):
 
 
 def test_fk_matches_blender_every_bone_option(bpy):
-    from addon.blender.action_io import read_action
+    from addon.blender.read import read_action
     rng = np.random.default_rng(5)
     ob = random_tree(bpy, 48, rng, connected_share=0.4)
     # Every inherit_scale mode with and without inherit rotation and local location, cycled.
@@ -53,7 +53,7 @@ def test_fk_matches_blender_every_bone_option(bpy):
 
 
 def test_sparse_bezier_keys_read_as_played(bpy):
-    from addon.blender.action_io import read_action
+    from addon.blender.read import read_action
     rng = np.random.default_rng(11)
     ob = edit_armature(bpy, "Hum", humanoid_bones())
     animate_randomly(bpy, ob, rng, frames=[1, 9, 20, 31], interpolation="BEZIER", scale_sigma=0.0,
@@ -64,7 +64,7 @@ def test_sparse_bezier_keys_read_as_played(bpy):
 
 
 def test_fractional_keys_keep_their_grid(bpy):
-    from addon.blender.action_io import read_action
+    from addon.blender.read import read_action
     rng = np.random.default_rng(2)
     ob = edit_armature(bpy, "Hum", humanoid_bones())
     frames = 1.5 + 0.25 * np.arange(17)
@@ -76,41 +76,18 @@ def test_fractional_keys_keep_their_grid(bpy):
     assert_matches_blender(bpy, ob, read)
 
 
-def test_round_trip_plays_back_like_the_original(bpy):
-    from addon.blender.action_io import read_action, write_action
-    rng = np.random.default_rng(9)
-    ob = random_tree(bpy, 20, rng)
-    source = animate_randomly(bpy, ob, rng, frames=np.arange(1, 16), scale_sigma=0.2)
-    before = {fc.data_path + str(fc.array_index): read_keys_list(fc) for fc in fcurves_of(ob, source)}
-    read = read_action(ob)
-    want = blender_pose_matrices(bpy, ob, read.frames)
-    new = write_action(ob, read.motion, "RoundTrip", read.frames)
-    assert ob.animation_data.action == new and new != source
-    got = blender_pose_matrices(bpy, ob, read.frames)
-    np.testing.assert_allclose(got, want, atol=2e-5 * max(1.0, np.abs(want).max()))
-    # The source is unchanged, and kept alive for saving.
-    after = {fc.data_path + str(fc.array_index): read_keys_list(fc) for fc in fcurves_of(ob, source)}
-    assert after == before and source.use_fake_user
-    # Quaternion keys stay in one hemisphere, Euler keys move less than pi between frames.
-    from addon.blender.action_io import read_keys
-    for fc in fcurves_of(ob, new):
-        vals = read_keys(fc)[:, 1]
-        if "rotation_euler" in fc.data_path:
-            assert np.abs(np.diff(vals)).max() < np.pi
-
-
 def fcurves_of(ob, action):
     from addon.blender import compat
     return list(compat.channels_for(ob, action).fcurves)
 
 
 def read_keys_list(fc):
-    from addon.blender.action_io import read_keys
+    from addon.blender.read import read_keys
     return read_keys(fc).tolist()
 
 
 def test_bad_input_messages(bpy):
-    from addon.blender.action_io import read_action
+    from addon.blender.read import read_action
     from addon.core.errors import InputError
     mesh = bpy.data.objects.new("Cube", bpy.data.meshes.new("Cube"))
     with pytest.raises(InputError, match="'Cube' is not an armature"):
@@ -134,7 +111,7 @@ def test_bad_input_messages(bpy):
     ob.pose.bones["Head"].constraints.new("COPY_ROTATION")
     assert any("constraints (Head)" in w and "bake" in w for w in read_action(ob).warnings)
     # Blender clamps fps >= 1 and fps_base > 0, so the reader's fps check is only for scene stand-ins.
-    from addon.blender.action_io import effective_fps
+    from addon.blender.read import effective_fps
 
     class Render:
         fps, fps_base = 0, 1.0
@@ -146,7 +123,7 @@ def test_bad_input_messages(bpy):
 
 
 def test_warnings_for_modifiers_drivers_and_other_modes(bpy):
-    from addon.blender.action_io import read_action
+    from addon.blender.read import read_action
     from tests.builders import key_curve
     from addon.blender import compat
     ob = edit_armature(bpy, "Hum", humanoid_bones())
@@ -171,7 +148,7 @@ def test_warnings_for_modifiers_drivers_and_other_modes(bpy):
 
 def test_action_without_a_slot_for_the_armature(bpy):
     from addon.blender import compat
-    from addon.blender.action_io import read_action
+    from addon.blender.read import read_action
     from addon.core.errors import InputError
     if not compat.HAS_SLOTS:
         pytest.skip("Blender before 4.4 has no action slots: every action applies to any object")

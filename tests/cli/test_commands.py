@@ -11,7 +11,7 @@ import pytest
 from tests.conftest import REPO, _bpy
 
 pytestmark = [pytest.mark.skipif(_bpy is None, reason="the CLI needs the bpy module (run scripts/setup.sh)"),
-              pytest.mark.bpy_module]
+              pytest.mark.bpy_module, pytest.mark.slow]  # subprocesses: one bpy start-up each
 
 
 def motion(*args, check=True):

@@ -1,0 +1,84 @@
+"""What every edit on Blender data shares: its registry entry, its context and its result.
+
+An edit is one ``Edit``: its options dataclass (``addon.core.edits.<name>``) and a
+``run(obj, options, context) -> EditResult`` that reads the action, calls the core
+edit and writes a new action. The CLI, the operators and the panels are made from
+these entries (``addon.blender.edits.EDITS``); nothing else names an edit.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import bpy
+
+from ...core.options import Options
+from ..read import ActionRef, find_action
+
+
+@dataclass
+class EditResult:
+    action: Any                     # the new action, assigned to the armature
+    message: str                    # one line for the report / CLI
+    data: dict                      # the --json keys
+    warnings: list = field(default_factory=list)
+
+
+def action_in_file(name: str) -> ActionRef:
+    """The default way to resolve an action option: an action of the open file."""
+    return ActionRef(find_action(name))
+
+
+def _noop(_fraction: float) -> None:
+    pass
+
+
+@dataclass
+class EditContext:
+    """What an edit needs besides the armature and its options.
+
+    ``resolve`` turns an action option (a name, or for the CLI ``FILE[:ACTION]``) into
+    an ActionRef; ``progress`` receives fractions 0..1; ``timings`` (a dict) receives
+    the seconds spent per phase ('read', 'core', 'write').
+    """
+    scene: Any = None
+    progress: Callable[[float], None] = _noop
+    timings: dict | None = None
+    resolve: Callable[[str], ActionRef] = action_in_file
+
+    def __post_init__(self):
+        self.scene = self.scene or bpy.context.scene
+        self._t = time.perf_counter()
+
+    def mark(self, phase: str, progress: float | None = None) -> None:
+        """Add the seconds since the last mark to ``timings[phase]``; report ``progress``."""
+        now = time.perf_counter()
+        if self.timings is not None:
+            self.timings[phase] = self.timings.get(phase, 0.0) + (now - self._t)
+        self._t = now
+        if progress is not None:
+            self.progress(progress)
+
+
+@dataclass(frozen=True)
+class Edit:
+    """One edit: its options, what runs it, and how front ends present it."""
+    name: str                       # CLI command and JSON "command"
+    options: type                   # an Options dataclass
+    run: Callable[[Any, Options, EditContext], EditResult]
+    label: str                      # operator and panel title
+    description: str                # operator tooltip, CLI help
+    operator: str                   # bl_idname suffix: bpy.ops.motion.<operator>
+    icon: str = "NONE"
+    button: str = ""                # the panel button's text (default: the label)
+    needs_action: bool = True       # poll: the armature must have an action (or one be chosen)
+
+    def __call__(self, obj, options: Options, context: EditContext | None = None) -> EditResult:
+        return self.run(obj, options.validate(), context or EditContext())
+
+
+def common_data(obj, action, sources, frames, fps) -> dict:
+    """The --json keys every edit has."""
+    return {"armature": obj.name, "action": action.name, "source_actions": [a.name for a in sources],
+            "frame_start": float(frames[0]), "frame_end": float(frames[-1]), "fps": float(fps)}

@@ -1,0 +1,86 @@
+"""Resample on Blender data: a new action at another frame rate, duration or speed.
+
+The core plans the timing (``core.edits.resample.plan``). With the default method
+the output keys are what Blender plays at the planned times: every F-curve is
+evaluated there (so 120 to 29.97 fps or 240 fps reads between keys exactly as
+playback does) and its values are written as they are, in each channel's own
+numbers (no rotation is converted). 'cubic' and the low-pass filter resample the
+source's own frames in the core instead.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ...core.edits import resample as core
+from ...core.edits.resample import ResampleOptions
+from .. import read, write
+from .base import Edit, EditContext, EditResult, common_data
+
+
+def scene_rate(fps: float) -> tuple:
+    """(fps, fps_base) for Blender: integer fps over a base, e.g. 29.97 -> (30, 1.001)."""
+    fps = core.standard_rate(fps)
+    whole = max(1, int(round(fps)))
+    return whole, whole / fps
+
+
+def resample_action(obj, options: ResampleOptions, context: EditContext) -> EditResult:
+    scene = context.scene
+    src = read.open_action(obj, context.resolve(options.action).action, scene)   # every key read once, checked
+    grid = src.grid()
+    frame_start, frame_step = float(grid[0]), float(read.grid_step(grid))
+    clip_fps = src.grid_fps(grid)
+    context.mark("read", 0.3)
+    # Without a target rate the output plays at the scene's rate (sub-frame keys become whole frames).
+    fps = src.fps if options.target_fps() is None else core.standard_rate(options.target_fps())
+    timing = core.plan(clip_fps, len(grid), fps, options.target_duration(), options.target_factor())
+    frames = float(np.round(frame_start)) + np.arange(timing.n)
+    name = _resampled_name(src.action.name, fps if fps != src.fps else None,
+                           options.target_duration(), options.target_factor())
+    if options.method == "slerp" and not options.lowpass:
+        values = src.evaluate(frame_start + timing.source_times * (clip_fps * frame_step))
+        src.release()
+        context.mark("core", 0.6)
+        new = write.write_channels(obj, name, frames, values)
+    else:
+        motion, animated = src.sample(grid, clip_fps)
+        src.release()
+        context.mark("read")
+        out = core.resample(motion, fps=fps, duration=options.target_duration(), factor=options.target_factor(),
+                            method=options.method, lowpass=options.lowpass)
+        del motion
+        context.mark("core", 0.6)
+        channels = {b: props for b, props in animated.items() if props}
+        new = write.write_action(obj, out, name, frames, channels, src.modes)
+    _copy_markers(src.action, new, lambda f: core.retime_frame(f, frame_start, src.fps, timing.fps,
+                                                               timing.retime_speed))
+    if options.set_scene:
+        scene.render.fps, scene.render.fps_base = scene_rate(timing.fps)
+        scene.frame_start, scene.frame_end = int(frames[0]), int(frames[-1])
+    context.mark("write", 1.0)
+    message = (f"Resampled {src.action.name}: {len(grid)} frames at {clip_fps:.4g} fps to "
+               f"{timing.n} frames at {timing.fps:.4g} fps ({new.name})")
+    data = common_data(obj, new, [src.action], frames, timing.fps)
+    data["source_fps"] = clip_fps
+    return EditResult(new, message, data, list(src.warnings))
+
+
+def _resampled_name(src: str, fps: float | None, duration: float | None, factor: float | None) -> str:
+    parts = [src]
+    if fps is not None:
+        parts.append(f"{fps:.4g}fps")
+    if duration is not None:
+        parts.append(f"{duration:g}s")
+    if factor is not None:
+        parts.append(f"x{factor:g}")
+    return "_".join(parts) if len(parts) > 1 else src + "_resampled"
+
+
+def _copy_markers(source, target, remap) -> None:
+    for m in source.pose_markers:
+        target.pose_markers.new(m.name).frame = int(round(float(remap(m.frame))))
+
+
+EDIT = Edit(name="resample", options=ResampleOptions, run=resample_action, label="Resample Motion",
+            description="Rebuild the action at another frame rate, duration or speed",
+            operator="resample", icon="TIME", button="Resample")

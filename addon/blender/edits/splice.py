@@ -1,0 +1,63 @@
+"""Splice on Blender data: a copy of the lower action with the upper body's curves rewritten.
+
+The upper action may belong to another armature with the same bone names (its
+rest pose defines its rotations). In LOCAL space only the splice root's subtree is
+sampled from either action (the other joints keep their channels); WORLD and
+HEADING read every joint (FK).
+"""
+from __future__ import annotations
+
+from ...core.edits import splice as core
+from ...core.edits.splice import SpliceOptions
+from ...core.errors import InputError
+from .. import read, write
+from ..armature import owner_armature, require_armature
+from .base import Edit, EditContext, EditResult, common_data
+
+
+def splice_action(obj, options: SpliceOptions, context: EditContext) -> EditResult:
+    require_armature(obj)
+    scene = context.scene
+    lower_ref = context.resolve(options.lower_action)
+    lower_src = read.open_action(obj, lower_ref.action, scene)
+    upper_ref = context.resolve(options.upper_action)
+    upper_obj = upper_ref.owner or owner_armature(upper_ref.action, obj)
+    require_armature(upper_obj)
+    upper_src = read.open_action(upper_obj, upper_ref.action, scene, fps=upper_ref.fps)
+    root = options.root_bone or None
+    if root is not None and root not in obj.pose.bones:
+        raise InputError(f"armature {obj.name!r} has no bone named {root!r}")
+    root = root or core.default_splice_root(lower_src.skeleton)
+    lower_ids, upper_ids = _subtree_ids(lower_src.skeleton, upper_src.skeleton, root, options.space)
+    lower = lower_src.read(joints=lower_ids)
+    lower_src.release()           # the keys are no longer needed once sampled
+    upper = upper_src.read(joints=upper_ids)
+    upper_src.release()
+    context.mark("read", 0.3)
+    out = core.splice(lower.motion, upper.motion, root=root, weight=options.weight, space=options.space,
+                      timing=options.timing, offset=float(options.offset) / lower.frame_step)
+    upper.motion = None           # not needed for writing
+    context.mark("core", 0.6)
+    new = write.rewrite_changed(obj, lower, out, f"{lower.action.name}+{upper.action.name}")
+    if not upper.action.use_fake_user and upper.action.users == 0:
+        upper.action.use_fake_user = True
+    context.mark("write", 1.0)
+    message = (f"Spliced {upper.action.name} (from {root} up, {options.space}, weight {options.weight:g}) onto "
+               f"{lower.action.name} as {new.name}")
+    data = common_data(obj, new, [lower.action, upper.action], lower.frames, lower.motion.fps)
+    data.update(root_bone=root, lower_action=lower.action.name, upper_action=upper.action.name)
+    return EditResult(new, message, data, lower.warnings + upper.warnings)
+
+
+def _subtree_ids(sk_lower, sk_upper, root: str, space: str):
+    """Joint ids to sample from each action: the root's subtree in LOCAL space, else all (None)."""
+    if space != "LOCAL":
+        return None, None
+    lower_ids = sk_lower.subtree(root)
+    upper_ids = [sk_upper.index(sk_lower.names[j]) for j in lower_ids if sk_lower.names[j] in sk_upper] or None
+    return lower_ids, upper_ids
+
+
+EDIT = Edit(name="splice", options=SpliceOptions, run=splice_action, label="Splice Upper Body",
+            description="Splice the upper body of one action onto the lower body of another",
+            operator="splice_upper_body", icon="MOD_ARMATURE", button="Splice", needs_action=False)

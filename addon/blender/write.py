@@ -1,0 +1,265 @@
+"""Motions and channel values to new actions, in bulk (``keyframe_points.add`` + ``foreach_set``).
+
+Every writer makes a new action (or a copy of the source) and assigns it; the
+object's previous action is kept (with a fake user if it would be orphaned), and a
+write that fails half-way leaves nothing behind (``undo_on_failure``).
+"""
+from __future__ import annotations
+
+import contextlib
+
+import bpy
+import numpy as np
+
+from ..core import transforms as tf
+from . import compat
+from .channels import LINEAR, ROTATION_PROPS, bone_name_from_path, rotation_prop
+
+def channel_values(quats, mode, previous=None):
+    """Quaternions (N, 4) of one joint as the key values of its rotation mode.
+
+    Quaternions keep one hemisphere and Eulers stay compatible frame to frame,
+    because Blender interpolates the stored numbers component by component.
+    """
+    if mode == "QUATERNION":
+        q = tf.quat_hemisphere_continuity(quats)
+        if previous is not None and np.dot(q[0], previous) < 0:
+            q = -q
+        return q
+    if mode == "AXIS_ANGLE":
+        aa = tf.quat_to_axis_angle(tf.quat_hemisphere_continuity(quats))
+        return aa
+    ref = None if previous is None else np.asarray(previous, np.float64)[None]
+    return tf.quat_to_euler_compatible_many(np.asarray(quats, np.float64)[:, None], mode, ref)[:, 0]
+
+
+def write_fcurve(container, data_path, index, group, frames, values):
+    """One F-curve with LINEAR keys at ``frames``, written in bulk."""
+    return KeyWriter(frames).write(container, data_path, index, group, values)
+
+
+class KeyWriter:
+    """Writes LINEAR F-curves keyed on one frame grid, reusing its buffers curve after curve.
+
+    ``co`` is a float32 buffer with the frames filled in once (float32 is what Blender
+    stores: a float64 buffer costs a conversion on every write).
+    """
+
+    def __init__(self, frames):
+        frames = np.asarray(frames)
+        self.n = len(frames)
+        self.co = np.empty(2 * self.n, np.float32)
+        self.co[0::2] = frames
+        self.interpolation = np.full(self.n, LINEAR, np.uint8)   # raw storage type: 4x faster than int32
+
+    def write(self, container, data_path, index, group, values):
+        fc = compat.new_fcurve(container, data_path, index, group)
+        kp = fc.keyframe_points
+        kp.add(self.n)
+        self.co[1::2] = values
+        kp.foreach_set("co", self.co)
+        kp.foreach_set("interpolation", self.interpolation)
+        return fc
+
+
+def joint_channel_arrays(motion, jid, mode, props, rotation=None):
+    """{data property: (N, k) values} for one joint's channels in ``props``.
+
+    ``rotation``: the joint's rotation key values when already computed (rotation_values).
+    """
+    out = {}
+    if "location" in props:
+        out["location"] = motion.locations[:, jid]
+    if "rotation" in props:
+        out[rotation_prop(mode)] = channel_values(motion.rotations[:, jid], mode) if rotation is None else rotation
+    if "scale" in props:
+        out["scale"] = motion.scales[:, jid]
+    return out
+
+
+_BATCH = 1 << 17    # joint-frames converted at once (bounds the temporaries of long takes)
+
+
+def rotation_values(motion, modes):
+    """{joint id: (N, k) key values} of the rotation channels, for the joints in ``modes``.
+
+    ``modes`` maps joint ids to rotation modes. Euler joints of one mode are converted
+    together (``channel_values`` joint by joint gives the same numbers, slower).
+    """
+    by_mode = {}
+    out = {}
+    for j, mode in modes.items():
+        by_mode.setdefault(mode, []).append(j)
+    n = max(1, motion.n_frames)
+    for mode, joints in by_mode.items():
+        if mode in ROTATION_PROPS:
+            for j in joints:
+                out[j] = channel_values(motion.rotations[:, j], mode)
+            continue
+        step = max(1, _BATCH // n)
+        for a in range(0, len(joints), step):
+            part = joints[a:a + step]
+            e = tf.quat_to_euler_compatible_many(motion.rotations[:, part], mode)
+            for k, j in enumerate(part):
+                out[j] = e[:, k]
+    return out
+
+
+def write_joint_channels(container, pose_bone, arrays, frames, writer=None):
+    writer = writer or KeyWriter(frames)
+    for prop, values in arrays.items():
+        path = pose_bone.path_from_id(prop)
+        for i in range(values.shape[1]):
+            writer.write(container, path, i, pose_bone.name, values[:, i])
+
+
+def default_channels(skeleton):
+    """Every channel of every bone, except location on connected bones (Blender ignores it)."""
+    return {name: ({"rotation", "scale"} if skeleton.connected[j] else {"location", "rotation", "scale"})
+            for j, name in enumerate(skeleton.names)}
+
+
+def protect_current_action(obj):
+    """Give the object's current action a fake user if reassigning would orphan it."""
+    ad = obj.animation_data
+    if ad is not None and ad.action is not None and ad.action.users <= 1 and not ad.action.use_fake_user:
+        ad.action.use_fake_user = True
+
+
+@contextlib.contextmanager
+def undo_on_failure(obj):
+    """If the block raises, delete the actions it made and give ``obj`` back its action.
+
+    So a failed edit never leaves a half-written action assigned.
+    """
+    ad = obj.animation_data
+    previous = ad.action if ad else None
+    slot_id = compat.slot_identifier(obj)
+    fake = previous.use_fake_user if previous is not None else None
+    before = set(bpy.data.actions)
+    try:
+        yield
+    except BaseException:
+        for action in set(bpy.data.actions) - before:
+            bpy.data.actions.remove(action)
+        if previous is not None:
+            compat.assign_action(obj, previous, slot_id)
+            previous.use_fake_user = fake
+        elif obj.animation_data is not None:
+            obj.animation_data.action = None
+        raise
+
+
+def write_action(obj, motion, name, frames, channels=None, rotation_modes=None):
+    """Write ``motion`` to a new action assigned to ``obj``; returns the action.
+
+    ``frames`` are the Blender frames of the motion's frames; ``channels`` maps bone
+    names to the channel kinds to key (default: all). The source action is untouched
+    (and kept with a fake user if it would otherwise be orphaned).
+    """
+    frames = np.asarray(frames, np.float64)
+    if len(frames) != motion.n_frames:
+        raise ValueError(f"{len(frames)} frames given for a motion of {motion.n_frames}")
+    channels = channels or default_channels(motion.skeleton)
+    modes = {}
+    for jid, bone in enumerate(motion.skeleton.names):
+        if "rotation" in (channels.get(bone) or ()):
+            modes[jid] = (rotation_modes or {}).get(bone, obj.pose.bones[bone].rotation_mode)
+    rotations = rotation_values(motion, modes)
+    values = {}
+    for jid, bone in enumerate(motion.skeleton.names):
+        props = channels.get(bone)
+        if props:
+            mode = (rotation_modes or {}).get(bone, obj.pose.bones[bone].rotation_mode)
+            values[bone] = joint_channel_arrays(motion, jid, mode, props, rotations.get(jid))
+    return write_channels(obj, name, frames, values)
+
+
+def write_channels(obj, name, frames, values):
+    """A new action assigned to ``obj`` with LINEAR keys at ``frames``; returns it.
+
+    ``values`` {bone: {data property: (N, k) key values}}. The object's current action is
+    kept (with a fake user if it would otherwise be orphaned); on failure nothing is left.
+    """
+    with undo_on_failure(obj):
+        protect_current_action(obj)
+        action, container = compat.new_action_for(obj, name)
+        writer = KeyWriter(frames)
+        for bone, arrays in values.items():
+            write_joint_channels(container, obj.pose.bones[bone], arrays, frames, writer)
+        return action
+
+
+def copy_action_for(obj, source, name):
+    """A copy of ``source`` assigned to ``obj`` (same slot), and its container."""
+    slot_id = None
+    if compat.HAS_SLOTS:
+        slot = compat.slot_for(obj, source)
+        slot_id = slot.identifier if slot is not None else None
+    protect_current_action(obj)
+    action = source.copy()
+    action.name = name
+    action.use_fake_user = False
+    compat.assign_action(obj, action, slot_id)
+    container = compat.channels_for(obj, action)
+    return action, container
+
+
+def remove_channel_curves(container, bone, props):
+    """Remove the F-curves of ``bone`` for the given data properties."""
+    doomed = []
+    for fc in container.fcurves:
+        b, p = bone_name_from_path(fc.data_path)
+        if b == bone and p in props:
+            doomed.append(fc)
+    for fc in doomed:
+        container.fcurves.remove(fc)
+
+
+def rewrite_changed(obj, read, out, name):
+    """Copy the source action and rewrite only the channels whose values changed.
+
+    ``read.motion`` may hold only some of the armature's joints: the others are
+    unchanged by definition and stay as the copy has them.
+    """
+    with undo_on_failure(obj):
+        return _rewrite_changed(obj, read, out, name)
+
+
+def _rewrite_changed(obj, read, out, name):
+    action, container = copy_action_for(obj, read.action, name)
+    changed = _changed_channels(read.motion, out)
+    names = read.motion.skeleton.names
+    rotations = rotation_values(out, {j: read.rotation_modes[names[j]] for j, kinds in changed.items()
+                                      if "rotation" in kinds})
+    writer = KeyWriter(read.frames) if changed else None
+    for j, kinds in changed.items():
+        bone, mode = names[j], read.rotation_modes[names[j]]
+        remove_channel_curves(container, bone, {rotation_prop(mode) if k == "rotation" else k for k in kinds})
+        arrays = joint_channel_arrays(out, j, mode, kinds, rotations.get(j))
+        write_joint_channels(container, obj.pose.bones[bone], arrays, read.frames, writer)
+    return action
+
+
+def _changed_channels(src, out) -> dict:
+    """{joint id: {'rotation', 'location', 'scale'}} of the channel kinds whose values differ.
+
+    Location is left out on connected bones: Blender ignores it there.
+    """
+    same = {kind: _same_per_joint(getattr(src, attr), getattr(out, attr))
+            for kind, attr in (("rotation", "rotations"), ("location", "locations"), ("scale", "scales"))}
+    changed = {}
+    for j in range(src.skeleton.n_joints):
+        kinds = {kind for kind, flags in same.items() if not flags[j]}
+        if src.skeleton.connected[j]:
+            kinds.discard("location")
+        if kinds:
+            changed[j] = kinds
+    return changed
+
+
+def _same_per_joint(a, b):
+    """Per joint (axis 1): are all of its values equal (np.array_equal of a[:, j], b[:, j])?"""
+    if a.shape != b.shape:
+        return np.zeros(a.shape[1] if a.ndim > 1 else 0, bool)
+    return np.all(a == b, axis=tuple(k for k in range(a.ndim) if k != 1))

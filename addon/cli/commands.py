@@ -1,0 +1,87 @@
+"""The CLI's commands over an opened file: ``info``, ``positions`` and every edit."""
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+from pathlib import Path
+
+import bpy
+import numpy as np
+
+from ..blender import files
+from ..blender.describe import describe_file
+from ..blender.edits import EDITS, Edit, EditContext
+from ..blender.positions import world_positions
+from ..blender.read import find_action, read_action
+from ..core.errors import InputError
+from ..core.options import parse_frame_range
+from .parser import options_from_args
+
+
+@dataclass
+class Result:
+    text: str       # what is printed
+    data: dict      # what --json prints
+
+
+def run(args: argparse.Namespace) -> Result:
+    if args.command == "info":
+        return cmd_info(args)
+    if args.command == "positions":
+        return cmd_positions(args)
+    return run_edit(next(e for e in EDITS if e.name == args.command), args)
+
+
+def cmd_info(args) -> Result:
+    files.open_input(args.input, args.bvh_scale)
+    data = describe_file(str(Path(args.input)))
+    sc = data["scene"]
+    lines = [f"{data['file']}: scene {sc['name']!r} at {sc['effective_fps']:.6g} fps, "
+             f"frames {sc['frame_start']}..{sc['frame_end']}"]
+    for a in data["armatures"]:
+        lines.append(f"armature {a['name']!r}: {len(a['bones'])} bones, action {a['action']!r}, "
+                     f"rotation modes {a['rotation_modes']}")
+    for a in data["actions"]:
+        lines.append(f"action {a['name']!r}: frames {a['frame_range'][0]:g}..{a['frame_range'][1]:g}, "
+                     f"{a['fcurves']} F-curves on {a['bones']} bones, {a['keys']} keys, channels {a['channels']}")
+    return Result("\n".join(lines), data)
+
+
+def cmd_positions(args) -> Result:
+    out = Path(args.out)
+    if out.suffix.lower() not in (".npz", ".csv"):
+        raise InputError(f"--out must end in .npz or .csv, got {out.name}")
+    if not out.resolve().parent.is_dir():
+        raise InputError(f"output folder does not exist: {out.resolve().parent}")
+    frame_range = parse_frame_range(args.frames, "--frames") if args.frames else None
+    ob = files.open_armature(args.input, args.bvh_scale, args.armature)
+    read = read_action(ob, find_action(args.action), bpy.context.scene, frame_range)
+    pos = world_positions(ob, read)
+    joints = list(read.motion.skeleton.names)
+    if out.suffix.lower() == ".npz":
+        np.savez(out, positions=pos, joints=np.array(joints), frames=read.frames)
+    else:
+        header = "frame," + ",".join(f"{j}.{a}" for j in joints for a in "xyz")
+        table = np.column_stack([read.frames, pos.reshape(len(pos), -1)])
+        np.savetxt(out, table, delimiter=",", header=header, comments="", fmt="%.7g")
+    data = {"armature": ob.name, "action": read.action.name, "frames": len(read.frames),
+            "frame_start": read.frame_start, "frame_end": read.frame_end, "joints": len(joints),
+            "out": str(out), "warnings": read.warnings}
+    text = "\n".join([f"warning: {w}" for w in read.warnings] +
+                     [f"Wrote {out}: {len(joints)} joints x {len(read.frames)} frames of {read.action.name!r} "
+                      f"({read.frame_start:g}..{read.frame_end:g})"])
+    return Result(text, data)
+
+
+def run_edit(edit: Edit, args) -> Result:
+    """Check the output, parse the options, open IN, run the edit, save OUT atomically."""
+    files.check_output(args.output, [args.input], args.in_place)
+    options = options_from_args(edit.options, args)
+    ob = files.open_armature(args.input, args.bvh_scale, args.armature)
+    with files.FileActions(args.bvh_scale) as resolve:
+        result = edit(ob, options, EditContext(resolve=resolve))
+    files.save_atomically(args.output)
+    lines = [f"warning: {w}" for w in result.warnings] + [result.message, f"Saved {args.output}"]
+    data = dict(result.data, output=str(args.output), warnings=result.warnings, command=edit.name,
+                options=options.to_json())
+    return Result("\n".join(lines), data)

@@ -1,0 +1,175 @@
+"""The argument parser: ``info`` and ``positions``, and one subcommand per edit of the
+registry (``addon.blender.edits.EDITS``), generated from the edit's options
+declaration (``addon.core.options``).
+"""
+from __future__ import annotations
+
+import argparse
+import re
+from typing import Any
+
+from ..core.errors import InputError
+from ..core.options import Field, fields, parse_names
+
+
+class UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, no usage dump
+        raise UsageError(f"{message} (see {self.prog} --help)")
+
+
+def parse_args(argv: list) -> argparse.Namespace:
+    """Parse a command line; a value that starts with a minus and a digit (``--range -15:-5``,
+    ``--offset -3``) is the value of the flag before it, not a flag of its own."""
+    return build_parser().parse_args(_join_negative_values([str(a) for a in argv]))
+
+
+def _join_negative_values(argv: list) -> list:
+    out: list = []
+    for token in argv:
+        if out and _NEGATIVE.match(token) and out[-1].startswith("--") and "=" not in out[-1]:
+            out[-1] = f"{out[-1]}={token}"
+        else:
+            out.append(token)
+    return out
+
+
+_NEGATIVE = re.compile(r"^-[0-9.]")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from ..blender.edits import EDITS
+    p = _Parser(prog="motion", description="Edit armature motion: info, positions, "
+                                           + ", ".join(e.name for e in EDITS) + ".")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    info = sub.add_parser("info", help="armatures, bones, actions and scene fps of a file")
+    add_input(info)
+    info.add_argument("--json", action="store_true", help="print one JSON object")
+
+    pos = sub.add_parser("positions", help="world positions of every joint at every frame")
+    add_input(pos)
+    add_armature(pos)
+    pos.add_argument("--action", metavar="X", help="action to read (default: the armature's)")
+    pos.add_argument("--frames", metavar="A:B", help="Blender frame range (default: the action's)")
+    pos.add_argument("--out", required=True, help="output .npz or .csv")
+    pos.add_argument("--json", action="store_true", help="print a JSON summary")
+
+    for edit in EDITS:
+        e = sub.add_parser(edit.name, help=edit.description[0].lower() + edit.description[1:])
+        add_input(e)
+        add_armature(e)
+        add_options(e, edit.options)
+        add_output(e)
+    return p
+
+
+def add_input(p) -> None:
+    p.add_argument("input", metavar="IN", help=".blend, or .bvh imported with Blender's importer")
+    p.add_argument("--bvh-scale", type=float, default=1.0, metavar="S", help="BVH import scale (default 1)")
+
+
+def add_armature(p) -> None:
+    p.add_argument("--armature", metavar="A", help="armature object (implied when there is one)")
+
+
+def add_output(p) -> None:
+    p.add_argument("-o", "--output", required=True, metavar="OUT.blend", help="output file")
+    p.add_argument("--in-place", action="store_true", help="allow OUT to be IN")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+# --------------------------------------------------------------------------- options <-> arguments
+
+def _dest(f: Field, spelling: int = 0) -> str:
+    return f"opt.{f.name}.{spelling}"
+
+
+def _spellings(f: Field) -> list:
+    """(flag, metavar, help, parse) of every way the CLI writes the field."""
+    cli = f.spec.cli
+    return [(f.flag, cli.metavar, cli.help or f.spec.description.lower(), cli.parse)] + list(cli.extra)
+
+
+def add_options(p, options_type: type) -> None:
+    """Arguments for every field of ``options_type`` that the CLI has."""
+    groups: dict = {}
+    for f in fields(options_type):
+        cli = f.spec.cli
+        if cli is None:
+            continue
+        target = p
+        if cli.group:
+            if cli.group not in groups:
+                required = any(g.spec.cli and g.spec.cli.group == cli.group and g.spec.cli.required
+                               for g in fields(options_type))
+                groups[cli.group] = p.add_mutually_exclusive_group(required=required)
+            target = groups[cli.group]
+        if cli.choice_flags:
+            by_id = {c.id: c for c in f.spec.choices}
+            for cid in cli.choice_flags:
+                target.add_argument(f"--{cid}", dest=_dest(f), action="store_const", const=cid,
+                                    help=f"{f.spec.label.lower()}: {by_id[cid].description.lower()}")
+            continue
+        for i, (flag, metavar, help_text, _parse) in enumerate(_spellings(f)):
+            kw: dict = {"dest": _dest(f, i), "help": help_text}
+            if f.spec.kind == "bool":
+                kw["action"] = "store_true"
+            elif f.spec.kind == "choice":
+                kw["choices"] = [c.id.lower() for c in f.spec.choices]
+                kw["default"] = None
+            else:
+                kw["metavar"] = metavar or f.name.upper()
+                kw["required"] = cli.required and not cli.group
+            target.add_argument(flag, **kw)
+
+
+def options_from_args(options_type: type, args: argparse.Namespace) -> Any:
+    """The validated options of a parsed edit command (defaults from the declaration)."""
+    values: dict = {}
+    for f in fields(options_type):
+        cli = f.spec.cli
+        if cli is None:
+            continue
+        if cli.choice_flags:
+            given = getattr(args, _dest(f), None)
+            if given is not None:
+                values[f.name] = given
+            continue
+        for i, (flag, _metavar, _help, parse) in enumerate(_spellings(f)):
+            raw = getattr(args, _dest(f, i), None)
+            if raw is None or raw is False:
+                continue
+            values[f.name] = _value(f, raw, flag, parse)
+            values.update(cli.sets)
+    return options_type(**values).validate()
+
+
+def _value(f: Field, raw: Any, flag: str, parse) -> Any:
+    kind = f.spec.kind
+    if kind == "bool":
+        return not f.spec.cli.invert
+    if kind == "choice":
+        return next(c.id for c in f.spec.choices if c.id.lower() == raw)
+    if parse is not None:
+        return parse(raw, flag)
+    if kind in ("float", "frame", "frames"):
+        return _number(raw, flag)
+    if kind == "int":
+        try:
+            return int(raw)
+        except ValueError:
+            raise InputError(f"{flag} expects a whole number, got {raw!r}") from None
+    if kind == "bones":
+        return parse_names(raw, flag)
+    return raw
+
+
+def _number(text: str, flag: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise InputError(f"{flag} expects a number, got {text!r}") from None

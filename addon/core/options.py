@@ -1,0 +1,266 @@
+"""Edit options, declared once: each edit's options are one dataclass.
+
+Every field carries what a person needs to set it (label, description, unit,
+limits, choices) and how each front end spells it. The CLI subcommand, the
+operator's properties, the sidebar settings, the Adjust Last Operation panel and
+the JSON of a run are all generated from these declarations (``addon.cli`` and
+``addon.ui``), and ``validate`` is the one place the values are checked.
+
+Options hold plain data (numbers, strings, tuples): Blender frames, bone and
+action names, never Blender objects, so they are JSON-serialisable and the same
+options give the same edit from any front end.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Any, Callable, Iterator, Mapping, Sequence
+
+from .errors import InputError
+
+# What a field holds, beyond its Python type; front ends choose their widgets from it.
+KINDS = (
+    "bool", "int", "float", "str",
+    "choice",       # one of ``choices`` (ids)
+    "frame",        # a Blender frame number (float; the UI shows whole frames)
+    "frames",       # a number of frames (float; the UI shows whole frames)
+    "frame_range",  # (start, end) Blender frames, or None for the whole action
+    "rotation",     # a w-first unit quaternion (w, x, y, z), or None
+    "action",       # an action's name ("" = the armature's own)
+    "bone",         # a bone name ("" = chosen automatically)
+    "bones",        # a tuple of bone names (empty = the selected bones)
+)
+UNITS = ("NONE", "FRAMES", "SECONDS", "FPS", "FACTOR")
+
+
+@dataclass(frozen=True)
+class Choice:
+    id: str            # the value in Python and JSON
+    label: str
+    description: str
+
+
+@dataclass(frozen=True)
+class Cli:
+    """How the command line spells a field.
+
+    ``flags``: the option strings (default ``--field-name``); several flags of one
+    field (``--euler``/``--quat``) each have their own ``parse``. ``group``: fields
+    (or flags) in one group exclude each other; ``required`` makes the group (or
+    the flag) required. ``sets``: other fields set when this flag is given (e.g.
+    ``--fps`` sets ``target='FPS'``). ``invert``: a store-false switch
+    (``--keep-scene-fps`` for ``set_scene``). ``choice_flags``: for a choice, one
+    switch per choice id listed (``--rest``, ``--mean``) instead of one option.
+    """
+    flags: tuple = ()
+    metavar: str | None = None
+    help: str | None = None
+    parse: Callable[[str, str], Any] | None = None      # (text, flag) -> value; raises InputError
+    group: str | None = None
+    required: bool = False
+    sets: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    invert: bool = False
+    choice_flags: tuple = ()
+    extra: tuple = ()   # further (flag, metavar, help, parse) spellings of the same field
+
+
+@dataclass(frozen=True)
+class Spec:
+    """What a field means to a person, and where it is shown."""
+    kind: str
+    label: str
+    description: str
+    unit: str = "NONE"
+    min: float | None = None
+    max: float | None = None
+    min_exclusive: bool = False      # min itself is not allowed (a positive rate)
+    soft_min: float | None = None
+    soft_max: float | None = None
+    precision: int | None = None
+    choices: tuple = ()
+    cli: Cli | None = Cli()          # None: not on the command line
+    in_operator: bool = True         # a property of the operator (and its redo panel)
+    in_panel: bool = True            # a sidebar setting
+    shown: Callable[[Any], bool] | None = None   # whether it applies, given the options
+
+    def __post_init__(self):
+        if self.kind not in KINDS:
+            raise ValueError(f"unknown option kind {self.kind!r}")
+        if self.unit not in UNITS:
+            raise ValueError(f"unknown unit {self.unit!r}")
+
+
+def option(default: Any, kind: str, label: str, description: str, **spec: Any) -> Any:
+    """A dataclass field with its Spec (use as ``name: type = option(...)``)."""
+    return dataclasses.field(default=default, metadata={"spec": Spec(kind, label, description, **spec)})
+
+
+@dataclass(frozen=True)
+class Field:
+    name: str
+    default: Any
+    spec: Spec
+
+    @property
+    def flag(self) -> str:
+        """The CLI's main flag for the field."""
+        cli = self.spec.cli
+        return cli.flags[0] if cli and cli.flags else "--" + self.name.replace("_", "-")
+
+
+def fields(options_type: type) -> tuple:
+    """The declared fields of an options dataclass, in declaration order."""
+    return tuple(Field(f.name, f.default, f.metadata["spec"]) for f in dataclasses.fields(options_type)
+                 if "spec" in f.metadata)
+
+
+def field(options_type: type, name: str) -> Field:
+    return next(f for f in fields(options_type) if f.name == name)
+
+
+def applies(options: Any, f: Field) -> bool:
+    """Whether field ``f`` has an effect with these options (front ends draw only those)."""
+    return f.spec.shown is None or bool(f.spec.shown(options))
+
+
+class Options:
+    """Base of every edit's options: validation, JSON and copies with changes."""
+
+    def validate(self) -> "Options":
+        """Check every field against its declaration, then the edit's own rules; returns self."""
+        for f in fields(type(self)):
+            _check_field(f, getattr(self, f.name))
+        self.check()
+        return self
+
+    def check(self) -> None:
+        """The edit's rules between fields (override); raise InputError."""
+
+    def to_json(self) -> dict:
+        return {f.name: _jsonable(getattr(self, f.name)) for f in fields(type(self))}
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, Any]) -> "Options":
+        known = {f.name: f for f in fields(cls)}
+        unknown = sorted(set(data) - set(known))
+        if unknown:
+            raise InputError(f"unknown option(s) for {cls.__name__}: {', '.join(unknown)}")
+        values = {k: _from_jsonable(known[k].spec.kind, v) for k, v in data.items()}
+        return cls(**values).validate()
+
+    def replace(self, **changes: Any) -> "Options":
+        return dataclasses.replace(self, **changes)
+
+
+def _jsonable(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
+
+
+def _from_jsonable(kind: str, value: Any) -> Any:
+    if kind in ("frame_range", "rotation", "bones") and value is not None:
+        return tuple(value)
+    return value
+
+
+def _label(f: Field) -> str:
+    return f.spec.label
+
+
+def _check_field(f: Field, value: Any) -> None:
+    spec = f.spec
+    if value is None:
+        return
+    if spec.kind == "choice":
+        ids = [c.id for c in spec.choices]
+        if value not in ids:
+            raise InputError(f"{_label(f)} must be one of {', '.join(ids)}, got {value!r}")
+        return
+    if spec.kind in ("int", "float", "frame", "frames"):
+        _check_number(f, value)
+    elif spec.kind == "frame_range":
+        for v in value:
+            _check_number(f, v)
+    elif spec.kind == "rotation":
+        if len(value) != 4 or not all(math.isfinite(float(v)) for v in value):
+            raise InputError(f"{_label(f)} must be 4 finite numbers (w, x, y, z), got {value!r}")
+
+
+def _check_number(f: Field, value: Any) -> None:
+    spec = f.spec
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{_label(f)} must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise InputError(f"{_label(f)} must be a finite number, got {value!r}")
+    low = spec.min is not None and (v <= spec.min if spec.min_exclusive else v < spec.min)
+    high = spec.max is not None and v > spec.max
+    if not (low or high):
+        return
+    if spec.min is not None and spec.max is not None:
+        raise InputError(f"{_label(f)} must be between {spec.min:g} and {spec.max:g}, got {v:g}")
+    if spec.max is not None:
+        raise InputError(f"{_label(f)} must be at most {spec.max:g}, got {v:g}")
+    if spec.min_exclusive and spec.min == 0:
+        raise InputError(f"{_label(f)} must be positive, got {v:g}")
+    raise InputError(f"{_label(f)} must be {'more than' if spec.min_exclusive else 'at least'} {spec.min:g}, "
+                     f"got {v:g}")
+
+
+def choice_ids(options_type: type, name: str) -> tuple:
+    return tuple(c.id for c in field(options_type, name).spec.choices)
+
+
+def iter_shown(options: Any, names: Sequence[str] | None = None) -> Iterator[Field]:
+    """The fields that apply to these options, in declaration order (or ``names`` order)."""
+    all_fields = fields(type(options))
+    if names is not None:
+        by_name = {f.name: f for f in all_fields}
+        all_fields = tuple(by_name[n] for n in names)
+    return (f for f in all_fields if applies(options, f))
+
+
+# --------------------------------------------------------------------------- text to values
+# The command line's spellings of option values; each parser names the flag it read.
+
+def parse_rate(text: str, flag: str) -> float:
+    """A frame rate: ``30``, ``29.97`` or ``30000/1001``."""
+    try:
+        value = float(Fraction(text.strip())) if "/" in text else float(text)
+    except (ValueError, ZeroDivisionError):
+        raise InputError(f"{flag} expects a number like 30, 29.97 or 30000/1001, got {text!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        raise InputError(f"{flag} must be positive, got {text}")
+    return value
+
+
+def parse_frame_range(text: str, flag: str) -> tuple:
+    """``A:B``: two frame numbers, B not before A."""
+    try:
+        a, b = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise InputError(f"{flag} expects A:B (two frame numbers), got {text!r}") from None
+    if b < a:
+        raise InputError(f"{flag} {text}: the end is before the start")
+    return a, b
+
+
+def parse_numbers(text: str, n: int, flag: str) -> tuple:
+    """``n`` comma-separated numbers."""
+    try:
+        values = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != n:
+        raise InputError(f"{flag} expects {n} comma-separated numbers, got {text!r}")
+    return values
+
+
+def parse_names(text: str, flag: str) -> tuple:
+    """Comma-separated names, blanks dropped."""
+    names = tuple(b.strip() for b in text.split(",") if b.strip())
+    if not names:
+        raise InputError(f"{flag} needs at least one name")
+    return names

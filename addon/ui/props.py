@@ -1,0 +1,148 @@
+"""Blender properties made from an edit's options declaration, and back.
+
+One field becomes one or more RNA properties (``prop_names``): a frame range is a
+Range switch with Start and End, a rotation is an Euler vector, an order (or
+Quaternion) and a quaternion. Operators get string properties for actions (their
+redo panel and ``bpy.ops`` take names); the sidebar settings get action pickers.
+Tool settings are not animatable (``options=set()``), as in Blender's own tools.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import bpy
+from bpy.props import (BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty,
+                       PointerProperty, StringProperty)
+
+from ..core import transforms as tf
+from ..core.errors import InputError
+from ..core.options import Field, fields
+
+EULER_ORDER_ITEMS = [(o, o, f"Euler {o}") for o in tf.EULER_ORDERS]
+ROTATION_ORDER_ITEMS = EULER_ORDER_ITEMS + [("QUATERNION", "Quaternion", "A quaternion (W, X, Y, Z)")]
+_UI_MIN_ABOVE_ZERO = 0.001   # the smallest value a field that must be positive takes in the UI
+_NOT_ANIMATABLE = set()
+
+
+def _stem(f: Field) -> str:
+    return f.name[:-len("_wxyz")] if f.name.endswith("_wxyz") else f.name
+
+
+def prop_names(f: Field) -> tuple:
+    """The RNA property names that hold field ``f``."""
+    if f.spec.kind == "frame_range":
+        return (f"use_{f.name}", f"{f.name}_start", f"{f.name}_end")
+    if f.spec.kind == "rotation":
+        s = _stem(f)
+        return (f"{s}_order", f"{s}_euler", f"{s}_quaternion")
+    return (f.name,)
+
+
+def in_owner(f: Field, panel: bool) -> bool:
+    return f.spec.in_panel if panel else f.spec.in_operator
+
+
+def properties(options_type: type, panel: bool) -> dict:
+    """{property name: bpy.props definition} for an operator (``panel=False``) or the sidebar settings."""
+    out = {}
+    for f in fields(options_type):
+        if in_owner(f, panel):
+            out.update(_field_props(f, panel))
+    return out
+
+
+def _common(f: Field) -> dict:
+    return {"name": f.spec.label, "description": f.spec.description, "options": _NOT_ANIMATABLE}
+
+
+def _number_limits(f: Field) -> dict:
+    s = f.spec
+    kw = {}
+    if s.min is not None:
+        kw["min"] = s.min + _UI_MIN_ABOVE_ZERO if s.min_exclusive else s.min
+    for key in ("max", "soft_min", "soft_max", "precision"):
+        if getattr(s, key) is not None:
+            kw[key] = getattr(s, key)
+    return kw
+
+
+def _field_props(f: Field, panel: bool) -> dict:
+    kind, common = f.spec.kind, _common(f)
+    if kind == "bool":
+        return {f.name: BoolProperty(default=f.default, **common)}
+    if kind == "int":
+        return {f.name: IntProperty(default=f.default, **common, **_number_limits(f))}
+    if kind in ("float", "frames"):
+        kw = _number_limits(f)
+        if f.spec.unit == "SECONDS":
+            kw["unit"] = "TIME_ABSOLUTE"
+        if f.spec.unit == "FACTOR" and f.spec.max is not None:
+            kw["subtype"] = "FACTOR"
+        return {f.name: FloatProperty(default=f.default, **common, **kw)}
+    if kind == "frame":
+        return {f.name: IntProperty(default=1 if f.default is None else int(f.default), **common)}
+    if kind == "choice":
+        items = [(c.id, c.label, c.description) for c in f.spec.choices]
+        return {f.name: EnumProperty(items=items, default=f.default, **common)}
+    if kind == "frame_range":
+        use, start, end = prop_names(f)
+        return {use: BoolProperty(default=False, **common),
+                start: IntProperty(name="Start", description="First frame of the range", default=1,
+                                   options=_NOT_ANIMATABLE),
+                end: IntProperty(name="End", description="Last frame of the range", default=100,
+                                 options=_NOT_ANIMATABLE)}
+    if kind == "rotation":
+        order, euler, quaternion = prop_names(f)
+        return {order: EnumProperty(name="Order", description="How the rotation is entered",
+                                    items=ROTATION_ORDER_ITEMS, default="XYZ", options=_NOT_ANIMATABLE),
+                euler: FloatVectorProperty(size=3, subtype="EULER", unit="ROTATION", **common),
+                quaternion: FloatVectorProperty(size=4, subtype="QUATERNION", default=(1.0, 0.0, 0.0, 0.0),
+                                                **common)}
+    if kind == "action" and panel:
+        return {f.name: PointerProperty(type=bpy.types.Action, **common)}
+    return {f.name: StringProperty(default=str(f.default or ""), **common)}   # action, bone, bones, str
+
+
+def options_from(options_type: type, owner: Any, panel: bool = False) -> Any:
+    """The options an operator's (or the settings') properties describe, validated."""
+    values = {f.name: _field_value(f, owner) for f in fields(options_type) if in_owner(f, panel)}
+    return options_type(**values).validate()
+
+
+def _field_value(f: Field, owner: Any) -> Any:
+    kind = f.spec.kind
+    if kind == "frame_range":
+        use, start, end = prop_names(f)
+        return (float(getattr(owner, start)), float(getattr(owner, end))) if getattr(owner, use) else None
+    if kind == "rotation":
+        return _rotation(f, owner)
+    value = getattr(owner, f.name)
+    if kind == "frame":
+        return float(value)
+    if kind == "bones":
+        return tuple(b.strip() for b in value.split(",") if b.strip())
+    if kind == "action" and not isinstance(value, str):
+        return value.name if value is not None else ""
+    return value
+
+
+def _rotation(f: Field, owner: Any) -> tuple:
+    order, euler, quaternion = prop_names(f)
+    if getattr(owner, order) != "QUATERNION":
+        return tuple(float(v) for v in tf.euler_to_quat(list(getattr(owner, euler)), getattr(owner, order)))
+    q = list(getattr(owner, quaternion))
+    if not any(q):
+        raise InputError("the custom quaternion must not be all zeros")
+    return tuple(float(v) for v in tf.quat_normalize(q))
+
+
+def copy_settings(settings: Any, op: Any, options_type: type) -> None:
+    """Fill an operator button's properties from the sidebar settings (actions as names)."""
+    for f in fields(options_type):
+        if not (f.spec.in_panel and f.spec.in_operator):
+            continue
+        for name in prop_names(f):
+            value = getattr(settings, name)
+            if f.spec.kind == "action":
+                value = value.name if value is not None else ""
+            setattr(op, name, value)

@@ -1,0 +1,84 @@
+"""Resample on Blender data, checked with Blender's own evaluation (frame_set + pose bones)."""
+import math
+
+import numpy as np
+import pytest
+
+from tests.conftest import CMU_METRES
+from tests.builders import blender_pose_matrices, curves_by_path, rotation_angle, run_edit, world_heads_and_rotations
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["cmu_12_01_walk.bvh", "131_01.bvh"])
+def test_resample_fidelity_on_real_mocap(bpy, mocap_dir, name):
+    from addon.blender.files import import_bvh
+    scene = bpy.context.scene
+    for target in (30, 24, 30000 / 1001, 240):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        ob = import_bvh(mocap_dir / name, scale=CMU_METRES)
+        scene = bpy.context.scene
+        src_fps = scene.render.fps / scene.render.fps_base
+        source = ob.animation_data.action
+        first, last = source.frame_range
+        duration = (last - first) / src_fps
+        n_out = round(duration * target) + 1
+        t = np.minimum(np.arange(n_out) / target, duration)
+        t[-1] = duration  # the last output frame is the source's last pose, by design
+        src_heads, src_w = world_heads_and_rotations(bpy, ob, first + t * src_fps)
+        result = run_edit("resample", ob, fps=target)
+        assert scene.render.fps / scene.render.fps_base == pytest.approx(target)
+        assert (scene.frame_start, scene.frame_end) == (int(first), int(first) + n_out - 1)
+        out_frames = first + np.arange(n_out)
+        heads, w = world_heads_and_rotations(bpy, ob, out_frames)
+        pos_err = np.linalg.norm(heads - src_heads, axis=-1).max()
+        rot_err = math.degrees(rotation_angle(w, src_w).max())
+        assert pos_err < 1e-3, (target, pos_err)
+        assert rot_err < 0.5, (target, rot_err)
+        # The source action is untouched and kept.
+        assert source.frame_range[:] == (first, last) and source.use_fake_user
+        keys = curves_by_path(ob, result.action)
+        assert all(len(k) == n_out and np.all(k[:, 0] == out_frames) for k in keys.values())
+
+
+def test_resample_moves_pose_markers_and_reports(bpy, walk):
+    walk.animation_data.action.pose_markers.new("step").frame = 121
+    result = run_edit("resample", walk, fps=30)
+    assert [(m.name, m.frame) for m in result.action.pose_markers] == [("step", 31)]
+    assert result.message == (f"Resampled {walk.name}: 524 frames at 120 fps to 132 frames at 30 fps "
+                              f"({result.action.name})")
+
+
+@pytest.mark.parametrize("target", [12, 30])
+def test_resample_writes_what_blender_plays(bpy, target):
+    """Bezier keys in every rotation mode, resampled on their own keys (24 to 12 fps: no
+    interpolation is read) and between them (24 to 30 fps): at every output frame the new
+    action poses each bone (matrix_basis after frame_set) as the source did at that time,
+    played by Blender at the source frame (sub-frames included)."""
+    from tests.builders import ROTATION_MODES, animate_randomly, random_tree
+    rng = np.random.default_rng(8)
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = 24, 1.0
+    ob = random_tree(bpy, len(ROTATION_MODES), rng)
+    modes = {f"b{i}": m for i, m in enumerate(ROTATION_MODES)}
+    source = animate_randomly(bpy, ob, rng, frames=np.arange(1, 50), modes=modes, interpolation="BEZIER")
+    n_out = round(48 / 24 * target) + 1          # 2 s at the new rate, both ends included
+    src_frames = 1 + np.arange(n_out) * 24 / target
+    want = basis_matrices(bpy, ob, src_frames)
+    result = run_edit("resample", ob, fps=target, set_scene=False)
+    assert ob.animation_data.action == result.action != source
+    for keys in curves_by_path(ob, result.action).values():
+        np.testing.assert_array_equal(keys[:, 0], 1 + np.arange(n_out))
+    got = basis_matrices(bpy, ob, 1 + np.arange(n_out))
+    # float32 keys: the written values are Blender's float32 curve values.
+    np.testing.assert_allclose(got, want, rtol=0, atol=2e-5 * max(1.0, np.abs(want).max()))
+
+
+def basis_matrices(bpy, ob, frames):
+    """(F, J, 4, 4) pose_bone.matrix_basis as Blender plays frame (and sub-frame) f."""
+    scene = bpy.context.scene
+    out = np.empty((len(frames), len(ob.pose.bones), 4, 4))
+    for i, f in enumerate(frames):
+        whole = int(np.floor(f + 1e-9))
+        scene.frame_set(whole, subframe=float(f - whole))
+        out[i] = [np.array(pb.matrix_basis) for pb in ob.pose.bones]
+    return out
