@@ -1,4 +1,4 @@
-"""Armature objects to core Skeletons."""
+"""Armature objects: the check that one is usable, its core Skeleton, and the armature an action belongs to."""
 from __future__ import annotations
 
 import bpy
@@ -9,7 +9,8 @@ from ..core.errors import InputError
 from . import compat
 
 
-def require_armature(obj):
+def require_armature(obj: bpy.types.Object | None) -> bpy.types.Object:
+    """``obj``, checked to be an armature object with bones (else an InputError)."""
     if obj is None:
         raise InputError("no object given: select an armature")
     if obj.type != "ARMATURE":
@@ -19,7 +20,7 @@ def require_armature(obj):
     return obj
 
 
-def skeleton_from_armature(obj):
+def skeleton_from_armature(obj: bpy.types.Object) -> Skeleton:
     """The armature's rest skeleton in armature space (bones' ``matrix_local``)."""
     require_armature(obj)
     bones = list(obj.data.bones)
@@ -35,7 +36,7 @@ def skeleton_from_armature(obj):
     )
 
 
-def owner_armature(action, default):
+def owner_armature(action: bpy.types.Action, default: bpy.types.Object | None) -> bpy.types.Object | None:
     """The armature an action belongs to (its rest pose defines the rotations)."""
     users = [o for o in bpy.data.objects if o.type == "ARMATURE" and o.animation_data
              and o.animation_data.action == action]

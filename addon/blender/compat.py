@@ -15,15 +15,23 @@ from 5.0) it is used; the fallbacks here do the same for 4.4 and for 4.2/4.3.
 """
 from __future__ import annotations
 
+from typing import Any, TypeAlias
+
 import bpy
 from bpy_extras import anim_utils
+
+# What holds an object's F-curves in an action: an ActionChannelbag (4.4+) or the
+# Action itself (4.2/4.3). Either way it has ``.fcurves`` and ``.groups``.
+Container: TypeAlias = Any
+# An ActionSlot (4.4+; bpy.types has no such type before).
+Slot: TypeAlias = Any
 
 HAS_SLOTS = bpy.app.version >= (4, 4, 0) and hasattr(bpy.types, "ActionSlot")
 POSE_BONE_HAS_SELECT = "select" in bpy.types.PoseBone.bl_rna.properties
 _SLOT_TYPES = ("OBJECT", "UNSPECIFIED")
 
 
-def slot_for(obj, action):
+def slot_for(obj: bpy.types.Object, action: bpy.types.Action) -> Slot | None:
     """The slot of ``action`` that animates ``obj`` (4.4+), or None.
 
     The assigned slot when ``action`` is the object's action; otherwise the slot
@@ -43,7 +51,7 @@ def slot_for(obj, action):
     return candidates[0] if len(candidates) == 1 else None
 
 
-def channels_for(obj, action):
+def channels_for(obj: bpy.types.Object, action: bpy.types.Action) -> Container | None:
     """The container (with ``.fcurves`` and ``.groups``) holding obj's curves in action, or None."""
     if not HAS_SLOTS:
         return action
@@ -53,7 +61,7 @@ def channels_for(obj, action):
     return _get_channelbag(action, slot)
 
 
-def _channelbag_for_slot(action, slot):
+def _channelbag_for_slot(action: bpy.types.Action, slot: Slot) -> Container | None:
     """The first channelbag of ``slot`` in any layer and strip (4.4's missing helper)."""
     for layer in action.layers:
         for strip in layer.strips:
@@ -63,7 +71,7 @@ def _channelbag_for_slot(action, slot):
     return None
 
 
-def _ensure_channelbag_for_slot(action, slot):
+def _ensure_channelbag_for_slot(action: bpy.types.Action, slot: Slot) -> Container:
     """A layer, a keyframe strip and ``slot``'s channelbag in it (4.4/4.5's missing helper)."""
     layer = action.layers[0] if len(action.layers) else action.layers.new("Layer")
     strip = layer.strips[0] if len(layer.strips) else layer.strips.new(type="KEYFRAME")
@@ -74,7 +82,7 @@ _get_channelbag = getattr(anim_utils, "action_get_channelbag_for_slot", _channel
 _ensure_channelbag = getattr(anim_utils, "action_ensure_channelbag_for_slot", _ensure_channelbag_for_slot)
 
 
-def assign_action(obj, action, slot_identifier=None):
+def assign_action(obj: bpy.types.Object, action: bpy.types.Action, slot_identifier: str | None = None) -> None:
     """Assign ``action`` to ``obj``, with a slot where the version has slots."""
     ad = obj.animation_data_create()
     ad.action = action
@@ -86,7 +94,7 @@ def assign_action(obj, action, slot_identifier=None):
             ad.action_slot = slot_for(obj, action) or action.slots[0]
 
 
-def new_action_for(obj, name):
+def new_action_for(obj: bpy.types.Object, name: str) -> tuple[bpy.types.Action, Container]:
     """Create an empty action, assign it to ``obj`` and return (action, container)."""
     action = bpy.data.actions.new(name)
     ad = obj.animation_data_create()
@@ -98,7 +106,7 @@ def new_action_for(obj, name):
     return action, _ensure_channelbag(action, ad.action_slot)
 
 
-def new_fcurve(container, data_path, index, group):
+def new_fcurve(container: Container, data_path: str, index: int, group: str) -> bpy.types.FCurve:
     fcurves = container.fcurves
     params = fcurves.rna_type.functions["new"].parameters
     if "group_name" in params:
@@ -110,25 +118,25 @@ def new_fcurve(container, data_path, index, group):
     return fc
 
 
-def slot_identifier(obj):
+def slot_identifier(obj: bpy.types.Object) -> str | None:
     ad = obj.animation_data
     if HAS_SLOTS and ad is not None and ad.action_slot is not None:
         return ad.action_slot.identifier
     return None
 
 
-def select_pose_bone(pose_bone, state=True):
+def select_pose_bone(pose_bone: bpy.types.PoseBone, state: bool = True) -> None:
     if POSE_BONE_HAS_SELECT:
         pose_bone.select = state
     else:
         pose_bone.bone.select = state
 
 
-def is_pose_bone_selected(pose_bone):
+def is_pose_bone_selected(pose_bone: bpy.types.PoseBone) -> bool:
     return pose_bone.select if POSE_BONE_HAS_SELECT else pose_bone.bone.select
 
 
-def all_fcurves(action):
+def all_fcurves(action: bpy.types.Action) -> list[bpy.types.FCurve]:
     """Every F-curve of an action, across all slots (for summaries, not for evaluation)."""
     if not HAS_SLOTS:
         return list(action.fcurves)
@@ -140,5 +148,5 @@ def all_fcurves(action):
     return out
 
 
-def slot_names(action):
+def slot_names(action: bpy.types.Action) -> list[str]:
     return [s.identifier for s in action.slots] if HAS_SLOTS else []

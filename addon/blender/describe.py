@@ -22,7 +22,8 @@ def describe_file(path: str) -> dict:
     }
 
 
-def describe_armature(ob) -> dict:
+def describe_armature(ob: bpy.types.Object) -> dict:
+    """An armature object's bones, action, slot and rotation modes as plain data."""
     ad = ob.animation_data
     return {
         "name": ob.name,
@@ -34,7 +35,8 @@ def describe_armature(ob) -> dict:
     }
 
 
-def describe_action(action) -> dict:
+def describe_action(action: bpy.types.Action) -> dict:
+    """An action's frame range, F-curve, bone and key counts, channels, slots and users as plain data."""
     curves = compat.all_fcurves(action)
     bones, channels = set(), Counter()
     for fc in curves:

@@ -5,7 +5,9 @@ import contextlib
 import os
 import re
 import tempfile
+from collections.abc import Iterable, Iterator
 from pathlib import Path
+from typing import Any, TypeAlias
 
 import bpy
 
@@ -14,8 +16,11 @@ from . import read
 from .armature import owner_armature
 from .read import ActionRef
 
+# (action, the armature it plays on or None, its fps or None, temporary IDs to remove afterwards)
+LoadedAction: TypeAlias = tuple[bpy.types.Action, bpy.types.Object | None, float | None, list[bpy.types.ID]]
 
-def open_input(path, bvh_scale: float = 1.0) -> list:
+
+def open_input(path: str | os.PathLike, bvh_scale: float = 1.0) -> list[bpy.types.Object]:
     """Load a .blend (scripts disabled) or import a .bvh into an empty scene.
 
     Returns the armature objects of the scene. A .bvh sets the scene's fps from
@@ -40,9 +45,10 @@ def open_input(path, bvh_scale: float = 1.0) -> list:
 
 
 @contextlib.contextmanager
-def append_from(path):
+def append_from(path: str | os.PathLike) -> Iterator[tuple[Any, Any]]:
     """``bpy.data.libraries.load(path, link=False)`` with the checks of ``open_input``:
-    a file this Blender cannot read, or no .blend at all, is an InputError."""
+    a file this Blender cannot read, or no .blend at all, is an InputError. Yields the
+    (source, destination) data of ``libraries.load``."""
     _check_readable_version(path)
     try:
         with bpy.data.libraries.load(str(path), link=False) as (src, dst):
@@ -51,7 +57,7 @@ def append_from(path):
         raise InputError(f"cannot open {path}: {_first_line(exc)}") from None
 
 
-def _check_readable_version(path):
+def _check_readable_version(path: str | os.PathLike) -> None:
     """Blender 5.0 changed the file header; versions before 4.5 cannot read such files."""
     with open(path, "rb") as fh:
         head = fh.read(9)
@@ -60,7 +66,8 @@ def _check_readable_version(path):
                          f"Blender {bpy.app.version_string} cannot read")
 
 
-def import_bvh(path, scale=1.0, rotate_mode="NATIVE", update_scene=True):
+def import_bvh(path: str | os.PathLike, scale: float = 1.0, rotate_mode: str = "NATIVE",
+               update_scene: bool = True) -> bpy.types.Object:
     """Import with Blender's BVH importer; returns the armature.
 
     ``update_scene`` sets the scene's fps and frame range from the file (one key per
@@ -79,17 +86,19 @@ def import_bvh(path, scale=1.0, rotate_mode="NATIVE", update_scene=True):
     return new[0]
 
 
-def open_armature(path, bvh_scale=1.0, name=None):
+def open_armature(path: str | os.PathLike, bvh_scale: float = 1.0, name: str | None = None) -> bpy.types.Object:
     """Open (or import) ``path`` and pick its armature (``name``, or the only one)."""
     open_input(path, bvh_scale)
     return pick_armature(name)
 
 
-def armatures():
+def armatures() -> list[bpy.types.Object]:
+    """The file's armature objects."""
     return [o for o in bpy.data.objects if o.type == "ARMATURE"]
 
 
-def pick_armature(name=None):
+def pick_armature(name: str | None = None) -> bpy.types.Object:
+    """The armature object ``name``, or the file's only armature (else an InputError)."""
     arms = armatures()
     if name is not None:
         ob = bpy.data.objects.get(name)
@@ -106,7 +115,7 @@ def pick_armature(name=None):
     return arms[0]
 
 
-def save_atomically(path):
+def save_atomically(path: str | os.PathLike) -> None:
     """Save the current file to ``path`` (checked by ``check_output``) through a temporary file and a rename."""
     path = Path(path).resolve()
     fd, tmp = tempfile.mkstemp(prefix="." + path.stem + "-", suffix=".blend", dir=path.parent)
@@ -122,7 +131,7 @@ def save_atomically(path):
         os.unlink(tmp + "1")
 
 
-def check_output(output, inputs, in_place: bool = False) -> Path:
+def check_output(output: str | os.PathLike, inputs: Iterable[str | os.PathLike], in_place: bool = False) -> Path:
     """``output`` must be a .blend in an existing folder, and not an input unless ``in_place``."""
     out = Path(output)
     if out.suffix.lower() != ".blend":
@@ -134,13 +143,13 @@ def check_output(output, inputs, in_place: bool = False) -> Path:
     return out
 
 
-def _first_line(exc):
+def _first_line(exc: BaseException) -> str:
     text = str(exc).strip().splitlines()
     line = text[-1] if text else type(exc).__name__
     return line[len("Error: "):] if line.startswith("Error: ") else line
 
 
-def bvh_fps(path):
+def bvh_fps(path: str | os.PathLike) -> float:
     """Frames per second from a BVH file's ``Frame Time:`` line."""
     with open(path, "r", errors="replace") as fh:
         for line in fh:
@@ -151,7 +160,7 @@ def bvh_fps(path):
     raise InputError(f"{Path(path).name}: no valid 'Frame Time:' line")
 
 
-def load_action_file(path, action_name, bvh_scale):
+def load_action_file(path: Path, action_name: str | None, bvh_scale: float) -> LoadedAction:
     """Bring an action of another file (and the armature it plays on) into this one.
 
     Returns (action, armature object, fps, temporary IDs to remove afterwards).
@@ -159,20 +168,35 @@ def load_action_file(path, action_name, bvh_scale):
     if not path.is_file():
         raise InputError(f"file not found: {path}")
     if bpy.data.filepath and path.resolve() == Path(bpy.data.filepath).resolve():
-        # The file being edited (Blender cannot append from it): its actions are already here.
-        if not action_name:
-            raise InputError(f"{path.name} is the input file: name the action as {path.name}:ACTION")
-        return read.find_action(action_name), None, None, []
-    scene = bpy.context.scene
+        return _action_of_open_file(path, action_name)
     if path.suffix.lower() == ".bvh":
-        # The lower file's scene keeps its fps: the upper clip's rate comes from its frame time.
-        arm = import_bvh(path, bvh_scale, update_scene=False)
-        if arm.animation_data is None or arm.animation_data.action is None:
-            remove_temporary([arm])
-            raise InputError(f"{path.name}: the BVH importer made no animated armature")
-        action = arm.animation_data.action
-        action.name = action_name or action.name
-        return action, arm, bvh_fps(path), [arm]
+        return _load_bvh_action(path, action_name, bvh_scale)
+    return _append_blend_action(path, action_name)
+
+
+def _action_of_open_file(path: Path, action_name: str | None) -> LoadedAction:
+    """The file being edited (Blender cannot append from it): its actions are already here."""
+    if not action_name:
+        raise InputError(f"{path.name} is the input file: name the action as {path.name}:ACTION")
+    return read.find_action(action_name), None, None, []
+
+
+def _load_bvh_action(path: Path, action_name: str | None, bvh_scale: float) -> LoadedAction:
+    """Import a .bvh next to the open file's objects: its armature, action and frame rate."""
+    # The lower file's scene keeps its fps: the upper clip's rate comes from its frame time.
+    arm = import_bvh(path, bvh_scale, update_scene=False)
+    if arm.animation_data is None or arm.animation_data.action is None:
+        remove_temporary([arm])
+        raise InputError(f"{path.name}: the BVH importer made no animated armature")
+    action = arm.animation_data.action
+    action.name = action_name or action.name
+    return action, arm, bvh_fps(path), [arm]
+
+
+def _append_blend_action(path: Path, action_name: str | None) -> LoadedAction:
+    """Append a .blend's objects, first scene and action (``action_name``, or its only
+    animated armature's); the owning armature is linked to the current scene."""
+    scene = bpy.context.scene
     with append_from(path) as (src, dst):
         if action_name and action_name not in src.actions:
             raise InputError(f"{path.name} has no action named {action_name!r}")
@@ -183,8 +207,18 @@ def load_action_file(path, action_name, bvh_scale):
     arms = [o for o in objects if o.type == "ARMATURE"]
     temp = objects + [s for s in dst.scenes if s is not None]
     fps = read.effective_fps(dst.scenes[0]) if dst.scenes and dst.scenes[0] is not None else None
+    action, owner = _appended_action_and_owner(path, action_name, dst.actions, arms, temp)
+    scene.collection.objects.link(owner)
+    bpy.context.view_layer.update()
+    return action, owner, fps, temp
+
+
+def _appended_action_and_owner(path: Path, action_name: str | None, appended_actions: list[bpy.types.Action],
+                               arms: list[bpy.types.Object],
+                               temp: list[bpy.types.ID]) -> tuple[bpy.types.Action, bpy.types.Object]:
+    """The appended action and the armature it plays on; on failure ``temp`` is removed first."""
     if action_name:
-        action = dst.actions[0]  # the appended copy (renamed if this file has one of that name)
+        action = appended_actions[0]  # the appended copy (renamed if this file has one of that name)
         owner = owner_armature(action, arms[0] if arms else None)
     else:
         animated = [o for o in arms if o.animation_data and o.animation_data.action]
@@ -195,12 +229,10 @@ def load_action_file(path, action_name, bvh_scale):
     if owner is None:
         remove_temporary(temp)
         raise InputError(f"{path.name} has no armature for action {action.name!r}")
-    scene.collection.objects.link(owner)
-    bpy.context.view_layer.update()
-    return action, owner, fps, temp
+    return action, owner
 
 
-def remove_temporary(ids):
+def remove_temporary(ids: Iterable[bpy.types.ID]) -> None:
     """Delete temporary objects and scenes; their actions stay (with a fake user)."""
     for idb in ids:
         try:
@@ -230,9 +262,9 @@ class FileActions:
     fake user). Use as a context manager.
     """
 
-    def __init__(self, bvh_scale: float = 1.0):
+    def __init__(self, bvh_scale: float = 1.0) -> None:
         self.bvh_scale = bvh_scale
-        self._temporary = []
+        self._temporary: list[bpy.types.ID] = []
 
     def __call__(self, text: str) -> ActionRef:
         m = _ACTION_FILE.match(text or "")
@@ -249,5 +281,5 @@ class FileActions:
     def __enter__(self) -> "FileActions":
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()

@@ -1,4 +1,4 @@
-"""Actions to core Motions and back, in bulk (``foreach_get`` / ``foreach_set``).
+"""Actions to core Motions, in bulk (``foreach_get``); the ``write`` module goes the other way.
 
 Reading samples what Blender plays: each F-curve is evaluated on one time grid
 (the keys themselves when every curve shares one uniform key grid, else every
@@ -11,8 +11,8 @@ motion frames back to Blender frames.
 """
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
 
 import bpy
 import numpy as np
@@ -20,15 +20,18 @@ import numpy as np
 from ..core import Motion, Skeleton
 from ..core.motion import constant_channel
 from ..core import transforms as tf
+from ..core.transforms import QuatWXYZ, Vector3
 from ..core.errors import InputError
 from . import compat
+from .compat import Container
 from .armature import require_armature, skeleton_from_armature
-from .channels import CHANNEL_SIZES, CONSTANT, LINEAR, bone_name_from_path, rotation_prop
+from .channels import CHANNEL_SIZES, CONSTANT, LINEAR, ChannelValues, bone_name_from_path, rotation_prop
 
 _GRID_TOL = 1e-4  # frames: keys closer than this to a grid point are on it
 
 
-def effective_fps(scene):
+def effective_fps(scene: bpy.types.Scene) -> float:
+    """The scene's frame rate (``fps / fps_base``); not positive and finite is an InputError."""
     fps = scene.render.fps / scene.render.fps_base
     if not np.isfinite(fps) or fps <= 0:
         raise InputError(f"scene {scene.name!r} has a frame rate of {fps:g} fps: it must be positive")
@@ -38,64 +41,68 @@ def effective_fps(scene):
 @dataclass(frozen=True)
 class ActionRef:
     """An action to read, the armature whose rest pose plays it, and its rate if it came from elsewhere."""
-    action: Any                     # None: the armature's own action
-    owner: Any = None               # None: found from the action's users and slots
-    fps: float | None = None        # None: the scene's
+    action: bpy.types.Action | None             # None: the armature's own action
+    owner: bpy.types.Object | None = None       # None: found from the action's users and slots
+    fps: float | None = None                    # None: the scene's
 
 
 @dataclass
 class ActionRead:
     """A motion read from an action, and what it takes to write one back."""
     motion: Motion
-    action: object
+    action: bpy.types.Action
     frames: np.ndarray                  # Blender frame of every motion frame
-    rotation_modes: dict                # bone name -> rotation mode
-    warnings: list = field(default_factory=list)
+    rotation_modes: dict[str, str]      # bone name -> rotation mode
+    warnings: list[str] = field(default_factory=list)
 
     @property
-    def frame_start(self):
+    def frame_start(self) -> float:
         return float(self.frames[0])
 
     @property
-    def frame_end(self):
+    def frame_end(self) -> float:
         return float(self.frames[-1])
 
     @property
-    def frame_step(self):
+    def frame_step(self) -> float:
         return float(self.frames[1] - self.frames[0]) if len(self.frames) > 1 else 1.0
 
 
 @dataclass
 class _Curve:
-    fcurve: object
+    fcurve: bpy.types.FCurve
     bone: str
     prop: str
     index: int
-    co: np.ndarray = None               # (K, 2) float32 frames, values, as Blender stores them
+    co: np.ndarray | None = None        # (K, 2) float32 frames, values, as Blender stores them
     shared: bool = False                # keyed on exactly the same frames as every other curve
 
 
 @dataclass
 class ActionSource:
     """An action opened for reading: its bone F-curves (keys read once), before sampling."""
-    obj: object
-    action: object
-    skeleton: object
+    obj: bpy.types.Object
+    action: bpy.types.Action
+    skeleton: Skeleton
     fps: float
-    curves: list
-    modes: dict
-    warnings: list
+    curves: list[_Curve]
+    modes: dict[str, str]               # bone name -> rotation mode
+    warnings: list[str]
 
-    def grid(self, frame_range=None) -> np.ndarray:
+    def grid(self, frame_range: tuple[float, float] | None = None) -> np.ndarray:
         """The Blender frames to sample (see ``_sample_grid``)."""
         return _sample_grid(self.curves, frame_range, self.action)
 
-    def grid_fps(self, grid) -> float:
+    def grid_fps(self, grid: np.ndarray) -> float:
         """Samples per second on ``grid`` (the scene's fps over the grid's step)."""
         return self.fps / grid_step(grid)
 
-    def sample(self, grid, motion_fps, joints=None):
+    def sample(self, grid: np.ndarray, motion_fps: float,
+               joints: Iterable[int] | None = None) -> tuple[Motion, dict[str, set[str]]]:
         """(Motion, animated) at Blender frames ``grid``; ``joints`` limits it to those ids.
+
+        ``animated`` maps every bone sampled to its animated channel kinds
+        ('rotation', 'location', 'scale').
 
         A subset keeps every joint's armature-space rest (a joint whose parent is left
         out becomes a root at its rest), so FK is exact when each joint's ancestors are in.
@@ -104,7 +111,7 @@ class ActionSource:
         rot, loc, scale, animated = _channels_on_grid(self.obj, skeleton, self.curves, grid, self.modes)
         return Motion(skeleton, motion_fps, rot, loc, scale), animated
 
-    def evaluate(self, frames):
+    def evaluate(self, frames: np.ndarray) -> ChannelValues:
         """{bone: {data property: (N, k) values}}: every animated channel as played at ``frames``.
 
         The values are the channels' own (Euler angles, quaternion or axis-angle
@@ -122,23 +129,24 @@ class ActionSource:
                 out[name] = {p: a for p, a in arrays.items() if p in done}
         return out
 
-    def release(self):
+    def release(self) -> None:
         """Drop the keys read (the source cannot sample any more)."""
         for c in self.curves:
             c.co = None
 
-    def read(self, grid=None, joints=None) -> ActionRead:
+    def read(self, grid: np.ndarray | None = None, joints: Iterable[int] | None = None) -> ActionRead:
         """The action sampled on ``grid`` (default: ``self.grid()``), for ``joints`` (default: all)."""
         grid = self.grid() if grid is None else grid
         motion, _ = self.sample(grid, self.grid_fps(grid), joints)
         return ActionRead(motion, self.action, grid, self.modes, list(self.warnings))
 
 
-def read_keys(fcurve):
+def read_keys(fcurve: bpy.types.FCurve) -> np.ndarray:
+    """(K, 2) float64 keys (frame, value) of an F-curve."""
     return _read_co(fcurve).astype(np.float64)
 
 
-def _read_co(fcurve):
+def _read_co(fcurve: bpy.types.FCurve) -> np.ndarray:
     """(K, 2) float32 keys of an F-curve, as stored (one ``foreach_get``)."""
     kp = fcurve.keyframe_points
     n = len(kp)
@@ -147,7 +155,7 @@ def _read_co(fcurve):
     return buf.reshape(n, 2)
 
 
-def find_action(name):
+def find_action(name: str | None) -> bpy.types.Action | None:
     """The action called ``name``; None when no name is given (use the armature's own)."""
     if not name:
         return None
@@ -157,7 +165,8 @@ def find_action(name):
     return action
 
 
-def read_action(obj, action=None, scene=None, frame_range=None, fps=None):
+def read_action(obj: bpy.types.Object, action: bpy.types.Action | None = None, scene: bpy.types.Scene | None = None,
+                frame_range: tuple[float, float] | None = None, fps: float | None = None) -> ActionRead:
     """Read ``action`` (default: the armature's own) as seen by armature ``obj``.
 
     ``fps`` overrides the scene's frame rate (for actions imported from elsewhere).
@@ -166,12 +175,14 @@ def read_action(obj, action=None, scene=None, frame_range=None, fps=None):
     return src.read(src.grid(frame_range))
 
 
-def grid_step(grid):
+def grid_step(grid: np.ndarray) -> float:
+    """Blender frames between samples of a grid (1 for a single sample)."""
     return grid[1] - grid[0] if len(grid) > 1 else 1.0
 
 
-def open_action(obj, action=None, scene=None, fps=None):
-    """The checks and key reads of ``read_action``, before sampling (a ``ActionSource``)."""
+def open_action(obj: bpy.types.Object, action: bpy.types.Action | None = None, scene: bpy.types.Scene | None = None,
+                fps: float | None = None) -> ActionSource:
+    """The checks and key reads of ``read_action``, before sampling (an ``ActionSource``)."""
     require_armature(obj)
     scene = scene or bpy.context.scene
     if action is None:
@@ -198,7 +209,7 @@ def open_action(obj, action=None, scene=None, fps=None):
     return ActionSource(obj, action, skeleton, fps, curves, modes, warnings)
 
 
-def _sub_skeleton(skeleton, joints):
+def _sub_skeleton(skeleton: Skeleton, joints: Iterable[int]) -> Skeleton:
     """The joints ``joints`` (ids) of ``skeleton``, in order, each keeping its rest in armature space."""
     ids = sorted(set(int(j) for j in joints))
     new_id = {j: k for k, j in enumerate(ids)}
@@ -217,7 +228,25 @@ def _sub_skeleton(skeleton, joints):
                     local_location=skeleton.local_location[ids], connected=skeleton.connected[ids])
 
 
-def _bone_curves(obj, action, container, skeleton, warnings):
+def _bone_curves(obj: bpy.types.Object, action: bpy.types.Action, container: Container, skeleton: Skeleton,
+                 warnings: list[str]) -> list[_Curve]:
+    """The bone F-curves to read, with their keys read and checked; what is skipped goes to ``warnings``."""
+    curves = _select_bone_curves(obj, action, container, skeleton, warnings)
+    _read_curve_keys(curves, action)
+    modified = [c for c in curves if len(c.fcurve.modifiers)]
+    if modified:
+        warnings.append(f"{len(modified)} F-curve(s) of {action.name!r} have modifiers: they are evaluated in the "
+                        "key range only; bake the action first to keep their effect outside it")
+    return curves
+
+
+def _select_bone_curves(obj: bpy.types.Object, action: bpy.types.Action, container: Container,
+                        skeleton: Skeleton, warnings: list[str]) -> list[_Curve]:
+    """The unmuted, non-empty F-curves of known channels of the skeleton's bones (keys not read yet).
+
+    Curves of missing bones, muted curves and object-level channels are warned about;
+    none left is an InputError.
+    """
     curves, missing, muted, object_level = [], set(), 0, set()
     for fc in container.fcurves:
         bone, prop = bone_name_from_path(fc.data_path)
@@ -246,6 +275,12 @@ def _bone_curves(obj, action, container, skeleton, warnings):
                         "only bone channels are read and written")
     if not curves:
         raise InputError(f"action {action.name!r} animates none of the bones of {obj.name!r}")
+    return curves
+
+
+def _read_curve_keys(curves: list[_Curve], action: bpy.types.Action) -> None:
+    """Fill every curve's ``co`` (a NaN or infinite key is an InputError) and mark them ``shared``
+    when all are keyed on exactly the same frames."""
     for c in curves:
         c.co = _read_co(c.fcurve)
         if not np.isfinite(c.co).all():
@@ -256,14 +291,9 @@ def _bone_curves(obj, action, container, skeleton, warnings):
     if all(len(c.co) == len(first) and np.array_equal(c.co[:, 0], first) for c in curves):
         for c in curves:
             c.shared = True
-    modified = [c for c in curves if len(c.fcurve.modifiers)]
-    if modified:
-        warnings.append(f"{len(modified)} F-curve(s) of {action.name!r} have modifiers: they are evaluated in the "
-                        "key range only; bake the action first to keep their effect outside it")
-    return curves
 
 
-def _unreproduced_effects(obj):
+def _unreproduced_effects(obj: bpy.types.Object) -> list[str]:
     """Warnings for what changes the pose but is not in the action."""
     out = []
     constrained = [pb.name for pb in obj.pose.bones if any(not c.mute and c.influence > 0 for c in pb.constraints)]
@@ -282,7 +312,8 @@ def _unreproduced_effects(obj):
     return out
 
 
-def _sample_grid(curves, frame_range, action):
+def _sample_grid(curves: list[_Curve], frame_range: tuple[float, float] | None,
+                 action: bpy.types.Action) -> np.ndarray:
     """Blender frames at which to sample: the shared key grid, or every frame of the range."""
     if frame_range is not None:
         a, b = float(frame_range[0]), float(frame_range[1])
@@ -306,7 +337,7 @@ def _sample_grid(curves, frame_range, action):
     return lo + np.arange(int(hi - lo) + 1)
 
 
-def read_interpolation(fcurve):
+def read_interpolation(fcurve: bpy.types.FCurve) -> np.ndarray:
     """Each key's interpolation enum value (uint8: Blender's raw storage, read 4x faster than int32)."""
     kp = fcurve.keyframe_points
     out = np.empty(len(kp), np.uint8)
@@ -317,7 +348,7 @@ def read_interpolation(fcurve):
 _ON_KEY_TOL = 1e-8  # frames: a sample this close to a key is on it (k / fps times carry rounding errors)
 
 
-def _snap_to_keys(x, xp):
+def _snap_to_keys(x: np.ndarray, xp: np.ndarray) -> np.ndarray:
     """``x`` with every sample within _ON_KEY_TOL of a key of ``xp`` (sorted) moved onto it."""
     hi = np.clip(np.searchsorted(xp, x), 0, len(xp) - 1)
     for k in (np.maximum(hi - 1, 0), hi):
@@ -335,7 +366,7 @@ class _LinearSampler:
     key, the values are the keys' whatever the interpolation (``all_on_keys``).
     """
 
-    def __init__(self, frames32, grid, shared=False):
+    def __init__(self, frames32: np.ndarray, grid: np.ndarray, shared: bool = False) -> None:
         self.frames32 = frames32
         self.shared = shared            # the frames every curve of the action is keyed on
         xp = frames32.astype(np.float64)
@@ -361,15 +392,16 @@ class _LinearSampler:
         self.all_on_keys = bool(self.on_key.all())     # e.g. 24 to 12 fps: every other key
         self.all_inside = bool(inside.all())            # e.g. 120.00048 fps mocap to 30 fps
 
-    def on_keys(self, values32):
+    def on_keys(self, values32: np.ndarray) -> np.ndarray:
         """The values at the samples when every sample is on a key, whatever the interpolation
         (a curve passes through its keys)."""
         return values32[self.key].astype(np.float64)
 
-    def matches(self, frames32):
+    def matches(self, frames32: np.ndarray) -> bool:
+        """Is this sampler for curves keyed on exactly ``frames32``?"""
         return len(frames32) == len(self.frames32) and np.array_equal(frames32, self.frames32)
 
-    def __call__(self, values32):
+    def __call__(self, values32: np.ndarray) -> np.ndarray:
         if self.all_on_keys:
             return self.on_keys(values32)
         y0 = values32[self.j].astype(np.float64)
@@ -386,7 +418,7 @@ class _LinearSampler:
         return out
 
 
-def _curve_on_grid(c, grid, samplers=None):
+def _curve_on_grid(c: _Curve, grid: np.ndarray, samplers: list[_LinearSampler] | None = None) -> np.ndarray:
     fc, co = c.fcurve, c.co
     if len(fc.modifiers) == 0 and len(co):
         if len(co) == len(grid) and np.abs(co[:, 0] - grid).max() < 1e-6:
@@ -409,7 +441,7 @@ def _curve_on_grid(c, grid, samplers=None):
     return np.fromiter((evaluate(f) for f in grid.tolist()), np.float64, len(grid))
 
 
-def _sampler_for(samplers, curve, grid):
+def _sampler_for(samplers: list[_LinearSampler] | None, curve: _Curve, grid: np.ndarray) -> _LinearSampler | None:
     """A shared _LinearSampler for curves keyed on ``curve``'s frames (None: use np.interp)."""
     if samplers is None:
         return None
@@ -424,7 +456,8 @@ def _sampler_for(samplers, curve, grid):
     return s if s.usable else None
 
 
-def _channels_on_grid(obj, skeleton, curves, grid, modes):
+def _channels_on_grid(obj: bpy.types.Object, skeleton: Skeleton, curves: list[_Curve], grid: np.ndarray,
+                      modes: dict[str, str]) -> tuple[QuatWXYZ, Vector3, Vector3, dict[str, set[str]]]:
     """(frames, joints, k) rotation, location and scale arrays sampled on ``grid``.
 
     Channels without curves hold the pose bone's value: the (frames, joints, 3) arrays
@@ -455,7 +488,7 @@ def _channels_on_grid(obj, skeleton, curves, grid, modes):
     return rot, loc, scale, animated
 
 
-def _curves_by_bone(curves, skeleton):
+def _curves_by_bone(curves: list[_Curve], skeleton: Skeleton) -> dict[str, list[_Curve]]:
     by_bone = {}
     for c in curves:
         if c.bone in skeleton:
@@ -463,7 +496,8 @@ def _curves_by_bone(curves, skeleton):
     return by_bone
 
 
-def _sample_bone(pose_bone, curves, grid, samplers, arrays):
+def _sample_bone(pose_bone: bpy.types.PoseBone, curves: list[_Curve], grid: np.ndarray,
+                 samplers: list[_LinearSampler] | None, arrays: dict[str, np.ndarray | None]) -> set[str]:
     """Sample one bone's ``curves`` on ``grid`` into ``arrays`` {data property: (N, k) array or None}.
 
     A property whose array is None gets a new one, holding the pose bone's value in
@@ -483,7 +517,7 @@ def _sample_bone(pose_bone, curves, grid, samplers, arrays):
     return done
 
 
-def _pose_values(pose_bones, prop, n_frames, dense):
+def _pose_values(pose_bones: Sequence[bpy.types.PoseBone], prop: str, n_frames: int, dense: bool) -> Vector3:
     """(frames, joints, 3) of each pose bone's current ``prop``: writable if ``dense``, else constant."""
     values = np.array([tuple(getattr(pb, prop)) for pb in pose_bones], np.float64).reshape(-1, 3)
     if not dense:
@@ -493,7 +527,7 @@ def _pose_values(pose_bones, prop, n_frames, dense):
     return out
 
 
-def _to_quat(values, mode, bone):
+def _to_quat(values: np.ndarray, mode: str, bone: str) -> QuatWXYZ:
     if mode == "QUATERNION":
         norm = np.linalg.norm(values, axis=-1, keepdims=True)
         # Blender normalises at evaluation; a zero quaternion plays as the identity.

@@ -7,16 +7,27 @@ write that fails half-way leaves nothing behind (``undo_on_failure``).
 from __future__ import annotations
 
 import contextlib
+from collections.abc import Collection, Iterator, Mapping
 
 import bpy
 import numpy as np
+import numpy.typing as npt
 
+from ..core import Motion, Skeleton
 from ..core import transforms as tf
+from ..core.transforms import QuatWXYZ
 from . import compat
-from .channels import LINEAR, ROTATION_PROPS, bone_name_from_path, rotation_prop
+from .channels import LINEAR, ROTATION_PROPS, ChannelValues, bone_name_from_path, rotation_prop
+from .compat import Container
+from .read import ActionRead
 
-def channel_values(quats, mode, previous=None):
-    """Quaternions (N, 4) of one joint as the key values of its rotation mode.
+
+def channel_values(quats: QuatWXYZ, mode: str, previous: np.ndarray | None = None) -> np.ndarray:
+    """Quaternions (N, 4) (w, x, y, z) of one joint as the key values of its rotation mode.
+
+    ``previous``: the key values before the first frame, for the result to follow on
+    from (a quaternion in QUATERNION mode, Euler angles in an Euler mode; unused for
+    AXIS_ANGLE).
 
     Quaternions keep one hemisphere and Eulers stay compatible frame to frame,
     because Blender interpolates the stored numbers component by component.
@@ -33,7 +44,8 @@ def channel_values(quats, mode, previous=None):
     return tf.quat_to_euler_compatible_many(np.asarray(quats, np.float64)[:, None], mode, ref)[:, 0]
 
 
-def write_fcurve(container, data_path, index, group, frames, values):
+def write_fcurve(container: Container, data_path: str, index: int, group: str, frames: npt.ArrayLike,
+                 values: npt.ArrayLike) -> bpy.types.FCurve:
     """One F-curve with LINEAR keys at ``frames``, written in bulk."""
     return KeyWriter(frames).write(container, data_path, index, group, values)
 
@@ -45,14 +57,16 @@ class KeyWriter:
     stores: a float64 buffer costs a conversion on every write).
     """
 
-    def __init__(self, frames):
+    def __init__(self, frames: npt.ArrayLike) -> None:
         frames = np.asarray(frames)
         self.n = len(frames)
         self.co = np.empty(2 * self.n, np.float32)
         self.co[0::2] = frames
         self.interpolation = np.full(self.n, LINEAR, np.uint8)   # raw storage type: 4x faster than int32
 
-    def write(self, container, data_path, index, group, values):
+    def write(self, container: Container, data_path: str, index: int, group: str,
+              values: npt.ArrayLike) -> bpy.types.FCurve:
+        """A new F-curve ``data_path[index]`` in ``group`` keyed with ``values`` on the grid."""
         fc = compat.new_fcurve(container, data_path, index, group)
         kp = fc.keyframe_points
         kp.add(self.n)
@@ -62,7 +76,8 @@ class KeyWriter:
         return fc
 
 
-def joint_channel_arrays(motion, jid, mode, props, rotation=None):
+def joint_channel_arrays(motion: Motion, jid: int, mode: str, props: Collection[str],
+                         rotation: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """{data property: (N, k) values} for one joint's channels in ``props``.
 
     ``rotation``: the joint's rotation key values when already computed (rotation_values).
@@ -80,7 +95,7 @@ def joint_channel_arrays(motion, jid, mode, props, rotation=None):
 _BATCH = 1 << 17    # joint-frames converted at once (bounds the temporaries of long takes)
 
 
-def rotation_values(motion, modes):
+def rotation_values(motion: Motion, modes: Mapping[int, str]) -> dict[int, np.ndarray]:
     """{joint id: (N, k) key values} of the rotation channels, for the joints in ``modes``.
 
     ``modes`` maps joint ids to rotation modes. Euler joints of one mode are converted
@@ -105,7 +120,9 @@ def rotation_values(motion, modes):
     return out
 
 
-def write_joint_channels(container, pose_bone, arrays, frames, writer=None):
+def write_joint_channels(container: Container, pose_bone: bpy.types.PoseBone, arrays: Mapping[str, np.ndarray],
+                         frames: npt.ArrayLike, writer: KeyWriter | None = None) -> None:
+    """One LINEAR F-curve per component of each of ``arrays`` {data property: (N, k) values}."""
     writer = writer or KeyWriter(frames)
     for prop, values in arrays.items():
         path = pose_bone.path_from_id(prop)
@@ -113,13 +130,13 @@ def write_joint_channels(container, pose_bone, arrays, frames, writer=None):
             writer.write(container, path, i, pose_bone.name, values[:, i])
 
 
-def default_channels(skeleton):
+def default_channels(skeleton: Skeleton) -> dict[str, set[str]]:
     """Every channel of every bone, except location on connected bones (Blender ignores it)."""
     return {name: ({"rotation", "scale"} if skeleton.connected[j] else {"location", "rotation", "scale"})
             for j, name in enumerate(skeleton.names)}
 
 
-def protect_current_action(obj):
+def protect_current_action(obj: bpy.types.Object) -> None:
     """Give the object's current action a fake user if reassigning would orphan it."""
     ad = obj.animation_data
     if ad is not None and ad.action is not None and ad.action.users <= 1 and not ad.action.use_fake_user:
@@ -127,7 +144,7 @@ def protect_current_action(obj):
 
 
 @contextlib.contextmanager
-def undo_on_failure(obj):
+def undo_on_failure(obj: bpy.types.Object) -> Iterator[None]:
     """If the block raises, delete the actions it made and give ``obj`` back its action.
 
     So a failed edit never leaves a half-written action assigned.
@@ -150,7 +167,9 @@ def undo_on_failure(obj):
         raise
 
 
-def write_action(obj, motion, name, frames, channels=None, rotation_modes=None):
+def write_action(obj: bpy.types.Object, motion: Motion, name: str, frames: npt.ArrayLike,
+                 channels: Mapping[str, Collection[str]] | None = None,
+                 rotation_modes: Mapping[str, str] | None = None) -> bpy.types.Action:
     """Write ``motion`` to a new action assigned to ``obj``; returns the action.
 
     ``frames`` are the Blender frames of the motion's frames; ``channels`` maps bone
@@ -175,7 +194,7 @@ def write_action(obj, motion, name, frames, channels=None, rotation_modes=None):
     return write_channels(obj, name, frames, values)
 
 
-def write_channels(obj, name, frames, values):
+def write_channels(obj: bpy.types.Object, name: str, frames: npt.ArrayLike, values: ChannelValues) -> bpy.types.Action:
     """A new action assigned to ``obj`` with LINEAR keys at ``frames``; returns it.
 
     ``values`` {bone: {data property: (N, k) key values}}. The object's current action is
@@ -190,7 +209,7 @@ def write_channels(obj, name, frames, values):
         return action
 
 
-def copy_action_for(obj, source, name):
+def copy_action_for(obj: bpy.types.Object, source: bpy.types.Action, name: str) -> tuple[bpy.types.Action, Container]:
     """A copy of ``source`` assigned to ``obj`` (same slot), and its container."""
     slot_id = None
     if compat.HAS_SLOTS:
@@ -205,7 +224,7 @@ def copy_action_for(obj, source, name):
     return action, container
 
 
-def remove_channel_curves(container, bone, props):
+def remove_channel_curves(container: Container, bone: str, props: Collection[str]) -> None:
     """Remove the F-curves of ``bone`` for the given data properties."""
     doomed = []
     for fc in container.fcurves:
@@ -216,7 +235,7 @@ def remove_channel_curves(container, bone, props):
         container.fcurves.remove(fc)
 
 
-def rewrite_changed(obj, read, out, name):
+def rewrite_changed(obj: bpy.types.Object, read: ActionRead, out: Motion, name: str) -> bpy.types.Action:
     """Copy the source action and rewrite only the channels whose values changed.
 
     ``read.motion`` may hold only some of the armature's joints: the others are
@@ -226,7 +245,7 @@ def rewrite_changed(obj, read, out, name):
         return _rewrite_changed(obj, read, out, name)
 
 
-def _rewrite_changed(obj, read, out, name):
+def _rewrite_changed(obj: bpy.types.Object, read: ActionRead, out: Motion, name: str) -> bpy.types.Action:
     action, container = copy_action_for(obj, read.action, name)
     changed = _changed_channels(read.motion, out)
     names = read.motion.skeleton.names
@@ -241,7 +260,7 @@ def _rewrite_changed(obj, read, out, name):
     return action
 
 
-def _changed_channels(src, out) -> dict:
+def _changed_channels(src: Motion, out: Motion) -> dict[int, set[str]]:
     """{joint id: {'rotation', 'location', 'scale'}} of the channel kinds whose values differ.
 
     Location is left out on connected bones: Blender ignores it there.
@@ -258,7 +277,7 @@ def _changed_channels(src, out) -> dict:
     return changed
 
 
-def _same_per_joint(a, b):
+def _same_per_joint(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Per joint (axis 1): are all of its values equal (np.array_equal of a[:, j], b[:, j])?"""
     if a.shape != b.shape:
         return np.zeros(a.shape[1] if a.ndim > 1 else 0, bool)

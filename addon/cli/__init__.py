@@ -15,6 +15,8 @@ import json
 import os
 import sys
 import traceback
+from collections.abc import Iterable, Iterator
+from typing import TextIO
 
 from .parser import UsageError, parse_args
 
@@ -32,7 +34,7 @@ def _flush_c_stdio() -> None:
 
 
 @contextlib.contextmanager
-def _stdout_to_stderr():
+def _stdout_to_stderr() -> Iterator[TextIO]:
     """Blender prints to the C-level stdout; keep it off ours so --json stays parseable."""
     sys.stdout.flush()
     _flush_c_stdio()
@@ -47,7 +49,8 @@ def _stdout_to_stderr():
         os.close(saved)
 
 
-def main(argv: list | None = None) -> int:
+def main(argv: list[str] | None = None) -> int:
+    """Run one command line (default: ``sys.argv[1:]``); returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         args = parse_args(argv)
@@ -74,12 +77,12 @@ def main(argv: list | None = None) -> int:
     return 0
 
 
-def script_args(argv: list | None = None) -> list:
+def script_args(argv: list[str] | None = None) -> list[str]:
     """Arguments after ``--`` (Blender's launcher), or all of them (plain Python)."""
     argv = sys.argv if argv is None else argv
     return argv[argv.index("--") + 1:] if "--" in argv else argv[1:]
 
 
-def blender_command(argv) -> int:
+def blender_command(argv: Iterable[str]) -> int:
     """Entry point of ``blender --command motion ...`` (registered by the extension)."""
     return main(list(argv))

@@ -25,6 +25,7 @@ class Result:
 
 
 def run(args: argparse.Namespace) -> Result:
+    """Run a parsed command: ``info``, ``positions`` or an edit of the registry."""
     if args.command == "info":
         return cmd_info(args)
     if args.command == "positions":
@@ -32,7 +33,8 @@ def run(args: argparse.Namespace) -> Result:
     return run_edit(next(e for e in EDITS if e.name == args.command), args)
 
 
-def cmd_info(args) -> Result:
+def cmd_info(args: argparse.Namespace) -> Result:
+    """``info``: the scene, armatures and actions of IN."""
     files.open_input(args.input, args.bvh_scale)
     data = describe_file(str(Path(args.input)))
     sc = data["scene"]
@@ -47,7 +49,8 @@ def cmd_info(args) -> Result:
     return Result("\n".join(lines), data)
 
 
-def cmd_positions(args) -> Result:
+def cmd_positions(args: argparse.Namespace) -> Result:
+    """``positions``: every joint's world position at every frame of an action, to .npz or .csv."""
     out = Path(args.out)
     if out.suffix.lower() not in (".npz", ".csv"):
         raise InputError(f"--out must end in .npz or .csv, got {out.name}")
@@ -73,7 +76,7 @@ def cmd_positions(args) -> Result:
     return Result(text, data)
 
 
-def run_edit(edit: Edit, args) -> Result:
+def run_edit(edit: Edit, args: argparse.Namespace) -> Result:
     """Check the output, parse the options, open IN, run the edit, save OUT atomically."""
     files.check_output(args.output, [args.input], args.in_place)
     options = options_from_args(edit.options, args)

@@ -6,10 +6,11 @@ from __future__ import annotations
 
 import argparse
 import re
-from typing import Any
+from collections.abc import Callable
+from typing import Any, NoReturn, TypeAlias
 
 from ..core.errors import InputError
-from ..core.options import Field, fields, parse_names
+from ..core.options import Field, Options, fields, parse_names
 
 
 class UsageError(Exception):
@@ -17,18 +18,18 @@ class UsageError(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, no usage dump
+    def error(self, message: str) -> NoReturn:  # one line, no usage dump
         raise UsageError(f"{message} (see {self.prog} --help)")
 
 
-def parse_args(argv: list) -> argparse.Namespace:
+def parse_args(argv: list[str]) -> argparse.Namespace:
     """Parse a command line; a value that starts with a minus and a digit (``--range -15:-5``,
     ``--offset -3``) is the value of the flag before it, not a flag of its own."""
     return build_parser().parse_args(_join_negative_values([str(a) for a in argv]))
 
 
-def _join_negative_values(argv: list) -> list:
-    out: list = []
+def _join_negative_values(argv: list[str]) -> list[str]:
+    out: list[str] = []
     for token in argv:
         if out and _NEGATIVE.match(token) and out[-1].startswith("--") and "=" not in out[-1]:
             out[-1] = f"{out[-1]}={token}"
@@ -67,16 +68,19 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def add_input(p) -> None:
+def add_input(p: argparse.ArgumentParser) -> None:
+    """IN and ``--bvh-scale``."""
     p.add_argument("input", metavar="IN", help=".blend, or .bvh imported with Blender's importer")
     p.add_argument("--bvh-scale", type=float, default=1.0, metavar="S", help="BVH import scale (default 1)")
 
 
-def add_armature(p) -> None:
+def add_armature(p: argparse.ArgumentParser) -> None:
+    """``--armature``."""
     p.add_argument("--armature", metavar="A", help="armature object (implied when there is one)")
 
 
-def add_output(p) -> None:
+def add_output(p: argparse.ArgumentParser) -> None:
+    """``-o OUT.blend``, ``--in-place`` and ``--json``."""
     p.add_argument("-o", "--output", required=True, metavar="OUT.blend", help="output file")
     p.add_argument("--in-place", action="store_true", help="allow OUT to be IN")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -84,19 +88,23 @@ def add_output(p) -> None:
 
 # --------------------------------------------------------------------------- options <-> arguments
 
+# One way the CLI writes a field: (flag, metavar, help, parse: (text, flag) -> value, or None)
+_Spelling: TypeAlias = tuple[str, str | None, str, Callable[[str, str], Any] | None]
+
+
 def _dest(f: Field, spelling: int = 0) -> str:
     return f"opt.{f.name}.{spelling}"
 
 
-def _spellings(f: Field) -> list:
+def _spellings(f: Field) -> list[_Spelling]:
     """(flag, metavar, help, parse) of every way the CLI writes the field."""
     cli = f.spec.cli
     return [(f.flag, cli.metavar, cli.help or f.spec.description.lower(), cli.parse)] + list(cli.extra)
 
 
-def add_options(p, options_type: type) -> None:
+def add_options(p: argparse.ArgumentParser, options_type: type[Options]) -> None:
     """Arguments for every field of ``options_type`` that the CLI has."""
-    groups: dict = {}
+    groups: dict[str, argparse._MutuallyExclusiveGroup] = {}
     for f in fields(options_type):
         cli = f.spec.cli
         if cli is None:
@@ -127,7 +135,7 @@ def add_options(p, options_type: type) -> None:
             target.add_argument(flag, **kw)
 
 
-def options_from_args(options_type: type, args: argparse.Namespace) -> Any:
+def options_from_args(options_type: type[Options], args: argparse.Namespace) -> Options:
     """The validated options of a parsed edit command (defaults from the declaration)."""
     values: dict = {}
     for f in fields(options_type):
@@ -148,7 +156,7 @@ def options_from_args(options_type: type, args: argparse.Namespace) -> Any:
     return options_type(**values).validate()
 
 
-def _value(f: Field, raw: Any, flag: str, parse) -> Any:
+def _value(f: Field, raw: Any, flag: str, parse: Callable[[str, str], Any] | None) -> Any:
     kind = f.spec.kind
     if kind == "bool":
         return not f.spec.cli.invert

@@ -27,6 +27,7 @@ KINDS = (
     "frame",        # a Blender frame number (float; the UI shows whole frames)
     "frames",       # a number of frames (float; the UI shows whole frames)
     "frame_range",  # (start, end) Blender frames, or None for the whole action
+    "frame_pair",   # (frame of one clip, frame of another), or None for automatic
     "rotation",     # a w-first unit quaternion (w, x, y, z), or None
     "action",       # an action's name ("" = the armature's own)
     "bone",         # a bone name ("" = chosen automatically)
@@ -159,7 +160,7 @@ def _jsonable(value: Any) -> Any:
 
 
 def _from_jsonable(kind: str, value: Any) -> Any:
-    if kind in ("frame_range", "rotation", "bones") and value is not None:
+    if kind in ("frame_range", "frame_pair", "rotation", "bones") and value is not None:
         return tuple(value)
     return value
 
@@ -179,7 +180,7 @@ def _check_field(f: Field, value: Any) -> None:
         return
     if spec.kind in ("int", "float", "frame", "frames"):
         _check_number(f, value)
-    elif spec.kind == "frame_range":
+    elif spec.kind in ("frame_range", "frame_pair"):
         for v in value:
             _check_number(f, v)
     elif spec.kind == "rotation":

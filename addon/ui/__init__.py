@@ -1,14 +1,16 @@
-"""Operators, sidebar panels (3D Viewport > Sidebar > Motion) and menus."""
+"""Operators, menus, and the sidebar panels (3D Viewport > Sidebar > Motion) with their settings."""
+from __future__ import annotations
+
 from . import operators, panels, settings
 
 _modules = (settings, operators, panels)
 
 
-def register():
+def register() -> None:
     for m in _modules:
         m.register()
 
 
-def unregister():
+def unregister() -> None:
     for m in reversed(_modules):
         m.unregister()

@@ -6,15 +6,19 @@ the options that apply, and ``execute`` runs the same code path as the CLI.
 """
 from __future__ import annotations
 
+from collections.abc import Collection
+from typing import Any
+
 import bpy
 
 from ..blender.edits import EDITS, Edit, EditContext
 from ..core.errors import InputError
-from ..core.options import applies, fields
+from ..core.options import Options, applies, fields
 from . import props
 
 
-def armature_poll(cls, context, need_action: bool = True) -> bool:
+def armature_poll(cls: type[bpy.types.Operator], context: bpy.types.Context, need_action: bool = True) -> bool:
+    """An armature is active, in Object or Pose mode (with an action if ``need_action``); else says why."""
     ob = context.object
     if ob is None or ob.type != "ARMATURE":
         cls.poll_message_set("Select an armature (the active object is not one)")
@@ -34,10 +38,10 @@ class MotionOperator:
     edit: Edit
 
     @classmethod
-    def poll(cls, context):
+    def poll(cls, context: bpy.types.Context) -> bool:
         return armature_poll(cls, context, need_action=cls.edit.needs_action)
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         wm = context.window_manager
         wm.progress_begin(0.0, 1.0)
         try:
@@ -57,7 +61,7 @@ class MotionOperator:
         self.report({"INFO"}, result.message)
         return {"FINISHED"}
 
-    def draw(self, context):
+    def draw(self, context: bpy.types.Context) -> None:
         """The Adjust Last Operation panel: the options that apply, in declaration order."""
         layout = self.layout
         layout.use_property_split = True
@@ -68,18 +72,23 @@ class MotionOperator:
         draw_fields(layout, self, self.edit.options, current, panel=False)
 
 
-def draw_fields(layout, owner, options_type: type, current, panel: bool, skip=()) -> None:
-    """Draw ``owner``'s properties for the fields that apply to ``current`` (all when None)."""
+def draw_fields(layout: bpy.types.UILayout, owner: Any, options_type: type[Options], current: Options | None,
+                panel: bool, skip: Collection[str] = ()) -> None:
+    """Draw ``owner``'s properties for the fields that apply to ``current`` (all when None).
+
+    ``owner``: an operator (``panel=False``) or an edit's sidebar settings.
+    """
     for f in fields(options_type):
         if not props.in_owner(f, panel) or f.name in skip or (current is not None and not applies(current, f)):
             continue
-        if f.spec.kind == "frame_range":
-            use, start, end = props.prop_names(f)
+        names = props.prop_names(f)
+        if f.spec.kind in ("frame_range", "frame_pair") or len(names) == 2:
+            use, *values = names
             layout.prop(owner, use)
             if getattr(owner, use):
                 col = layout.column(align=True)
-                col.prop(owner, start)
-                col.prop(owner, end)
+                for name in values:
+                    col.prop(owner, name)
         elif f.spec.kind == "rotation":
             order, euler, quaternion = props.prop_names(f)
             layout.prop(owner, order)
@@ -90,12 +99,14 @@ def draw_fields(layout, owner, options_type: type, current, panel: bool, skip=()
             layout.prop(owner, f.name)
 
 
-def context_armature():
+def context_armature() -> bpy.types.Object | None:
+    """The active object if it is an armature."""
     ob = bpy.context.object
     return ob if ob is not None and ob.type == "ARMATURE" else None
 
 
-def make_operator(edit: Edit) -> type:
+def make_operator(edit: Edit) -> type[bpy.types.Operator]:
+    """The operator class of ``edit``: ``bpy.ops.motion.<edit.operator>``."""
     return type(f"MOTION_OT_{edit.operator}", (MotionOperator, bpy.types.Operator), {
         "bl_idname": f"motion.{edit.operator}",
         "bl_label": edit.label,
@@ -112,12 +123,12 @@ class MOTION_MT_edit(bpy.types.Menu):
     bl_idname = "MOTION_MT_edit"
     bl_label = "Motion"
 
-    def draw(self, context):
+    def draw(self, context: bpy.types.Context) -> None:
         for op in OPERATORS:
             self.layout.operator(op.bl_idname, text=op.bl_label.replace(" Motion", "") + "...")
 
 
-def _menu_entry(self, context):
+def _menu_entry(self: bpy.types.Menu, context: bpy.types.Context) -> None:
     self.layout.menu(MOTION_MT_edit.bl_idname)
 
 
@@ -125,13 +136,13 @@ MENUS = ("VIEW3D_MT_pose", "VIEW3D_MT_object_animation")
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(OPERATORS + (MOTION_MT_edit,))
 
 
-def register():
+def register() -> None:
     _register_classes()
     for menu in MENUS:
         getattr(bpy.types, menu).append(_menu_entry)
 
 
-def unregister():
+def unregister() -> None:
     for menu in MENUS:
         getattr(bpy.types, menu).remove(_menu_entry)
     _unregister_classes()

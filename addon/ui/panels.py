@@ -6,7 +6,7 @@ import bpy
 
 from ..blender.edits import EDITS, Edit
 from ..core.errors import InputError
-from ..core.options import fields
+from ..core.options import Field, Options, fields
 from . import props
 from .operators import OPERATORS, draw_fields
 
@@ -19,11 +19,11 @@ class MotionPanel:
     operator: str
 
     @classmethod
-    def poll(cls, context):
+    def poll(cls, context: bpy.types.Context) -> bool:
         ob = context.object
         return ob is not None and ob.type == "ARMATURE" and context.mode in ("OBJECT", "POSE")
 
-    def draw(self, context):
+    def draw(self, context: bpy.types.Context) -> None:
         settings = getattr(context.scene.motion_toolkit, self.edit.name)
         layout = self.layout
         layout.use_property_split = True
@@ -46,12 +46,13 @@ class MotionPanel:
         props.copy_settings(settings, op, self.edit.options)
 
 
-def _source_field(options_type: type):
+def _source_field(options_type: type[Options]) -> Field | None:
     """The field named ``action`` (the edit's source), drawn first with what it defaults to."""
     return next((f for f in fields(options_type) if f.name == "action" and f.spec.in_panel), None)
 
 
-def make_panel(edit: Edit, operator: type) -> type:
+def make_panel(edit: Edit, operator: type[bpy.types.Operator]) -> type[bpy.types.Panel]:
+    """The sidebar panel class of ``edit``, whose button runs ``operator``."""
     return type(f"VIEW3D_PT_motion_{edit.name}", (MotionPanel, bpy.types.Panel), {
         "bl_idname": f"VIEW3D_PT_motion_{edit.name}",
         "bl_label": edit.label.replace(" Motion", ""),

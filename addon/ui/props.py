@@ -16,7 +16,7 @@ from bpy.props import (BoolProperty, EnumProperty, FloatProperty, FloatVectorPro
 
 from ..core import transforms as tf
 from ..core.errors import InputError
-from ..core.options import Field, fields
+from ..core.options import Field, Options, fields
 
 EULER_ORDER_ITEMS = [(o, o, f"Euler {o}") for o in tf.EULER_ORDERS]
 ROTATION_ORDER_ITEMS = EULER_ORDER_ITEMS + [("QUATERNION", "Quaternion", "A quaternion (W, X, Y, Z)")]
@@ -28,21 +28,31 @@ def _stem(f: Field) -> str:
     return f.name[:-len("_wxyz")] if f.name.endswith("_wxyz") else f.name
 
 
-def prop_names(f: Field) -> tuple:
+def prop_names(f: Field) -> tuple[str, ...]:
     """The RNA property names that hold field ``f``."""
     if f.spec.kind == "frame_range":
         return (f"use_{f.name}", f"{f.name}_start", f"{f.name}_end")
+    if f.spec.kind == "frame_pair":
+        return (f"use_{f.name}", f"{f.name}_a", f"{f.name}_b")
+    if _optional_number(f):
+        return (f"use_{f.name}", f.name)
     if f.spec.kind == "rotation":
         s = _stem(f)
         return (f"{s}_order", f"{s}_euler", f"{s}_quaternion")
     return (f.name,)
 
 
+def _optional_number(f: Field) -> bool:
+    """A number that may be left unset (None: the edit chooses): a switch and a value in the UI."""
+    return f.spec.kind in ("float", "frames") and f.default is None
+
+
 def in_owner(f: Field, panel: bool) -> bool:
+    """Does an operator (``panel=False``) or the sidebar settings (``panel=True``) hold ``f``?"""
     return f.spec.in_panel if panel else f.spec.in_operator
 
 
-def properties(options_type: type, panel: bool) -> dict:
+def properties(options_type: type[Options], panel: bool) -> dict:
     """{property name: bpy.props definition} for an operator (``panel=False``) or the sidebar settings."""
     out = {}
     for f in fields(options_type):
@@ -67,23 +77,44 @@ def _number_limits(f: Field) -> dict:
 
 
 def _field_props(f: Field, panel: bool) -> dict:
+    """{property name: bpy.props definition} for one field (``prop_names``)."""
+    if _optional_number(f) or f.spec.kind in ("frame_range", "frame_pair", "rotation"):
+        return _compound_props(f)
+    return {f.name: _single_prop(f, panel)}
+
+
+def _single_prop(f: Field, panel: bool) -> Any:
+    """The bpy.props definition of a field held by one property."""
     kind, common = f.spec.kind, _common(f)
     if kind == "bool":
-        return {f.name: BoolProperty(default=f.default, **common)}
+        return BoolProperty(default=f.default, **common)
     if kind == "int":
-        return {f.name: IntProperty(default=f.default, **common, **_number_limits(f))}
+        return IntProperty(default=f.default, **common, **_number_limits(f))
     if kind in ("float", "frames"):
         kw = _number_limits(f)
         if f.spec.unit == "SECONDS":
             kw["unit"] = "TIME_ABSOLUTE"
         if f.spec.unit == "FACTOR" and f.spec.max is not None:
             kw["subtype"] = "FACTOR"
-        return {f.name: FloatProperty(default=f.default, **common, **kw)}
+        return FloatProperty(default=f.default, **common, **kw)
     if kind == "frame":
-        return {f.name: IntProperty(default=1 if f.default is None else int(f.default), **common)}
+        return IntProperty(default=1 if f.default is None else int(f.default), **common)
     if kind == "choice":
         items = [(c.id, c.label, c.description) for c in f.spec.choices]
-        return {f.name: EnumProperty(items=items, default=f.default, **common)}
+        return EnumProperty(items=items, default=f.default, **common)
+    if kind == "action" and panel:
+        return PointerProperty(type=bpy.types.Action, **common)
+    return StringProperty(default=str(f.default or ""), **common)   # action, bone, bones, str
+
+
+def _compound_props(f: Field) -> dict:
+    """The properties of a field held by several: an optional number, a frame range or pair, a rotation."""
+    kind, common = f.spec.kind, _common(f)
+    if _optional_number(f):
+        use, value = prop_names(f)
+        return {use: BoolProperty(name=f"Set {f.spec.label}", default=False, options=_NOT_ANIMATABLE,
+                                  description=f"Set the {f.spec.label.lower()} (off: the edit chooses)"),
+                value: FloatProperty(default=0.0, **common, **_number_limits(f))}
     if kind == "frame_range":
         use, start, end = prop_names(f)
         return {use: BoolProperty(default=False, **common),
@@ -91,19 +122,23 @@ def _field_props(f: Field, panel: bool) -> dict:
                                    options=_NOT_ANIMATABLE),
                 end: IntProperty(name="End", description="Last frame of the range", default=100,
                                  options=_NOT_ANIMATABLE)}
-    if kind == "rotation":
-        order, euler, quaternion = prop_names(f)
-        return {order: EnumProperty(name="Order", description="How the rotation is entered",
-                                    items=ROTATION_ORDER_ITEMS, default="XYZ", options=_NOT_ANIMATABLE),
-                euler: FloatVectorProperty(size=3, subtype="EULER", unit="ROTATION", **common),
-                quaternion: FloatVectorProperty(size=4, subtype="QUATERNION", default=(1.0, 0.0, 0.0, 0.0),
-                                                **common)}
-    if kind == "action" and panel:
-        return {f.name: PointerProperty(type=bpy.types.Action, **common)}
-    return {f.name: StringProperty(default=str(f.default or ""), **common)}   # action, bone, bones, str
+    if kind == "frame_pair":
+        use, first, second = prop_names(f)
+        return {use: BoolProperty(name=f"Set {f.spec.label}", default=False, options=_NOT_ANIMATABLE,
+                                  description=f"{f.spec.description}"),
+                first: IntProperty(name="From Frame", description="The frame of the first clip", default=1,
+                                   options=_NOT_ANIMATABLE),
+                second: IntProperty(name="To Frame", description="The frame of the second clip", default=1,
+                                    options=_NOT_ANIMATABLE)}
+    order, euler, quaternion = prop_names(f)      # rotation
+    return {order: EnumProperty(name="Order", description="How the rotation is entered",
+                                items=ROTATION_ORDER_ITEMS, default="XYZ", options=_NOT_ANIMATABLE),
+            euler: FloatVectorProperty(size=3, subtype="EULER", unit="ROTATION", **common),
+            quaternion: FloatVectorProperty(size=4, subtype="QUATERNION", default=(1.0, 0.0, 0.0, 0.0),
+                                            **common)}
 
 
-def options_from(options_type: type, owner: Any, panel: bool = False) -> Any:
+def options_from(options_type: type[Options], owner: Any, panel: bool = False) -> Options:
     """The options an operator's (or the settings') properties describe, validated."""
     values = {f.name: _field_value(f, owner) for f in fields(options_type) if in_owner(f, panel)}
     return options_type(**values).validate()
@@ -111,9 +146,12 @@ def options_from(options_type: type, owner: Any, panel: bool = False) -> Any:
 
 def _field_value(f: Field, owner: Any) -> Any:
     kind = f.spec.kind
-    if kind == "frame_range":
-        use, start, end = prop_names(f)
-        return (float(getattr(owner, start)), float(getattr(owner, end))) if getattr(owner, use) else None
+    if kind in ("frame_range", "frame_pair"):
+        use, first, second = prop_names(f)
+        return (float(getattr(owner, first)), float(getattr(owner, second))) if getattr(owner, use) else None
+    if _optional_number(f):
+        use, value = prop_names(f)
+        return float(getattr(owner, value)) if getattr(owner, use) else None
     if kind == "rotation":
         return _rotation(f, owner)
     value = getattr(owner, f.name)
@@ -126,7 +164,8 @@ def _field_value(f: Field, owner: Any) -> Any:
     return value
 
 
-def _rotation(f: Field, owner: Any) -> tuple:
+def _rotation(f: Field, owner: Any) -> tuple[float, float, float, float]:
+    """The rotation the properties describe, as a unit quaternion (w, x, y, z)."""
     order, euler, quaternion = prop_names(f)
     if getattr(owner, order) != "QUATERNION":
         return tuple(float(v) for v in tf.euler_to_quat(list(getattr(owner, euler)), getattr(owner, order)))
@@ -136,7 +175,7 @@ def _rotation(f: Field, owner: Any) -> tuple:
     return tuple(float(v) for v in tf.quat_normalize(q))
 
 
-def copy_settings(settings: Any, op: Any, options_type: type) -> None:
+def copy_settings(settings: Any, op: Any, options_type: type[Options]) -> None:
     """Fill an operator button's properties from the sidebar settings (actions as names)."""
     for f in fields(options_type):
         if not (f.spec.in_panel and f.spec.in_operator):

@@ -9,7 +9,8 @@ from ..blender.edits import EDITS, Edit
 from . import props
 
 
-def make_settings(edit: Edit) -> type:
+def make_settings(edit: Edit) -> type[bpy.types.PropertyGroup]:
+    """The property group class holding ``edit``'s sidebar settings."""
     return type(f"MOTION_PG_{edit.name}_settings", (bpy.types.PropertyGroup,), {
         "__annotations__": props.properties(edit.options, panel=True)})
 
@@ -23,11 +24,11 @@ MotionToolkitSettings = type("MotionToolkitSettings", (bpy.types.PropertyGroup,)
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(EDIT_SETTINGS + (MotionToolkitSettings,))
 
 
-def register():
+def register() -> None:
     _register_classes()
     bpy.types.Scene.motion_toolkit = PointerProperty(type=MotionToolkitSettings, options=set())
 
 
-def unregister():
+def unregister() -> None:
     del bpy.types.Scene.motion_toolkit
     _unregister_classes()

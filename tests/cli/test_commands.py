@@ -135,3 +135,31 @@ def test_in_place_needs_the_flag_and_inputs_stay_untouched(tmp_path, mocap_dir):
     motion("freeze", src, "--bones", "Head", "--rest", "-o", src, "--in-place")
     assert digest(src) != before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["other.blend", "walk.blend"]
+
+
+def test_transition_json_and_errors(tmp_path, mocap_dir):
+    walk, other = mocap_dir / "cmu_12_01_walk.bvh", mocap_dir / "02_01.bvh"
+    out = tmp_path / "t.blend"
+    t = json.loads(motion("transition", walk, "--to", other, "--bvh-scale", "0.056444", "-o", out, "--json").stdout)
+    assert {"armature", "action", "source_actions", "frame_start", "frame_end", "fps", "from_action", "to_action",
+            "cut_a", "cut_b", "blend_frames", "method", "align", "quality"} <= set(t)
+    assert (t["from_action"], t["to_action"], t["method"], t["align"]) == ("cmu_12_01_walk", "02_01", "inertialize",
+                                                                          "ground")
+    assert t["blend_frames"] == 24.0 and 262 <= t["cut_a"] <= 523        # the default window: A's last half
+    # frames: A's up to the cut, then B's from its cut (343 frames at 120.0048 fps, played at A's rate).
+    assert t["frame_end"] == pytest.approx(t["cut_a"] - 1 + (343 - t["cut_b"]) * 120.00048 / 120.0048, abs=1.01)
+    assert t["quality"]["seam"]["step_cm"] > 0 and t["quality"]["feet"] == ["LeftToeBase", "RightToeBase"]
+    info = json.loads(motion("info", out, "--json").stdout)
+    assert info["armatures"][0]["action"] == t["action"] == "cmu_12_01_walk>02_01"
+    bad = tmp_path / "bad.blend"
+    for args, message in [
+        (["--to", other, "--cut", "900:5"], "the cut in A (900) is outside"),
+        (["--to", other, "--cut", "x"], "--cut expects auto or A:B"),
+        (["--to", other, "--window-b", "1:9000"], "window B's end (9000) is outside"),
+        (["--to", other, "--cut", "100:330", "--blend", "40"], "longer than what follows the cut in B"),
+        (["--to", mocap_dir / "14_37.bvh"], "no bones in common"),
+        (["--to", other, "--method", "morph"], "invalid choice: 'morph'"),
+    ]:
+        line = error_line(motion("transition", walk, *args, "-o", bad, check=False))
+        assert message in line, (args, line)
+    assert not bad.exists()

@@ -8,10 +8,11 @@ these entries (``addon.blender.edits.EDITS``); nothing else names an edit.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Callable
 
 import bpy
+import numpy as np
 
 from ...core.options import Options
 from ..read import ActionRef, find_action
@@ -19,10 +20,11 @@ from ..read import ActionRef, find_action
 
 @dataclass
 class EditResult:
-    action: Any                     # the new action, assigned to the armature
+    """What an edit made: the new action, and what front ends report about it."""
+    action: bpy.types.Action        # the new action, assigned to the armature
     message: str                    # one line for the report / CLI
     data: dict                      # the --json keys
-    warnings: list = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
 
 
 def action_in_file(name: str) -> ActionRef:
@@ -42,12 +44,12 @@ class EditContext:
     an ActionRef; ``progress`` receives fractions 0..1; ``timings`` (a dict) receives
     the seconds spent per phase ('read', 'core', 'write').
     """
-    scene: Any = None
+    scene: bpy.types.Scene | None = None        # None: the context's scene
     progress: Callable[[float], None] = _noop
-    timings: dict | None = None
+    timings: dict[str, float] | None = None
     resolve: Callable[[str], ActionRef] = action_in_file
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         self.scene = self.scene or bpy.context.scene
         self._t = time.perf_counter()
 
@@ -65,8 +67,8 @@ class EditContext:
 class Edit:
     """One edit: its options, what runs it, and how front ends present it."""
     name: str                       # CLI command and JSON "command"
-    options: type                   # an Options dataclass
-    run: Callable[[Any, Options, EditContext], EditResult]
+    options: type[Options]          # an Options dataclass
+    run: Callable[[bpy.types.Object, Options, EditContext], EditResult]
     label: str                      # operator and panel title
     description: str                # operator tooltip, CLI help
     operator: str                   # bl_idname suffix: bpy.ops.motion.<operator>
@@ -74,11 +76,13 @@ class Edit:
     button: str = ""                # the panel button's text (default: the label)
     needs_action: bool = True       # poll: the armature must have an action (or one be chosen)
 
-    def __call__(self, obj, options: Options, context: EditContext | None = None) -> EditResult:
+    def __call__(self, obj: bpy.types.Object, options: Options, context: EditContext | None = None) -> EditResult:
+        """Run the edit on ``obj`` with ``options`` validated first."""
         return self.run(obj, options.validate(), context or EditContext())
 
 
-def common_data(obj, action, sources, frames, fps) -> dict:
+def common_data(obj: bpy.types.Object, action: bpy.types.Action, sources: Sequence[bpy.types.Action],
+                frames: np.ndarray, fps: float) -> dict:
     """The --json keys every edit has."""
     return {"armature": obj.name, "action": action.name, "source_actions": [a.name for a in sources],
             "frame_start": float(frames[0]), "frame_end": float(frames[-1]), "fps": float(fps)}

@@ -6,15 +6,21 @@ Frames and ranges in the options are Blender frames.
 """
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
+
+import bpy
+
+from ...core import Motion
 from ...core.edits import freeze as core
 from ...core.edits.freeze import FreezeOptions
 from ...core.errors import InputError
 from .. import compat, read, write
 from ..armature import require_armature
+from ..read import ActionRead
 from .base import Edit, EditContext, EditResult, common_data
 
 
-def frame_index(action_read, frame: float, what: str = "frame") -> int:
+def frame_index(action_read: ActionRead, frame: float, what: str = "frame") -> int:
     """Motion frame index of a Blender frame (must be inside the action's range)."""
     k = (float(frame) - action_read.frame_start) / action_read.frame_step
     if not -1e-6 <= k <= action_read.motion.n_frames - 1 + 1e-6:
@@ -23,12 +29,13 @@ def frame_index(action_read, frame: float, what: str = "frame") -> int:
     return int(round(k))
 
 
-def selected_bones(obj) -> tuple:
+def selected_bones(obj: bpy.types.Object) -> tuple[str, ...]:
     """The armature's selected pose bones, in armature order."""
     return tuple(pb.name for pb in obj.pose.bones if compat.is_pose_bone_selected(pb))
 
 
-def freeze_action(obj, options: FreezeOptions, context: EditContext) -> EditResult:
+def freeze_action(obj: bpy.types.Object, options: FreezeOptions, context: EditContext) -> EditResult:
+    """Freeze (or offset) the options' bones in a copy of the action, assigned to ``obj``."""
     require_armature(obj)
     bones = _expand_bones(obj, options.bones or selected_bones(obj), options.children)
     src = read.open_action(obj, context.resolve(options.action).action, context.scene)
@@ -53,7 +60,7 @@ def freeze_action(obj, options: FreezeOptions, context: EditContext) -> EditResu
     return EditResult(new, message, data, action_read.warnings)
 
 
-def _freeze_motion(action_read, bones, options: FreezeOptions):
+def _freeze_motion(action_read: ActionRead, bones: Sequence[str], options: FreezeOptions) -> tuple[Motion, float]:
     """(frozen Motion, reference Blender frame): the options' Blender frames become motion indices."""
     rng = None
     frame_range = options.frame_range
@@ -71,7 +78,7 @@ def _freeze_motion(action_read, bones, options: FreezeOptions):
     return out, ref
 
 
-def _expand_bones(obj, bones, children: bool) -> list:
+def _expand_bones(obj: bpy.types.Object, bones: Iterable[str], children: bool) -> list[str]:
     if not bones:
         raise InputError("select the bones to freeze (none are selected)")
     names = []

@@ -9,6 +9,9 @@ source's own frames in the core instead.
 """
 from __future__ import annotations
 
+from collections.abc import Callable
+
+import bpy
 import numpy as np
 
 from ...core.edits import resample as core
@@ -17,14 +20,15 @@ from .. import read, write
 from .base import Edit, EditContext, EditResult, common_data
 
 
-def scene_rate(fps: float) -> tuple:
+def scene_rate(fps: float) -> tuple[int, float]:
     """(fps, fps_base) for Blender: integer fps over a base, e.g. 29.97 -> (30, 1.001)."""
     fps = core.standard_rate(fps)
     whole = max(1, int(round(fps)))
     return whole, whole / fps
 
 
-def resample_action(obj, options: ResampleOptions, context: EditContext) -> EditResult:
+def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: EditContext) -> EditResult:
+    """Resample the options' action into a new action assigned to ``obj``."""
     scene = context.scene
     src = read.open_action(obj, context.resolve(options.action).action, scene)   # every key read once, checked
     grid = src.grid()
@@ -76,7 +80,7 @@ def _resampled_name(src: str, fps: float | None, duration: float | None, factor:
     return "_".join(parts) if len(parts) > 1 else src + "_resampled"
 
 
-def _copy_markers(source, target, remap) -> None:
+def _copy_markers(source: bpy.types.Action, target: bpy.types.Action, remap: Callable[[float], float]) -> None:
     for m in source.pose_markers:
         target.pose_markers.new(m.name).frame = int(round(float(remap(m.frame))))
 

@@ -7,6 +7,9 @@ HEADING read every joint (FK).
 """
 from __future__ import annotations
 
+import bpy
+
+from ...core import Skeleton
 from ...core.edits import splice as core
 from ...core.edits.splice import SpliceOptions
 from ...core.errors import InputError
@@ -15,7 +18,8 @@ from ..armature import owner_armature, require_armature
 from .base import Edit, EditContext, EditResult, common_data
 
 
-def splice_action(obj, options: SpliceOptions, context: EditContext) -> EditResult:
+def splice_action(obj: bpy.types.Object, options: SpliceOptions, context: EditContext) -> EditResult:
+    """Splice the upper action onto a copy of the lower one, assigned to ``obj``."""
     require_armature(obj)
     scene = context.scene
     lower_ref = context.resolve(options.lower_action)
@@ -49,7 +53,8 @@ def splice_action(obj, options: SpliceOptions, context: EditContext) -> EditResu
     return EditResult(new, message, data, lower.warnings + upper.warnings)
 
 
-def _subtree_ids(sk_lower, sk_upper, root: str, space: str):
+def _subtree_ids(sk_lower: Skeleton, sk_upper: Skeleton, root: str,
+                 space: str) -> tuple[list[int] | None, list[int] | None]:
     """Joint ids to sample from each action: the root's subtree in LOCAL space, else all (None)."""
     if space != "LOCAL":
         return None, None

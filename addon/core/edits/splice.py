@@ -4,9 +4,7 @@ Joints in the splice root's subtree take the upper motion's rotations; every oth
 joint keeps the lower motion's channels untouched. The two motions may belong to
 skeletons with the same joint names but different rest orientations: rotations are
 transferred so that each joint's rotation relative to its parent *in skeleton
-axes* is preserved. With B the rest rotation and R the basis rotation,
-``L_j = B_j R_j B_j^-1`` (``= W_parent^-1 W_j`` with ``W = R(G) R(B)^-1``), so the lower
-skeleton's basis is ``R'_j = B'_j^-1 B_j R_j B_j^-1 B'_j``.
+axes* is preserved (``core.retarget``).
 
 Root space:
 * LOCAL: the splice root's L is copied (the torso rides on the lower pelvis).
@@ -20,16 +18,49 @@ so the upper clip spans the rest of the lower one.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from .. import fk
+from .. import fk, retarget
 from .. import transforms as tf
 from ..errors import InputError
 from ..motion import Motion, constant_channel, is_constant
+from ..options import Choice, Cli, Options, option
 from ..orientation import UP, basis_for_world, heading_quat, world_rotations
 
-SPACES = ("LOCAL", "HEADING", "WORLD")
-TIMINGS = ("hold", "loop", "fit")
+SPACE_CHOICES = (Choice("LOCAL", "Local", "Copy the splice root's rotation relative to its parent"),
+                 Choice("HEADING", "Heading", "Keep the upper torso's orientation relative to its root's heading"),
+                 Choice("WORLD", "World", "Keep the upper torso's armature-space orientation"))
+TIMING_CHOICES = (Choice("hold", "Hold", "Hold the upper motion's last pose"),
+                  Choice("loop", "Loop", "Loop the upper motion"),
+                  Choice("fit", "Fit", "Stretch the upper motion to the lower one's length"))
+SPACES = tuple(c.id for c in SPACE_CHOICES)
+TIMINGS = tuple(c.id for c in TIMING_CHOICES)
+
+
+@dataclass(frozen=True)
+class SpliceOptions(Options):
+    """Splice: the upper body of one action onto the lower body of another."""
+    lower_action: str = option("", "action", "Lower Body", "Default: the armature's current action",
+                               cli=Cli(flags=("--lower",), metavar="ACTION",
+                                       help="lower-body action (default: the armature's)"))
+    upper_action: str = option("", "action", "Upper Body", "Action for the splice root's subtree",
+                               cli=Cli(flags=("--upper",), metavar="ACTION|FILE[:ACTION]", required=True,
+                                       help="upper-body action"))
+    root_bone: str = option("", "bone", "Root Bone", "Default: the lowest joint above the legs",
+                            cli=Cli(metavar="B", help="splice root (default: the lowest joint above the legs)"))
+    weight: float = option(1.0, "float", "Weight", "Blend weight of the upper motion", unit="FACTOR",
+                           min=0.0, max=1.0, cli=Cli(metavar="W", help="blend weight 0..1 (default 1)"))
+    space: str = option("LOCAL", "choice", "Space", "How the upper torso is oriented", choices=SPACE_CHOICES)
+    timing: str = option("hold", "choice", "Timing", "What the upper motion does when it is shorter",
+                         choices=TIMING_CHOICES, cli=Cli(flags=("--time",)))
+    offset: float = option(0.0, "frames", "Offset", "Start the upper motion this many frames later",
+                           unit="FRAMES", cli=Cli(metavar="FRAMES", help="start the upper motion later"))
+
+    def check(self) -> None:
+        if not self.upper_action:
+            raise InputError("choose the upper-body action")
 
 
 def default_splice_root(skeleton, up=UP):
@@ -92,10 +123,7 @@ def splice(lower, upper, root=None, weight=1.0, space="LOCAL", timing="hold", of
     src = upper.sample(t, loop=(timing == "loop"))   # may be read-only views of upper's arrays
     rot_u, loc_u, scale_u = (_columns(a, up_ids) for a in (src.rotations, src.locations, src.scales))
     del src
-    conj = _rest_change(sk_l, sk_u, subtree, up_ids)
-    if conj is not None:
-        rot_u = tf.quat_multiply(tf.quat_multiply(conj, rot_u), tf.quat_conjugate(conj))
-        loc_u = _per_joint_matrix(tf.quat_to_matrix(conj), loc_u)
+    rot_u, loc_u = retarget.convert(rot_u, loc_u, retarget.rest_change(sk_l, subtree, sk_u, up_ids))
     rid = sk_l.index(root)
     if space != "LOCAL":
         rot_u = np.array(rot_u)
@@ -127,13 +155,6 @@ def _with_columns(a, ids, values):
     return out
 
 
-def _per_joint_matrix(m, v):
-    """(J, 3, 3) matrices applied to (F, J, 3) vectors, joint by joint."""
-    if is_constant(v):
-        return constant_channel(np.einsum("jab,jb->ja", m, v[0]), len(v))
-    return np.einsum("jab,fjb->fja", m, v)
-
-
 def _lerp(a, b, w):
     """Blend the lower (a) and sampled upper (b) values; may return a or b themselves."""
     if w == 1.0:
@@ -151,15 +172,6 @@ def _blend_rotations(a, b, w):
     if w == 0.0:
         return a.copy()
     return tf.quat_slerp(a, b, np.full(a.shape[:-1], w))
-
-
-def _rest_change(sk_l, sk_u, subtree, up_ids):
-    """(J_sub, 4) quaternions B'^-1 B per subtree joint, or None when the rests agree."""
-    b_l = sk_l.rest_global[subtree, :3, :3]
-    b_u = sk_u.rest_global[up_ids, :3, :3]
-    if np.array_equal(b_l, b_u):
-        return None
-    return tf.rotation_to_quat(np.swapaxes(b_l, -1, -2) @ b_u)
 
 
 def _root_in_space(lower, upper, t, timing, rid_l, rid_u, fallback, space, up):

@@ -1,0 +1,226 @@
+"""Transition on Blender data: a new action playing clip A up to a cut, then clip B, aligned and blended.
+
+Clip B may be another action of the armature or come from another armature with the
+same bone names (another file, another import): it is played by this armature's rest
+pose as splice does (``core.retarget``). B is sampled by time at A's rate. Up and
+forward come from the world: the world's +Z and -Y taken into the armature's space
+through its object matrix, so a Y-up (FBX) armature aligns on the ground like a Z-up one.
+"""
+from __future__ import annotations
+
+import bpy
+import numpy as np
+
+from ...core import fk, quality
+from ...core import transforms as tf
+from ...core.edits import transition as core
+from ...core.edits.transition import Cut, TransitionOptions
+from ...core.errors import InputError
+from ...core.motion import Motion
+from .. import read, write
+from ..armature import owner_armature, require_armature
+from .base import Edit, EditContext, EditResult, common_data
+
+WORLD_UP = np.array([0.0, 0.0, 1.0])
+WORLD_FORWARD = np.array([0.0, -1.0, 0.0])   # Blender characters face -Y
+MILLIMETRE = 0.001                            # metres: the smallest per-frame motion the cut search counts
+
+
+def armature_axes(obj: bpy.types.Object) -> tuple:
+    """(up, forward) unit vectors in the armature's space: the world's +Z and -Y through the object's matrix."""
+    inv = np.linalg.inv(np.array(obj.matrix_world)[:3, :3])
+    up = inv @ WORLD_UP
+    forward = inv @ WORLD_FORWARD
+    up /= np.linalg.norm(up)
+    forward = forward - (forward @ up) * up
+    return up, forward / np.linalg.norm(forward)
+
+
+class _Clip:
+    """An action read into a Motion, with what maps its motion frames to Blender frames."""
+
+    def __init__(self, obj, action, scene, fps=None):
+        src = read.open_action(obj, action, scene, fps)
+        self.grid = src.grid()
+        self.scene_fps = src.fps
+        self.motion, self.animated = src.sample(self.grid, src.grid_fps(self.grid))
+        self.action, self.modes, self.warnings = src.action, src.modes, list(src.warnings)
+        src.release()
+
+    def frame_of(self, seconds: float) -> float:
+        """The Blender frame at ``seconds`` after the clip's first frame."""
+        return float(self.grid[0] + seconds * self.scene_fps)
+
+    def seconds_of(self, frame: float) -> float:
+        return (float(frame) - float(self.grid[0])) / self.scene_fps
+
+
+def at_rate(motion: Motion, fps: float) -> Motion:
+    """``motion`` sampled by time at ``fps`` from its first pose to its last (not past it)."""
+    n = int(np.floor(motion.duration * fps + 1e-9)) + 1
+    if fps == motion.fps:
+        return motion
+    pose = motion.sample(np.arange(n) / fps)
+    return Motion(motion.skeleton, fps, pose.rotations, pose.locations, pose.scales)
+
+
+def transition_action(obj, options: TransitionOptions, context: EditContext) -> EditResult:
+    require_armature(obj)
+    scene = context.scene
+    clip_a = _Clip(obj, context.resolve(options.from_action).action, scene)
+    ref_b = context.resolve(options.to_action)
+    owner_b = ref_b.owner or owner_armature(ref_b.action, obj)
+    require_armature(owner_b)
+    clip_b = _Clip(owner_b, ref_b.action, scene, ref_b.fps)
+    context.mark("read", 0.2)
+    a = clip_a.motion
+    b = core.onto(at_rate(clip_b.motion, a.fps), a.skeleton)
+    step_a = float(clip_a.grid[1] - clip_a.grid[0]) if len(clip_a.grid) > 1 else 1.0
+    blend = core.blend_frames(None if options.blend is None else options.blend / step_a, a.fps)
+    up, forward = armature_axes(obj)
+    cut = _choose_cut(obj, a, b, clip_a, clip_b, options, blend, up, forward, step_a)
+    if options.align == "ground":
+        b = core.move_roots(b, core.ground_alignment(a, cut.a, b, cut.b, up, forward))
+    out = core.transition(a, b, cut, blend, options.method)
+    context.mark("core", 0.6)
+    frames = clip_a.grid[0] + np.arange(out.n_frames) * step_a
+    channels = _channels(a.skeleton, clip_a.animated, clip_b.animated)
+    name = f"{clip_a.action.name}>{clip_b.action.name}"
+    new = write.write_action(obj, out, name, frames, channels, clip_a.modes)
+    if options.set_scene:
+        scene.frame_start, scene.frame_end = int(np.floor(frames[0])), int(np.ceil(frames[-1]))
+    context.mark("write", 0.9)
+    report = _quality(obj, a, b, out, cut, blend, new)
+    context.mark("core", 1.0)
+    return _result(obj, new, clip_a, clip_b, cut, blend * step_a, options, frames, report)
+
+
+def _choose_cut(obj, a, b, clip_a, clip_b, options, blend, up, forward, step_a) -> Cut:
+    """The cut as motion frame indices: given (Blender frames of each clip) or searched."""
+    if options.cut is not None:
+        return Cut(_index_a(clip_a, options.cut[0], step_a, "the cut in A"),
+                   _index_b(clip_b, options.cut[1], a.fps, b.n_frames, "the cut in B"))
+    wa, wb = core.default_windows(a.n_frames, b.n_frames, blend)
+    if options.window_a is not None:
+        wa = (_index_a(clip_a, options.window_a[0], step_a, "window A's start"),
+              _index_a(clip_a, options.window_a[1], step_a, "window A's end"))
+    if options.window_b is not None:
+        wb = (_index_b(clip_b, options.window_b[0], a.fps, b.n_frames, "window B's start"),
+              _index_b(clip_b, options.window_b[1], a.fps, b.n_frames, "window B's end"))
+    wb = (wb[0], min(wb[1], b.n_frames - 1 - blend))
+    if wb[1] < wb[0]:
+        raise InputError(f"window B leaves no room for the blend ({blend} frames) before B's end")
+    feet = _feet(a, up)
+    floor = MILLIMETRE / _metres_per_unit(obj)
+    return core.search_cut(lambda f: core.features(a, f, feet, up, forward, floor, blend),
+                           lambda f: core.features(b, f, feet, up, forward, floor, blend), wa, wb)
+
+
+def _metres_per_unit(obj: bpy.types.Object) -> float:
+    """World metres per armature unit (the object's mean scale; Mixamo's 0.01 gives 0.01)."""
+    return float(np.cbrt(abs(np.linalg.det(np.array(obj.matrix_world)[:3, :3]))))
+
+
+def _index_a(clip, frame: float, step: float, what: str) -> int:
+    k = (float(frame) - float(clip.grid[0])) / step
+    if not -1e-6 <= k <= len(clip.grid) - 1 + 1e-6:
+        raise InputError(f"{what} ({frame:g}) is outside {clip.action.name}'s frames "
+                         f"{clip.grid[0]:g}..{clip.grid[-1]:g}")
+    return int(round(k))
+
+
+def _index_b(clip, frame: float, fps: float, n: int, what: str) -> int:
+    k = clip.seconds_of(frame) * fps
+    if not -1e-6 <= k <= n - 1 + 1e-6:
+        raise InputError(f"{what} ({frame:g}) is outside {clip.action.name}'s frames "
+                         f"{clip.grid[0]:g}..{clip.frame_of((n - 1) / fps):g}")
+    return int(round(k))
+
+
+def _positions(motion: Motion, frames: slice = slice(None)) -> np.ndarray:
+    """(F, J, 3) skeleton-space joint positions at ``frames``."""
+    g = fk.local2global(motion.skeleton, motion.rotations[frames], motion.locations[frames],
+                        motion.scales[frames])
+    return fk.joint_positions(g)
+
+
+def _feet(motion: Motion, up) -> list:
+    return quality.find_feet(motion.skeleton, _positions(motion, slice(0, 1)), up)
+
+
+def _channels(skeleton, animated_a: dict, animated_b: dict) -> dict:
+    """Channels to key: what either clip animates, and the roots' rotation and location (alignment)."""
+    out = {}
+    for j, name in enumerate(skeleton.names):
+        kinds = set(animated_a.get(name, ())) | set(animated_b.get(name, ()))
+        if skeleton.parents[j] < 0:
+            kinds |= {"rotation", "location"}
+        if skeleton.connected[j]:
+            kinds.discard("location")
+        if kinds:
+            out[name] = kinds
+    return out
+
+
+QUALITY_SECONDS = 1.0      # the quality numbers look this far before and after the cut (and the blend)
+
+
+def _quality(obj, a, b, out, cut, blend, action) -> dict:
+    """Seam and foot slide around the cut (world space, cm) and the written quaternion sign flips.
+
+    The clips are measured where the edit joins them: from QUALITY_SECONDS before the cut to
+    QUALITY_SECONDS after the end of the blend, A and B on their own and the result, so the
+    numbers say what the transition did and cost the same however long the clips are.
+    """
+    world = np.array(obj.matrix_world)
+    margin = int(round(QUALITY_SECONDS * a.fps))
+    ka, kb = min(margin, cut.a), min(margin, cut.b)
+    after = blend + margin
+
+    def around(m, k, before):
+        return tf.transform_points(world, _positions(m, slice(k - before, k + after + 1)))
+    pa, pb, po = around(a, cut.a, ka), around(b, cut.b, kb), around(out, cut.a, ka)
+    up = WORLD_UP
+    feet = quality.find_feet(a.skeleton, pa, up)
+    height = quality.body_height(pa, up)
+    seam = quality.seam(po, ka, pa, ka, pb, kb, max(blend, 1))
+    return {"seam": seam.as_dict(),
+            "foot_slide_cm_s": {"a": quality.foot_slide(pa, feet, a.fps, up, height),
+                                "b": quality.foot_slide(pb, feet, a.fps, up, height),
+                                "result": quality.foot_slide(po, feet, a.fps, up, height)},
+            "feet": [a.skeleton.names[j] for j in feet],
+            "window_frames": [int(cut.a - ka), int(cut.a + after)],
+            "sign_flips": written_quaternion_flips(obj, action)}
+
+
+def written_quaternion_flips(obj, action) -> int:
+    """Sign flips between consecutive keys of the action's quaternion curves."""
+    from .. import compat
+    by_bone: dict = {}
+    for fc in compat.channels_for(obj, action).fcurves:
+        if fc.data_path.endswith(".rotation_quaternion"):
+            by_bone.setdefault(fc.data_path, {})[fc.array_index] = read.read_keys(fc)[:, 1]
+    flips = 0
+    for comps in by_bone.values():
+        if len(comps) == 4:
+            flips += quality.sign_flips(np.stack([comps[i] for i in range(4)], -1)[:, None])
+    return flips
+
+
+def _result(obj, new, clip_a, clip_b, cut, blend_frames, options, frames, report) -> EditResult:
+    cut_a = float(clip_a.grid[cut.a]) if cut.a < len(clip_a.grid) else float(frames[cut.a])
+    cut_b = round(clip_b.frame_of(cut.b / clip_a.motion.fps), 6)   # B's own frames: not whole when rates differ
+    seam = report["seam"]
+    slide = report["foot_slide_cm_s"]
+    message = (f"Transition {clip_a.action.name} to {clip_b.action.name} at {cut_a:g}/{cut_b:g} "
+               f"({options.method}, {blend_frames:g} frames) as {new.name}: seam {seam['step_cm']:.1f} cm/frame, "
+               f"A {seam['a_step_cm']:.1f}, B {seam['b_step_cm']:.1f}; foot slide {slide['result']:.1f} cm/s")
+    data = common_data(obj, new, [clip_a.action, clip_b.action], frames, clip_a.motion.fps)
+    data.update(from_action=clip_a.action.name, to_action=clip_b.action.name, cut_a=cut_a, cut_b=cut_b,
+                blend_frames=blend_frames, method=options.method, align=options.align, quality=report)
+    return EditResult(new, message, data, clip_a.warnings + clip_b.warnings)
+
+
+EDIT = Edit(name="transition", options=TransitionOptions, run=transition_action, label="Transition",
+            description="Join two clips into one continuous motion: A up to a cut, then B, aligned and blended",
+            operator="transition", icon="NLA_PUSHDOWN", button="Transition", needs_action=True)

@@ -1,0 +1,398 @@
+"""Transition: clip A, then clip B from a cut, as one continuous motion without a pop.
+
+Frames (motion frame indices, both clips at A's rate): output frame k < cut_a is A's
+frame k; output frame k >= cut_a shows B at frame cut_b + (k - cut_a). So the output
+has cut_a + (n_b - cut_b) frames.
+
+Alignment (``ground``): B is moved rigidly, by a rotation about ``up`` and a
+translation in the ground plane, so that at the cut its root stands where A's root is
+and faces where A's faces; its height stays its own. Up and forward are given in the
+skeleton's space (the adapter derives them from the object's world matrix).
+
+Blending:
+* ``inertialize``: B plays unchanged plus an offset that starts as the difference
+  between A and B at the cut (per joint rotation as a rotation vector, and location,
+  with their velocities) and decays to exactly zero over the blend time along a
+  quintic with zero velocity and acceleration at its end (Bollo, "Inertialization",
+  GDC 2018). At the cut the output is A's pose; from cut + blend on it is exactly B.
+* ``crossfade``: A keeps playing past the cut (its last pose held if it ends) and is
+  slerped into B with smoothstep weights over the blend frames.
+
+The cut search compares frames by the joint positions and velocities in root-aligned
+space (root on the ground origin, facing forward), each joint weighted by how little it
+moves on its own (so that decaying the difference over the blend moves no joint much
+faster than it moves anyway), feet weighted more, plus a penalty for feet in contact in
+one clip and not the other. It is coarse to fine: a grid of at
+most ``COARSE`` candidates per window, then refinement around the best pairs at a
+quarter of the stride, down to single frames, so its cost is the features' (linear in
+the window length) plus a constant number of pair distances per level (logarithmic).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import fk, retarget
+from .. import transforms as tf
+from ..errors import InputError
+from ..motion import Motion
+from ..options import Choice, Cli, Options, option, parse_frame_range
+from ..orientation import FORWARD, UP, heading_quat
+from ..skeleton import Skeleton
+from ..transforms import QuatWXYZ, Vector3
+
+METHOD_CHOICES = (Choice("inertialize", "Inertialize",
+                         "Play B unchanged and decay the difference at the cut to zero over the blend"),
+                  Choice("crossfade", "Crossfade", "Keep playing A past the cut and fade it into B"))
+ALIGN_CHOICES = (Choice("ground", "Ground", "Move B on the ground so that it starts where A is, facing A's way"),
+                 Choice("none", "None", "Keep B where it was recorded"))
+DEFAULT_BLEND_SECONDS = 0.2
+COARSE = 256            # candidates per window on the coarse grid of the cut search
+KEEP = 8                # best pairs refined at every level
+FOOT_WEIGHT = 2.0       # feet count this much more than other joints in the cut distance
+CONTACT_SPEED = 0.3     # skeleton sizes per second: a foot slower than this is in contact
+
+
+def parse_cut(text: str, flag: str) -> tuple | None:
+    """``auto`` or ``A:B`` (source frames of A and B)."""
+    if text.strip().lower() == "auto":
+        return None
+    try:
+        a, b = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise InputError(f"{flag} expects auto or A:B (a frame of each clip), got {text!r}") from None
+    return a, b
+
+
+@dataclass(frozen=True)
+class TransitionOptions(Options):
+    """Transition: clip A up to a cut, then clip B from its cut, aligned and blended."""
+    from_action: str = option("", "action", "From", "Clip A, played up to the cut (default: the armature's "
+                              "current action)", cli=Cli(flags=("--from",), metavar="ACTION",
+                                                          help="clip A (default: the armature's action)"))
+    to_action: str = option("", "action", "To", "Clip B, played from the cut on",
+                            cli=Cli(flags=("--to",), metavar="ACTION|FILE[:ACTION]", required=True,
+                                    help="clip B: an action, or a .blend/.bvh file (FILE:ACTION)"))
+    cut: tuple | None = option(None, "frame_pair", "Cut", "The frames of A and B where the output switches "
+                               "(off: found automatically)",
+                               cli=Cli(metavar="auto|A:B", parse=parse_cut,
+                                       help="source frames of the cut in A and in B (default: auto)"))
+    window_a: tuple | None = option(None, "frame_range", "Window A", "Frames of A where the cut is searched "
+                                    "(default: its last half)", shown=lambda o: o.cut is None,
+                                    cli=Cli(flags=("--window-a",), metavar="A0:A1", parse=parse_frame_range))
+    window_b: tuple | None = option(None, "frame_range", "Window B", "Frames of B where the cut is searched "
+                                    "(default: its first half)", shown=lambda o: o.cut is None,
+                                    cli=Cli(flags=("--window-b",), metavar="B0:B1", parse=parse_frame_range))
+    blend: float | None = option(None, "frames", "Blend", "Blend length in frames of A (default: about 0.2 s)",
+                                 unit="FRAMES", min=0.0, cli=Cli(metavar="FRAMES"))
+    method: str = option("inertialize", "choice", "Method", "How A turns into B", choices=METHOD_CHOICES)
+    align: str = option("ground", "choice", "Align", "Where B is placed", choices=ALIGN_CHOICES)
+    set_scene: bool = option(True, "bool", "Set Frame Range", "Set the scene's frame range to the result",
+                             cli=Cli(flags=("--keep-frame-range",), invert=True,
+                                     help="leave the scene's frame range alone"))
+
+    def check(self) -> None:
+        if not self.to_action:
+            raise InputError("choose the clip to transition to (--to)")
+
+
+@dataclass(frozen=True)
+class Cut:
+    """Where the output switches: frame ``a`` of A, frame ``b`` of B (motion frame indices)."""
+    a: int
+    b: int
+    cost: float = 0.0
+
+
+# --------------------------------------------------------------------------- root frames
+
+def root_ground_frames(motion: Motion, up: Vector3 = UP, forward: Vector3 = FORWARD) -> tuple:
+    """(positions (F, 3), headings (F, 4)) of the first root: its skeleton-space position and its
+    rotation about ``up`` (from rest facing ``forward``)."""
+    root = motion.skeleton.roots[0]
+    g = fk.local2global(motion.skeleton, motion.rotations, motion.locations, motion.scales, joints=[root])[:, 0]
+    rest = tf.rotation_to_quat(motion.skeleton.rest_global[root, :3, :3])
+    w = tf.quat_multiply(tf.rotation_to_quat(g[:, :3, :3]), tf.quat_conjugate(rest))
+    return g[:, :3, 3].copy(), heading_quat(w, up, forward)
+
+
+def _on_ground(p: Vector3, up: Vector3) -> Vector3:
+    return p - (p @ up)[..., None] * up
+
+
+def ground_alignment(a: Motion, cut_a: int, b: Motion, cut_b: int, up: Vector3 = UP,
+                     forward: Vector3 = FORWARD) -> np.ndarray:
+    """The rigid 4x4 (skeleton space) that puts B's root at ``cut_b`` on A's at ``cut_a``: same ground
+    position and heading, B's own height."""
+    up = np.asarray(up, float) / np.linalg.norm(up)
+    pa, ha = root_ground_frames(Motion(a.skeleton, a.fps, *_frame(a, cut_a)), up, forward)
+    pb, hb = root_ground_frames(Motion(b.skeleton, b.fps, *_frame(b, cut_b)), up, forward)
+    turn = tf.quat_to_matrix(tf.quat_multiply(ha[0], tf.quat_conjugate(hb[0])))
+    m = np.eye(4)
+    m[:3, :3] = turn
+    m[:3, 3] = _on_ground(pa[0], up) - turn @ _on_ground(pb[0], up)
+    return m
+
+
+def _frame(m: Motion, k: int) -> tuple:
+    return m.rotations[k:k + 1], m.locations[k:k + 1], m.scales[k:k + 1]
+
+
+def move_roots(motion: Motion, transform: np.ndarray) -> Motion:
+    """``motion`` with every root's skeleton-space transform premultiplied by the rigid ``transform``."""
+    sk = motion.skeleton
+    rot = np.array(motion.rotations)
+    loc = np.array(motion.locations)
+    for r in sk.roots:
+        rest = sk.rest_local2parent[r]
+        rest_r, rest_t = rest[:3, :3], rest[:3, 3]
+        if sk.local_location[r]:
+            # G = rest @ basis, so basis' = (rest^-1 M rest) basis.
+            c = tf.affine_inverse(rest) @ transform @ rest
+            loc[:, r] = loc[:, r] @ c[:3, :3].T + c[:3, 3]
+        else:
+            # Location in the parent's (skeleton's) axes: G = [rest_R R S, rest_t + loc].
+            c = np.eye(4)
+            c[:3, :3] = rest_r.T @ transform[:3, :3] @ rest_r
+            loc[:, r] = (rest_t + loc[:, r]) @ transform[:3, :3].T + transform[:3, 3] - rest_t
+        rot[:, r] = tf.quat_multiply(tf.rotation_to_quat(c[:3, :3]), rot[:, r])
+    return Motion(sk, motion.fps, rot, loc, motion.scales, motion.start_time)
+
+
+# --------------------------------------------------------------------------- blending
+
+def quintic_decay(x0: np.ndarray, v0: np.ndarray, n: int, blend: int, fps: float) -> np.ndarray:
+    """(n, ...) offsets from ``x0`` with velocity ``v0`` (per second) to exactly 0 at frame ``blend``.
+
+    Bollo's inertialization polynomial: x(T) = x'(T) = x''(T) = 0, x(0) = x0, x'(0) = v0 and
+    the initial acceleration that avoids overshoot when v0 points toward zero.
+    """
+    out = np.zeros((n,) + np.shape(x0))
+    if blend <= 0:
+        return out
+    T = blend / fps
+    a0 = (-8.0 * v0 * T - 20.0 * x0) / T ** 2
+    A = -(a0 * T ** 2 + 6.0 * v0 * T + 12.0 * x0) / (2.0 * T ** 5)
+    B = (3.0 * a0 * T ** 2 + 16.0 * v0 * T + 30.0 * x0) / (2.0 * T ** 4)
+    C = -(3.0 * a0 * T ** 2 + 12.0 * v0 * T + 20.0 * x0) / (2.0 * T ** 3)
+    k = min(n, blend)
+    t = (np.arange(k) / fps).reshape((k,) + (1,) * np.ndim(x0))
+    out[:k] = ((((A * t + B) * t + C) * t + a0 / 2.0) * t + v0) * t + x0
+    return out
+
+
+def _rotation_vector(q: QuatWXYZ) -> Vector3:
+    """Shortest-path rotation vectors (angle * axis) of (..., 4) quaternions."""
+    q = np.where((q[..., :1] < 0), -q, q)
+    s = np.linalg.norm(q[..., 1:], axis=-1, keepdims=True)
+    angle = 2.0 * np.arctan2(s, q[..., :1])
+    return np.where(s > 1e-12, q[..., 1:] * (angle / np.where(s > 1e-12, s, 1.0)), 2.0 * q[..., 1:])
+
+
+def _quat_from_vector(v: Vector3) -> QuatWXYZ:
+    angle = np.linalg.norm(v, axis=-1, keepdims=True)
+    half = angle / 2.0
+    axis = v / np.where(angle > 0, angle, 1.0)
+    return np.concatenate([np.cos(half), axis * np.sin(half)], axis=-1)
+
+
+def _velocity(values: np.ndarray, k: int, fps: float, rotation: bool) -> np.ndarray:
+    """Per-second velocity arriving at frame k: the backward difference (k-1 to k), or the forward
+    one at a clip's first frame. Both clips use the same scheme, so a clip cut into itself at one
+    frame has no velocity offset."""
+    lo, hi = (k - 1, k) if k > 0 else (k, k + 1)
+    if hi >= len(values):
+        return np.zeros(values.shape[1:-1] + (3,))
+    if rotation:
+        return _rotation_vector(tf.quat_multiply(values[hi], tf.quat_conjugate(values[lo]))) * fps
+    return (values[hi] - values[lo]) * fps
+
+
+def inertialize(a: Motion, cut_a: int, b: Motion, cut_b: int, blend: int) -> tuple:
+    """(rotations, locations, scales) of the output from the cut on: B plus decaying offsets."""
+    fps = a.fps
+    qa, qb = a.rotations, b.rotations[cut_b:]
+    offset_q = _rotation_vector(tf.quat_multiply(qa[cut_a], tf.quat_conjugate(qb[0])))
+    vel_q = _velocity(qa, cut_a, fps, True) - _velocity(b.rotations, cut_b, fps, True)
+    decay_q = quintic_decay(offset_q, vel_q, len(qb), blend, fps)
+    rot = tf.quat_multiply(_quat_from_vector(decay_q), qb)
+    rot[blend:] = qb[blend:]                    # exactly B after the blend
+    la, lb = a.locations, b.locations[cut_b:]
+    offset_l = la[cut_a] - lb[0]
+    vel_l = _velocity(la, cut_a, fps, False) - _velocity(b.locations, cut_b, fps, False)
+    loc = lb + quintic_decay(offset_l, vel_l, len(lb), blend, fps)
+    return rot, loc, np.array(b.scales[cut_b:])
+
+
+def _smoothstep(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def crossfade(a: Motion, cut_a: int, b: Motion, cut_b: int, blend: int) -> tuple:
+    """(rotations, locations, scales) from the cut on: A (held at its end) faded into B."""
+    n = b.n_frames - cut_b
+    ka = np.minimum(cut_a + np.arange(n), a.n_frames - 1)
+    w = _smoothstep(np.arange(n) / blend) if blend > 0 else np.ones(n)
+    rot = tf.quat_slerp(a.rotations[ka], b.rotations[cut_b:], np.broadcast_to(w[:, None], (n, a.skeleton.n_joints)))
+    ww = w[:, None, None]
+    loc = a.locations[ka] * (1 - ww) + b.locations[cut_b:] * ww
+    scale = a.scales[ka] * (1 - ww) + b.scales[cut_b:] * ww
+    return rot, loc, scale
+
+
+def transition(a: Motion, b: Motion, cut: Cut, blend: int, method: str = "inertialize") -> Motion:
+    """A's frames before ``cut.a``, then B (already at A's rate, on A's skeleton, aligned) from ``cut.b``."""
+    if method not in ("inertialize", "crossfade"):
+        raise InputError(f"transition method must be inertialize or crossfade, got {method!r}")
+    if b.skeleton.names != a.skeleton.names:
+        raise ValueError("transition needs B on A's skeleton (retarget.onto_skeleton)")
+    _check_cut(a, b, cut, blend)
+    tail = (inertialize if method == "inertialize" else crossfade)(a, cut.a, b, cut.b, blend)
+    parts = [np.concatenate([np.asarray(x)[:cut.a], y], axis=0)
+             for x, y in zip((a.rotations, a.locations, a.scales), tail)]
+    return Motion(a.skeleton, a.fps, *parts)
+
+
+def _check_cut(a: Motion, b: Motion, cut: Cut, blend: int) -> None:
+    if not 0 <= cut.a < a.n_frames:
+        raise InputError(f"the cut in A (frame index {cut.a}) is outside A's {a.n_frames} frames")
+    if not 0 <= cut.b < b.n_frames:
+        raise InputError(f"the cut in B (frame index {cut.b}) is outside B's {b.n_frames} frames")
+    after = b.n_frames - 1 - cut.b
+    if blend > after:
+        raise InputError(f"the blend ({blend} frames) is longer than what follows the cut in B ({after} frames)")
+
+
+# --------------------------------------------------------------------------- the cut search
+
+def features(motion: Motion, frames: np.ndarray, feet: list, up: Vector3 = UP, forward: Vector3 = FORWARD,
+             floor: float = 1e-3, blend: int = 24) -> tuple:
+    """(values, weights), both (len(frames), D): what the cut search compares, and how much each
+    dimension counts at each frame.
+
+    Values: joint positions and per-frame displacements in root-aligned space (the root's
+    ground position at the origin, its heading turned to the rest's, so two clips compare
+    however they are placed), then one 0/1 contact value per foot. Weights: a difference
+    in a joint's position costs in proportion to how far it would move the joint per frame
+    over the blend against how far the joint moves on its own (1 / (1.5 speed + floor),
+    ``floor`` in skeleton units), so slow joints (a planted foot, a resting hand) must
+    match closely; feet count FOOT_WEIGHT times more. A foot is in contact where it moves
+    slower than CONTACT_SPEED skeleton sizes per second; a contact mismatch costs as much as
+    ten floors. FK runs only at the frames and the frames before them.
+    """
+    up = np.asarray(up, float) / np.linalg.norm(up)
+    frames = np.asarray(frames, np.int64)
+    before = np.maximum(frames - 1, 0)
+    needed, where = np.unique(np.concatenate([before, frames]), return_inverse=True)
+    local, skeleton_p = _root_aligned_positions(motion, needed, up, forward)
+    k = len(frames)
+    at, prev = where[k:], where[:k]
+    span = np.maximum(frames - before, 1)[:, None]
+    displacement = (local[at] - local[prev]) / span[..., None]
+    speed = np.linalg.norm(skeleton_p[at] - skeleton_p[prev], axis=-1) / span     # (k, J) units per frame
+    w = 1.0 / (1.5 * speed + floor)
+    w[:, feet] *= FOOT_WEIGHT
+    w3 = np.repeat(w, 3, axis=1)
+    values = [local[at].reshape(k, -1), displacement.reshape(k, -1)]
+    weights = [w3, w3 * max(1.0, blend / 4.0)]
+    if len(feet):
+        contact = speed[:, feet] * motion.fps < CONTACT_SPEED * motion.skeleton.size()
+        values.append(contact.astype(float))
+        weights.append(np.full((k, len(feet)), 10.0))
+    return np.concatenate(values, axis=1), np.concatenate(weights, axis=1)
+
+
+def _root_aligned_positions(motion: Motion, frames: np.ndarray, up: Vector3, forward: Vector3) -> tuple:
+    """(root-aligned, skeleton-space) (len(frames), J, 3) joint positions: the first with the root's
+    ground position at the origin and its heading removed."""
+    sub = Motion(motion.skeleton, motion.fps, motion.rotations[frames], motion.locations[frames],
+                 motion.scales[frames])
+    p = fk.local2global(sub.skeleton, sub.rotations, sub.locations, sub.scales)[:, :, :3, 3]
+    root_p, heading = root_ground_frames(sub, up, forward)
+    inv = tf.quat_to_matrix(tf.quat_conjugate(heading))
+    return np.einsum("fab,fjb->fja", inv, p - _on_ground(root_p, up)[:, None]), p
+
+
+def _pair_costs(a: tuple, b: tuple) -> np.ndarray:
+    """Weighted squared distances sum_d w_id^2 (a_id - b_jd)^2 between every frame i of ``a`` and j
+    of ``b`` (weights from ``a``'s side), as three matrix products."""
+    fa, wa = a
+    fb, _ = b
+    w2 = wa * wa
+    d = (w2 * fa * fa).sum(1)[:, None] + w2 @ (fb * fb).T - 2.0 * (w2 * fa) @ fb.T
+    return np.maximum(d, 0.0)
+
+
+def _symmetric_cost(a: tuple, b: tuple) -> float:
+    """The distance of one pair with each dimension weighted by the smaller weight (the faster joint)."""
+    (fa, wa), (fb, wb) = a, b
+    return float(np.sum((np.minimum(wa, wb) * (fa - fb)) ** 2))
+
+
+def search_cut(feature_a, feature_b, window_a: tuple, window_b: tuple) -> Cut:
+    """The pair (i, j) of window_a x window_b (inclusive index ranges) whose frames differ least,
+    coarse to fine. ``feature_a(frames)`` returns the (values, weights) of A's frames (``features``).
+
+    The grid has at most COARSE frames per window; the KEEP best pairs are refined around at a
+    quarter of the stride until the stride is one frame; the final KEEP are ranked by the
+    symmetric cost (each dimension weighted for the faster of the two joints).
+    """
+    a0, a1 = window_a
+    b0, b1 = window_b
+    stride = max(1, int(np.ceil(max(a1 - a0 + 1, b1 - b0 + 1) / COARSE)))
+    ia, ib = np.arange(a0, a1 + 1, stride), np.arange(b0, b1 + 1, stride)
+    cache_a, cache_b = _FeatureCache(feature_a), _FeatureCache(feature_b)
+    best = _best_pairs(_pair_costs(cache_a(ia), cache_b(ib)), ia, ib)
+    while stride > 1:
+        stride = max(1, stride // 4)
+        candidates = []
+        for i, j, _c in best:
+            ra = np.arange(max(a0, i - 4 * stride), min(a1, i + 4 * stride) + 1, stride)
+            rb = np.arange(max(b0, j - 4 * stride), min(b1, j + 4 * stride) + 1, stride)
+            candidates += _best_pairs(_pair_costs(cache_a(ra), cache_b(rb)), ra, rb)
+        best = sorted(dict(((i, j), (i, j, c)) for i, j, c in candidates).values(), key=lambda x: x[2])[:KEEP]
+    ranked = sorted((_symmetric_cost(cache_a(np.array([i])), cache_b(np.array([j]))), i, j) for i, j, _c in best)
+    cost, i, j = ranked[0]
+    return Cut(int(i), int(j), float(cost))
+
+
+def _best_pairs(costs: np.ndarray, ia: np.ndarray, ib: np.ndarray) -> list:
+    flat = np.argsort(costs, axis=None)[:KEEP]
+    r, c = np.unravel_index(flat, costs.shape)
+    return [(int(ia[x]), int(ib[y]), float(costs[x, y])) for x, y in zip(r, c)]
+
+
+class _FeatureCache:
+    """Features of frames computed once: ``self(frames)`` -> (values, weights) for frame indices."""
+
+    def __init__(self, compute):
+        self.compute = compute
+        self.rows: dict = {}
+
+    def __call__(self, frames: np.ndarray) -> tuple:
+        missing = [int(f) for f in frames if int(f) not in self.rows]
+        if missing:
+            values, weights = self.compute(np.array(missing))
+            for f, v, w in zip(missing, values, weights):
+                self.rows[f] = (v, w)
+        rows = [self.rows[int(f)] for f in frames]
+        return np.stack([r[0] for r in rows]), np.stack([r[1] for r in rows])
+
+
+def default_windows(n_a: int, n_b: int, blend: int) -> tuple:
+    """A's last half (not its first frame) and B's first half (leaving room for the blend)."""
+    wa = (max(1, (n_a - 1) // 2), n_a - 1)
+    wb = (0, max(0, min((n_b - 1) // 2, n_b - 1 - blend)))
+    return wa, wb
+
+
+def blend_frames(blend: float | None, fps: float) -> int:
+    """The blend in whole frames of A: the given number, or about DEFAULT_BLEND_SECONDS."""
+    return int(round(DEFAULT_BLEND_SECONDS * fps)) if blend is None else int(round(blend))
+
+
+def onto(b: Motion, skeleton: Skeleton) -> Motion:
+    """B played by A's skeleton (same names, other rests allowed)."""
+    return b if b.skeleton is skeleton else retarget.onto_skeleton(b, skeleton)

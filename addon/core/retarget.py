@@ -1,0 +1,64 @@
+"""Motion of one skeleton played by another with the same joint names but other rests.
+
+Rotations are transferred so that each joint's rotation relative to its parent
+*in skeleton axes* is kept. With B the rest rotation and R the basis rotation,
+``L_j = B_j R_j B_j^-1`` (``= W_parent^-1 W_j`` with ``W = R(G) R(B)^-1``), so the other
+skeleton's basis is ``R'_j = B'_j^-1 B_j R_j B_j^-1 B'_j``; locations turn by the same
+``B'^-1 B``. Splice and transition use it for clips of two imports of one rig.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from . import transforms as tf
+from .errors import InputError
+from .motion import Motion, constant_channel, is_constant
+from .skeleton import Skeleton
+from .transforms import QuatWXYZ, Vector3
+
+
+def rest_change(sk_to: Skeleton, ids_to: Sequence[int], sk_from: Skeleton,
+                ids_from: Sequence[int]) -> QuatWXYZ | None:
+    """(K, 4) quaternions B_to^-1 B_from per joint pair, or None when the rests agree."""
+    b_to = sk_to.rest_global[list(ids_to), :3, :3]
+    b_from = sk_from.rest_global[list(ids_from), :3, :3]
+    if np.array_equal(b_to, b_from):
+        return None
+    return tf.rotation_to_quat(np.swapaxes(b_to, -1, -2) @ b_from)
+
+
+def convert(rotations: QuatWXYZ, locations: Vector3, change: QuatWXYZ | None) -> tuple:
+    """(F, K, 4) rotations and (F, K, 3) locations expressed in the other rests (``rest_change``)."""
+    if change is None:
+        return rotations, locations
+    rotations = tf.quat_multiply(tf.quat_multiply(change, rotations), tf.quat_conjugate(change))
+    return rotations, per_joint_matrix(tf.quat_to_matrix(change), locations)
+
+
+def per_joint_matrix(m: np.ndarray, v: Vector3) -> Vector3:
+    """(J, 3, 3) matrices applied to (F, J, 3) vectors, joint by joint (constant channels stay constant)."""
+    if is_constant(v):
+        return constant_channel(np.einsum("jab,jb->ja", m, v[0]), len(v))
+    return np.einsum("jab,fjb->fja", m, v)
+
+
+def onto_skeleton(motion: Motion, skeleton: Skeleton) -> Motion:
+    """``motion`` played by ``skeleton``: joints with a name in both take its channels (converted
+    to ``skeleton``'s rests); the others hold the rest pose."""
+    shared = [j for j, name in enumerate(skeleton.names) if name in motion.skeleton]
+    if not shared:
+        raise InputError("the two armatures have no bones in common")
+    src = [motion.skeleton.index(skeleton.names[j]) for j in shared]
+    rot, loc = convert(motion.rotations[:, src], motion.locations[:, src],
+                       rest_change(skeleton, shared, motion.skeleton, src))
+    n, jn = motion.n_frames, skeleton.n_joints
+    rotations = np.empty((n, jn, 4))
+    rotations[...] = (1.0, 0.0, 0.0, 0.0)
+    rotations[:, shared] = rot
+    locations = np.zeros((n, jn, 3))
+    locations[:, shared] = loc
+    scales = np.ones((n, jn, 3))
+    scales[:, shared] = motion.scales[:, src]
+    return Motion(skeleton, motion.fps, rotations, locations, scales, motion.start_time)

@@ -1,0 +1,172 @@
+"""Transition on core Motions: timing, alignment, inertialization, crossfade, the cut search.
+
+Oracles: a hand-built walker whose root moves along a straight line at a known speed
+and heading, with a leg swinging as sin(2 pi t / period): where it is, where it faces
+and which frames are in phase are all known in closed form.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from addon.core import Motion, Skeleton
+from addon.core import transforms as tf
+from addon.core.edits import transition as tr
+from addon.core.errors import InputError
+from tests.core.skeletons import IDENTITY_Q, qx, qz
+
+FPS = 30.0
+
+
+def walker_skeleton():
+    """Hips at 1 m (root, local location), a leg down to the ground, a head up."""
+    rest = np.tile(np.eye(4), (4, 1, 1))
+    rest[0, :3, 3] = (0, 0, 1.0)          # Hips in skeleton space
+    rest[1, :3, 3] = (0.1, 0, 0)          # Leg at the hip joint
+    rest[2, :3, 3] = (0, 0, -1.0)         # Foot, 1 m below the hip joint
+    rest[3, :3, 3] = (0, 0, 0.6)          # Head
+    return Skeleton(["Hips", "Leg", "Foot", "Head"], [-1, 0, 1, 0], rest)
+
+
+def walker(n=90, speed=1.2, heading=0.0, start=(0.0, 0.0), period=1.0, phase=0.0, sk=None):
+    """The root walks ``speed`` m/s along its heading (0 = facing -Y, Blender's forward), the
+    leg swings 0.4 rad * sin(2 pi t / period + phase)."""
+    sk = sk or walker_skeleton()
+    t = np.arange(n) / FPS
+    rot = np.tile(IDENTITY_Q, (n, 4, 1))
+    rot[:, 0] = qz(heading)
+    rot[:, 1] = qx(0.4 * np.sin(2 * np.pi * t / period + phase))
+    loc = np.zeros((n, 4, 3))
+    # The root's location is in its rest axes (identity): the skeleton-space offset from rest.
+    direction = np.array([math.sin(heading), -math.cos(heading), 0.0])   # Rz(heading) @ (0, -1, 0)
+    loc[:, 0] = np.array([start[0], start[1], 0.0]) + (speed * t)[:, None] * direction
+    return Motion(sk, FPS, rot, loc)
+
+
+def root_position(m, k):
+    return m.skeleton.rest_global[0, :3, 3] + m.locations[k, 0]
+
+
+def test_quintic_decay_starts_at_the_offset_and_ends_at_rest():
+    x0, v0 = np.array([0.3, -0.2]), np.array([1.5, 0.4])
+    x = tr.quintic_decay(x0, v0, n=40, blend=12, fps=FPS)
+    np.testing.assert_allclose(x[0], x0)
+    assert np.all(x[12:] == 0.0)                                             # exactly zero from the blend on
+    np.testing.assert_allclose(x[11], 0.0, atol=2e-4)                        # and already flat before it
+    fine = tr.quintic_decay(x0, v0, n=4000, blend=1200, fps=3000.0)          # the same 0.4 s, finely sampled
+    np.testing.assert_allclose((fine[1] - fine[0]) * 3000.0, v0, rtol=1e-2)  # starts at velocity v0 (+ a0 dt / 2)
+    np.testing.assert_allclose((fine[1199] - fine[1198]) * 3000.0, 0.0, atol=1e-6)   # ends at rest
+    assert tr.quintic_decay(x0, v0, n=5, blend=0, fps=FPS).tolist() == [[0.0, 0.0]] * 5
+
+
+def test_output_timing_and_inertialized_tail_equals_b():
+    a, b = walker(60), walker(80, phase=0.5)
+    cut = tr.Cut(40, 10)
+    out = tr.transition(a, b, cut, blend=6)
+    assert out.n_frames == 40 + (80 - 10)                 # cut_a + (n_b - cut_b)
+    np.testing.assert_array_equal(out.rotations[:40], a.rotations[:40])
+    np.testing.assert_array_equal(out.locations[:40], a.locations[:40])
+    # At the cut the output is A's pose (the offset is the whole difference) ...
+    np.testing.assert_allclose(tf.quat_angle(out.rotations[40], a.rotations[40]), 0.0, atol=1e-9)
+    np.testing.assert_allclose(out.locations[40], a.locations[40], atol=1e-12)
+    # ... and from cut + blend on exactly B from its cut.
+    np.testing.assert_array_equal(out.rotations[46:], b.rotations[16:])
+    np.testing.assert_array_equal(out.locations[46:], b.locations[16:])
+
+
+def test_crossfade_holds_a_then_is_b():
+    a, b = walker(50), walker(60, phase=1.0)
+    out = tr.transition(a, b, tr.Cut(49, 5), blend=8, method="crossfade")
+    np.testing.assert_array_equal(out.rotations[:49], a.rotations[:49])
+    # At the cut the weight is 0: A's last pose (held: A has no frames after 49).
+    np.testing.assert_allclose(out.rotations[49], a.rotations[49], atol=1e-12)
+    np.testing.assert_allclose(tf.quat_angle(out.rotations[49 + 3], a.rotations[49]), 0.0, atol=0.25)
+    np.testing.assert_allclose(out.rotations[49 + 8:], b.rotations[5 + 8:], atol=1e-12)
+
+
+def test_ground_alignment_puts_b_on_a_at_the_cut():
+    """A walks along -Y from the origin; B was recorded walking along +X (heading 90 deg) from
+    (5, 3): after alignment B's root at its cut is where A's is at its cut, facing A's way, and
+    the path keeps its shape."""
+    a = walker(60, heading=0.0)
+    b = walker(60, heading=math.pi / 2, start=(5.0, 3.0), speed=1.0)
+    b.locations[:, 0, 2] += 0.05                          # B's hips are 5 cm higher
+    m = tr.ground_alignment(a, 30, b, 12)
+    moved = tr.move_roots(b, m)
+    pa, pb = root_position(a, 30), root_position(moved, 12)
+    np.testing.assert_allclose(pb[:2], pa[:2], atol=1e-12)             # same ground position
+    assert pb[2] == pytest.approx(root_position(b, 12)[2])            # B's own height (1.05)
+    _, heading_a = tr.root_ground_frames(Motion(a.skeleton, FPS, a.rotations[30:31], a.locations[30:31]))
+    _, heading_b = tr.root_ground_frames(Motion(b.skeleton, FPS, moved.rotations[12:13], moved.locations[12:13]))
+    assert tf.quat_angle(heading_a[0], heading_b[0]) < 1e-9
+    # B now walks along A's direction (-Y) at its own 1 m/s: one second later it is 1 m further.
+    np.testing.assert_allclose(root_position(moved, 42) - pb, [0.0, -1.0, 0.0], atol=1e-9)
+    # Distances between B's frames are unchanged (a rigid motion).
+    d = lambda m: np.linalg.norm(m.locations[:, 0] - m.locations[0, 0], axis=-1)
+    np.testing.assert_allclose(d(moved), d(b), atol=1e-12)
+
+
+def test_a_clip_into_itself_at_the_same_frame_changes_nothing():
+    a = walker(70)
+    moved = tr.move_roots(a, tr.ground_alignment(a, 33, a, 33))
+    out = tr.transition(a, moved, tr.Cut(33, 33), blend=6)
+    np.testing.assert_allclose(out.rotations, a.rotations, atol=1e-12)
+    np.testing.assert_allclose(out.locations, a.locations, atol=1e-12)
+
+
+def test_cut_search_finds_the_frames_in_phase():
+    """Same walk, B half a period out of phase: the best pairs have equal leg phase,
+    t_a = t_b + 0.5 s (mod 1 s), i.e. frames a = b + 15 (mod 30)."""
+    a, b = walker(120), walker(120, phase=math.pi)
+    feet = [2]
+    cut = tr.search_cut(lambda f: tr.features(a, f, feet), lambda f: tr.features(b, f, feet), (60, 119), (0, 59))
+    assert (cut.a - cut.b - 15) % 30 == 0, cut
+    assert cut.cost < 1e-12                      # identical poses and velocities in root-aligned space
+
+
+def test_cut_search_cost_does_not_grow_with_the_windows():
+    """Coarse to fine: the frames whose features are computed stay bounded as the windows grow 10x."""
+    counts = []
+    for n in (600, 6000):
+        a, b = walker(n, period=0.9), walker(n, period=1.1)
+        seen = []
+
+        def fa(f, a=a, seen=seen):
+            seen.append(len(f))
+            return tr.features(a, f, [2])
+        tr.search_cut(fa, lambda f, b=b: tr.features(b, f, [2]), (n // 2, n - 1), (0, n // 2))
+        counts.append(sum(seen))
+    assert counts[1] <= 1.5 * counts[0] + 200, counts
+
+
+def test_features_ignore_where_the_clip_is_and_which_way_it_faces():
+    a = walker(40)
+    b = walker(40, heading=1.1, start=(7.0, -2.0))
+    (va, wa), (vb, wb) = tr.features(a, np.arange(40), [2]), tr.features(b, np.arange(40), [2])
+    np.testing.assert_allclose(va, vb, atol=1e-12)
+    np.testing.assert_allclose(wa, wb, rtol=1e-9)
+
+
+def test_feature_weights_make_slow_joints_count_more():
+    """A joint moving 2 cm per frame costs 1 / (1.5 * 0.02 + floor) per unit of difference."""
+    a = walker(40, speed=0.6)                       # the root moves 0.6 / 30 = 0.02 per frame
+    _, w = tr.features(a, np.array([10]), [2], floor=0.001)
+    w = w[0, :12].reshape(4, 3)[:, 0]               # per joint, position dimensions
+    assert w[0] == pytest.approx(1 / (1.5 * 0.02 + 0.001))
+    assert w[3] == pytest.approx(1 / (1.5 * 0.02 + 0.001))            # the head rides on the root
+
+
+@pytest.mark.parametrize("cut, blend, message", [
+    (tr.Cut(60, 0), 5, "the cut in A"),
+    (tr.Cut(10, 80), 5, "the cut in B"),
+    (tr.Cut(10, 75), 8, r"the blend \(8 frames\) is longer than what follows the cut in B \(4 frames\)"),
+])
+def test_bad_cuts_are_input_errors(cut, blend, message):
+    with pytest.raises(InputError, match=message):
+        tr.transition(walker(60), walker(80), cut, blend)
+
+
+def test_default_windows_and_blend():
+    assert tr.default_windows(101, 61, 24) == ((50, 100), (0, 30))
+    assert tr.default_windows(101, 40, 24) == ((50, 100), (0, 15))   # room for the blend after B's cut
+    assert tr.blend_frames(None, 120.0) == 24 and tr.blend_frames(10.4, 120.0) == 10

@@ -1,0 +1,61 @@
+"""The Transition operator and panel, made from the registry like every edit."""
+import numpy as np
+import pytest
+
+from tests.builders import animate_randomly, edit_armature, humanoid_bones
+
+
+def rig_with_two_actions(bpy):
+    ob = edit_armature(bpy, "Hum", humanoid_bones())
+    modes = {pb.name: "QUATERNION" for pb in ob.pose.bones}
+    b = animate_randomly(bpy, ob, np.random.default_rng(4), frames=np.arange(1, 41), scale_sigma=0.0,
+                         action_name="Run", with_location=False, modes=modes)
+    b.use_fake_user = True
+    a = animate_randomly(bpy, ob, np.random.default_rng(5), frames=np.arange(1, 61), scale_sigma=0.0,
+                         action_name="Walk", with_location=False, modes=modes)
+    bpy.context.view_layer.objects.active = ob
+    return ob, a, b
+
+
+def test_transition_operator_runs_with_a_manual_cut(bpy, addon, capfd):
+    ob, walk, run = rig_with_two_actions(bpy)
+    capfd.readouterr()
+    assert bpy.ops.motion.transition(to_action="Run", use_cut=True, cut_a=30, cut_b=5, use_blend=True,
+                                     blend=6.0) == {"FINISHED"}
+    new = ob.animation_data.action
+    assert new.name == "Walk>Run" and new.frame_range[:] == (1.0, 30.0 + (40 - 5))
+    out = capfd.readouterr()
+    assert "Info: Transition Walk to Run at 30/5 (inertialize, 6 frames) as Walk>Run: seam" in out.out + out.err
+    # Before the cut the pose is Walk's, as Blender plays it.
+    bpy.context.scene.frame_set(12)
+    got = [tuple(pb.rotation_quaternion) for pb in ob.pose.bones]
+    ob.animation_data.action = walk
+    bpy.context.scene.frame_set(12)
+    want = [tuple(pb.rotation_quaternion) for pb in ob.pose.bones]
+    unit = lambda q: np.array(q) / np.linalg.norm(q, axis=-1, keepdims=True)   # the builder's keys are not unit
+    np.testing.assert_allclose(np.abs(np.sum(unit(got) * unit(want), -1)), 1.0, atol=1e-6)
+
+
+def test_transition_operator_errors_are_reports(bpy, addon):
+    rig_with_two_actions(bpy)
+    with pytest.raises(RuntimeError, match="choose the clip to transition to"):
+        bpy.ops.motion.transition()
+    with pytest.raises(RuntimeError, match="no action named 'Nope'"):
+        bpy.ops.motion.transition(to_action="Nope")
+    with pytest.raises(RuntimeError, match="the cut in A"):
+        bpy.ops.motion.transition(to_action="Run", use_cut=True, cut_a=500, cut_b=5)
+
+
+def test_transition_panel_settings(bpy, addon):
+    from addon.core.edits.transition import TransitionOptions
+    from addon.core.errors import InputError
+    from addon.ui.props import options_from
+    _, _, run = rig_with_two_actions(bpy)
+    s = bpy.context.scene.motion_toolkit.transition
+    with pytest.raises(InputError, match="choose the clip to transition to"):   # the panel greys its button
+        options_from(TransitionOptions, s, panel=True)
+    s.to_action = run
+    assert options_from(TransitionOptions, s, panel=True) == TransitionOptions(to_action="Run")
+    s.use_cut, s.cut_a, s.cut_b, s.method, s.use_blend, s.blend = True, 20, 3, "crossfade", True, 5.0
+    assert options_from(TransitionOptions, s, panel=True) == TransitionOptions(
+        to_action="Run", cut=(20.0, 3.0), method="crossfade", blend=5.0)
