@@ -1,6 +1,9 @@
 """Armature objects: the check that one is usable, its core Skeleton, and the armature an action belongs to."""
 from __future__ import annotations
 
+import re
+from collections.abc import Iterable
+
 import bpy
 import numpy as np
 
@@ -9,12 +12,18 @@ from ..core.errors import InputError
 from . import compat
 
 
+def not_an_armature(obj: bpy.types.Object) -> InputError:
+    """The error for an object that is not an armature, naming what it is ("it is an empty")."""
+    kind = obj.type.lower().replace("_", " ")
+    return InputError(f"{obj.name!r} is not an armature (it is {'an' if kind[0] in 'aeiou' else 'a'} {kind})")
+
+
 def require_armature(obj: bpy.types.Object | None) -> bpy.types.Object:
     """``obj``, checked to be an armature object with bones (else an InputError)."""
     if obj is None:
         raise InputError("no object given: select an armature")
     if obj.type != "ARMATURE":
-        raise InputError(f"{obj.name!r} is not an armature (it is a {obj.type.lower()})")
+        raise not_an_armature(obj)
     if len(obj.data.bones) == 0:
         raise InputError(f"armature {obj.name!r} has no bones")
     return obj
@@ -36,16 +45,27 @@ def skeleton_from_armature(obj: bpy.types.Object) -> Skeleton:
     )
 
 
-def owner_armature(action: bpy.types.Action, default: bpy.types.Object | None) -> bpy.types.Object | None:
-    """The armature an action belongs to (its rest pose defines the rotations)."""
-    users = [o for o in bpy.data.objects if o.type == "ARMATURE" and o.animation_data
-             and o.animation_data.action == action]
+def owner_armature(action: bpy.types.Action, default: bpy.types.Object | None,
+                   candidates: Iterable[bpy.types.Object] | None = None) -> bpy.types.Object | None:
+    """The armature an action belongs to (its rest pose defines the rotations).
+
+    An armature playing it; else (4.4+) the armature its object slot is named after, looked
+    for among ``candidates`` (e.g. the objects just appended with it, which Blender may have
+    renamed ``Name.001``) or, without candidates, the file's objects; else ``default``.
+    """
+    pool = list(bpy.data.objects) if candidates is None else list(candidates)
+    users = [o for o in pool if o.type == "ARMATURE" and o.animation_data and o.animation_data.action == action]
     if users:
         return default if default in users else users[0]
     if compat.HAS_SLOTS:
         for slot in action.slots:
-            ob = bpy.data.objects.get(slot.identifier[2:])
-            if ob is not None and ob.type == "ARMATURE" and slot.identifier.startswith("OB") and ob != default \
-                    and slot.identifier != "OBSlot":
-                return ob
+            if not slot.identifier.startswith("OB") or slot.identifier == "OBSlot":
+                continue
+            named = [o for o in pool if o.type == "ARMATURE" and o != default
+                     and _DUPLICATE_SUFFIX.sub("", o.name) == slot.identifier[2:]]
+            if named:
+                return named[0]
     return default
+
+
+_DUPLICATE_SUFFIX = re.compile(r"\.\d{3}$")    # Blender's "Name.001" for a second ID of one name

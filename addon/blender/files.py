@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import re
 import tempfile
@@ -13,7 +14,7 @@ import bpy
 
 from ..core.errors import InputError
 from . import read
-from .armature import owner_armature
+from .armature import not_an_armature, owner_armature
 from .read import ActionRef
 
 # (action, the armature it plays on or None, its fps or None, temporary IDs to remove afterwards)
@@ -105,7 +106,7 @@ def pick_armature(name: str | None = None) -> bpy.types.Object:
         if ob is None:
             raise InputError(f"no object named {name!r}")
         if ob.type != "ARMATURE":
-            raise InputError(f"{name!r} is not an armature (it is a {ob.type.lower()})")
+            raise not_an_armature(ob)
         return ob
     if not arms:
         raise InputError("the file has no armature")
@@ -124,11 +125,10 @@ def save_atomically(path: str | os.PathLike) -> None:
         bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True, compress=False)
         os.replace(tmp, path)
     finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    # Blender may leave a backup of the temporary name behind.
-    if os.path.exists(tmp + "1"):
-        os.unlink(tmp + "1")
+        # The temporary file, and the backup of it Blender may leave behind.
+        for leftover in (tmp, tmp + "1"):
+            if os.path.exists(leftover):
+                os.unlink(leftover)
 
 
 def check_output(output: str | os.PathLike, inputs: Iterable[str | os.PathLike], in_place: bool = False) -> Path:
@@ -154,10 +154,18 @@ def bvh_fps(path: str | os.PathLike) -> float:
     with open(path, "r", errors="replace") as fh:
         for line in fh:
             if line.strip().lower().startswith("frame time:"):
-                dt = float(line.split(":", 1)[1])
-                if dt > 0:
-                    return 1.0 / dt
+                return _rate_from_frame_time(Path(path).name, line.strip())
     raise InputError(f"{Path(path).name}: no valid 'Frame Time:' line")
+
+
+def _rate_from_frame_time(name: str, line: str) -> float:
+    try:
+        dt = float(line.split(":", 1)[1])
+    except ValueError:
+        dt = float("nan")
+    if not math.isfinite(dt) or dt <= 0 or not math.isfinite(1.0 / dt):
+        raise InputError(f"{name}: the frame time must be a positive number of seconds, got {line!r}")
+    return 1.0 / dt
 
 
 def load_action_file(path: Path, action_name: str | None, bvh_scale: float) -> LoadedAction:
@@ -183,14 +191,16 @@ def _action_of_open_file(path: Path, action_name: str | None) -> LoadedAction:
 
 def _load_bvh_action(path: Path, action_name: str | None, bvh_scale: float) -> LoadedAction:
     """Import a .bvh next to the open file's objects: its armature, action and frame rate."""
-    # The lower file's scene keeps its fps: the upper clip's rate comes from its frame time.
+    # The open file's scene keeps its fps: the clip's rate comes from its frame time (read first,
+    # so a bad one leaves nothing imported).
+    fps = bvh_fps(path)
     arm = import_bvh(path, bvh_scale, update_scene=False)
     if arm.animation_data is None or arm.animation_data.action is None:
         remove_temporary([arm])
         raise InputError(f"{path.name}: the BVH importer made no animated armature")
     action = arm.animation_data.action
     action.name = action_name or action.name
-    return action, arm, bvh_fps(path), [arm]
+    return action, arm, fps, [arm]
 
 
 def _append_blend_action(path: Path, action_name: str | None) -> LoadedAction:
@@ -219,7 +229,7 @@ def _appended_action_and_owner(path: Path, action_name: str | None, appended_act
     """The appended action and the armature it plays on; on failure ``temp`` is removed first."""
     if action_name:
         action = appended_actions[0]  # the appended copy (renamed if this file has one of that name)
-        owner = owner_armature(action, arms[0] if arms else None)
+        owner = owner_armature(action, arms[0] if arms else None, candidates=arms)
     else:
         animated = [o for o in arms if o.animation_data and o.animation_data.action]
         if len(animated) != 1:
@@ -232,14 +242,19 @@ def _appended_action_and_owner(path: Path, action_name: str | None, appended_act
     return action, owner
 
 
-def remove_temporary(ids: Iterable[bpy.types.ID]) -> None:
-    """Delete temporary objects and scenes; their actions stay (with a fake user)."""
+def remove_temporary(ids: Iterable[bpy.types.ID], keep: Iterable[bpy.types.Action] = ()) -> None:
+    """Delete temporary objects and scenes. The actions in ``keep`` (those asked for) stay, with a
+    fake user so that saving keeps them; the temporary objects' other actions go with them."""
+    keep = set(keep)
+    for action in keep:
+        action.use_fake_user = True
+    dropped = set()
     for idb in ids:
         try:
             if isinstance(idb, bpy.types.Object):
                 ad = idb.animation_data
-                if ad and ad.action and not ad.action.use_fake_user:
-                    ad.action.use_fake_user = True
+                if ad and ad.action and ad.action not in keep:
+                    dropped.add(ad.action)
                 data = idb.data
                 bpy.data.objects.remove(idb)
                 if data is not None and data.users == 0:
@@ -249,6 +264,9 @@ def remove_temporary(ids: Iterable[bpy.types.ID]) -> None:
                 bpy.data.scenes.remove(idb)
         except ReferenceError:
             pass
+    for action in dropped:
+        if action.users == 0 and not action.use_fake_user:
+            bpy.data.actions.remove(action)
 
 
 _ACTION_FILE = re.compile(r"^(?P<path>.+?\.(?:blend|bvh))(?::(?P<action>.+))?$", re.IGNORECASE)
@@ -264,6 +282,7 @@ class FileActions:
 
     def __init__(self, bvh_scale: float = 1.0) -> None:
         self.bvh_scale = bvh_scale
+        self._kept: list = []
         self._temporary: list[bpy.types.ID] = []
 
     def __call__(self, text: str) -> ActionRef:
@@ -272,11 +291,12 @@ class FileActions:
             return ActionRef(read.find_action(text))
         action, owner, fps, temporary = load_action_file(Path(m.group("path")), m.group("action"), self.bvh_scale)
         self._temporary += temporary
+        self._kept.append(action)
         return ActionRef(action, owner, fps)
 
     def close(self) -> None:
-        remove_temporary(self._temporary)
-        self._temporary = []
+        remove_temporary(self._temporary, keep=self._kept)
+        self._temporary, self._kept = [], []
 
     def __enter__(self) -> "FileActions":
         return self

@@ -309,9 +309,6 @@ def test_save_atomically_failure_keeps_the_existing_output(bpy, tmp_path, monkey
     assert _listing(tmp_path) == ["out.blend"]
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "BUG: when the final rename fails, Blender's backup of the temporary file (.out-XXXX.blend1) "
-    "is left behind: its removal is outside `finally`"))
 def test_save_atomically_failed_rename_leaves_no_temporary_files(bpy, tmp_path):
     files = _files()
     (tmp_path / "out.blend").mkdir()  # the rename onto it fails (IsADirectoryError)
@@ -388,8 +385,6 @@ def test_bvh_fps_without_a_valid_frame_time(tmp_path, frame_time_line):
     assert "untimed.bvh" in text and "Frame Time" in text
 
 
-@pytest.mark.xfail(strict=True, raises=ValueError, reason="BUG: a non-numeric Frame Time raises float()'s "
-                   "ValueError, not an InputError (the CLI reports it as an unexpected failure)")
 def test_bvh_fps_non_numeric_frame_time_is_an_input_error(tmp_path):
     path = tmp_path / "bad.bvh"
     path.write_text(SMALL_BVH.replace("Frame Time: 0.04", "Frame Time: fast"))
@@ -417,7 +412,7 @@ def test_load_action_file_bvh(bpy, tmp_path):
     assert tgt.animation_data.action == local
 
     arm_name, data_name = arm.name, arm.data.name
-    files.remove_temporary(temporary)
+    files.remove_temporary(temporary, keep=[action])
     assert arm_name not in bpy.data.objects and data_name not in bpy.data.armatures
     assert [o.name for o in bpy.data.objects] == ["Tgt"]
     assert "Upper" in bpy.data.actions and bpy.data.actions["Upper"].use_fake_user
@@ -434,12 +429,10 @@ def test_load_action_file_bvh_keeps_the_importers_name_without_one(bpy, tmp_path
     names_before = set(bpy.data.actions.keys())
     action, arm, fps, temporary = files.load_action_file(path, None, 1.0)
     assert action.name not in names_before and action == arm.animation_data.action
-    files.remove_temporary(temporary)
+    files.remove_temporary(temporary, keep=[action])
     assert action.use_fake_user and not bpy.data.objects
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="BUG: when bvh_fps fails after the import "
-                   "(Frame Time: 0), load_action_file raises without removing the armature it imported")
 def test_load_action_file_bvh_error_leaves_no_armature(bpy, tmp_path):
     files = _files()
     path = tmp_path / "untimed.bvh"
@@ -467,7 +460,7 @@ def test_load_action_file_blend_named_action(bpy, tmp_path):
     assert _hips_x(bpy, owner, 6) == pytest.approx(1.0)  # Blender plays it on its armature
     assert _hips_x(bpy, tgt, 6) == pytest.approx(9.0)    # and the open file's armature is untouched
 
-    files.remove_temporary(temporary)
+    files.remove_temporary(temporary, keep=[action])
     assert [o.name for o in bpy.data.objects] == ["Tgt"]
     assert set(bpy.data.scenes.keys()) == scenes_before
     assert action.use_fake_user and action.name in bpy.data.actions
@@ -482,41 +475,36 @@ def test_load_action_file_blend_unassigned_action(bpy, tmp_path):
     action, owner, fps, temporary = files.load_action_file(src, "Other", 1.0)
     assert action.name == "Other" and owner.name == "Src" and fps == pytest.approx(30.0)
     assert _curve_keys(action) == {('pose.bones["Hips"].location', 1): [(1.0, 0.0), (11.0, 4.0)]}
-    files.remove_temporary(temporary)
+    files.remove_temporary(temporary, keep=[action])
     assert "Other" in bpy.data.actions
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "BUG: remove_temporary gives a fake user to the temporary armature's own action, not to the "
-    "action asked for: an unassigned named action is left with 0 users and dropped on save"))
 def test_load_action_file_keeps_an_unassigned_named_action_when_saved(bpy, tmp_path):
     files = _files()
     src = _make_source_blend(bpy, tmp_path / "src.blend")
     _target_scene(bpy)
+    before = set(bpy.data.actions)
     action, owner, fps, temporary = files.load_action_file(src, "Other", 1.0)
-    files.remove_temporary(temporary)
+    appended_with_it = set(bpy.data.actions) - before - {action}
+    assert appended_with_it                # the temporary armature's own action came along ...
+    files.remove_temporary(temporary, keep=[action])
+    assert set(bpy.data.actions) == before | {action}      # ... and goes with it
     saved = tmp_path / "saved.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(saved))
     bpy.ops.wm.open_mainfile(filepath=str(saved), load_ui=False)
     assert "Other" in bpy.data.actions
 
 
-def test_load_action_file_owner_when_the_open_file_has_an_object_of_that_name(bpy, tmp_path, request):
+def test_load_action_file_owner_when_the_open_file_has_an_object_of_that_name(bpy, tmp_path):
     """Both files have an armature "Src" (as two files both have "Armature"): the appended copy is renamed,
     and an unassigned action's armature must still be the file's, not the open file's."""
-    from addon.blender import compat
-    if compat.HAS_SLOTS:
-        request.applymarker(pytest.mark.xfail(strict=True, raises=(RuntimeError, AssertionError), reason=(
-            "BUG (4.4+): armature.owner_armature maps the slot identifier OBSrc to bpy.data.objects['Src'], "
-            "the open file's object; load_action_file then fails to link it (RuntimeError, temporaries left) "
-            "or, if it is not in the scene's own collection, silently uses the wrong armature")))
     files = _files()
     src = _make_source_blend(bpy, tmp_path / "src.blend")
     mine = edit_armature(bpy, "Src", [("Root", None, (0, 0, 0), (0, 0, 1), 0, False)])
     action, owner, fps, temporary = files.load_action_file(src, "Other", 1.0)
     assert owner != mine and owner in temporary
     assert [b.name for b in owner.data.bones] == [b[0] for b in BONES]
-    files.remove_temporary(temporary)
+    files.remove_temporary(temporary, keep=[action])
     assert [o.name for o in bpy.data.objects] == ["Src"]
 
 
@@ -527,7 +515,7 @@ def test_load_action_file_blend_without_a_name_takes_the_animated_armature(bpy, 
     action, owner, fps, temporary = files.load_action_file(src, None, 1.0)
     assert owner.name == "Src" and owner.animation_data.action == action
     assert list(_curve_keys(action)) == [('pose.bones["Hips"].location', 0)]  # Walk's curve
-    files.remove_temporary(temporary)
+    files.remove_temporary(temporary, keep=[action])
 
 
 def test_load_action_file_blend_errors(bpy, tmp_path):
