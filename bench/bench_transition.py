@@ -51,9 +51,7 @@ def run_transition(w, timings=None):
 def time_cut_search(w):
     """The cut search alone over full windows: seconds and frames whose features were computed."""
     a = adapter._Clip(w.walk, None, bpy.context.scene)
-    ob_b = w.wave
-    b = core.onto(adapter.at_rate(adapter._Clip(ob_b, None, bpy.context.scene).motion, a.motion.fps),
-                  a.motion.skeleton)
+    b = core.AtRateOn(adapter._Clip(w.wave, None, bpy.context.scene).motion, a.motion.fps, a.motion.skeleton)
     up, forward = adapter.armature_axes(w.walk)
     blend = core.blend_frames(None, a.motion.fps)
     feet = adapter._feet(a.motion, up)

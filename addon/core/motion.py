@@ -152,6 +152,11 @@ class Motion:
         """The stored poses at frame indices ``frame`` (any shape), views where possible (see _take)."""
         return Pose(_take(self.rotations, frame), _take(self.locations, frame), _take(self.scales, frame))
 
+    def take(self, frames: npt.ArrayLike) -> Motion:
+        """A Motion of the stored poses at the (1-D) frame indices ``frames``, at this rate."""
+        p = self.pose(np.asarray(frames, np.int64))
+        return Motion(self.skeleton, self.fps, p.rotations, p.locations, p.scales)
+
     def segment(self, t: npt.ArrayLike, loop: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Segment index floor((t - start) / dt) and normalised time u in [0, 1] for times t.
 

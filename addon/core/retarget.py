@@ -46,19 +46,36 @@ def per_joint_matrix(m: np.ndarray, v: Vector3) -> Vector3:
 
 def onto_skeleton(motion: Motion, skeleton: Skeleton) -> Motion:
     """``motion`` played by ``skeleton``: joints with a name in both take its channels (converted
-    to ``skeleton``'s rests); the others hold the rest pose."""
+    to ``skeleton``'s rests); the others hold the rest pose. Constant channels stay constant."""
     shared = [j for j, name in enumerate(skeleton.names) if name in motion.skeleton]
     if not shared:
         raise InputError("the two armatures have no bones in common")
     src = [motion.skeleton.index(skeleton.names[j]) for j in shared]
-    rot, loc = convert(motion.rotations[:, src], motion.locations[:, src],
+    rot, loc = convert(_gather(motion.rotations, src), _gather(motion.locations, src),
                        rest_change(skeleton, shared, motion.skeleton, src))
     n, jn = motion.n_frames, skeleton.n_joints
-    rotations = np.empty((n, jn, 4))
-    rotations[...] = (1.0, 0.0, 0.0, 0.0)
-    rotations[:, shared] = rot
-    locations = np.zeros((n, jn, 3))
-    locations[:, shared] = loc
-    scales = np.ones((n, jn, 3))
-    scales[:, shared] = motion.scales[:, src]
-    return Motion(skeleton, motion.fps, rotations, locations, scales, motion.start_time)
+    return Motion(skeleton, motion.fps, _place(rot, shared, n, jn, (1.0, 0.0, 0.0, 0.0)),
+                  _place(loc, shared, n, jn, (0.0, 0.0, 0.0)),
+                  _place(_gather(motion.scales, src), shared, n, jn, (1.0, 1.0, 1.0)), motion.start_time)
+
+
+def _gather(a: np.ndarray, ids: list) -> np.ndarray:
+    """a[:, ids] (joints on axis 1); a constant channel stays a constant view, all joints in order stay a."""
+    if ids == list(range(a.shape[1])):
+        return a
+    return constant_channel(a[0, ids], len(a)) if is_constant(a) else a[:, ids]
+
+
+def _place(values: np.ndarray, ids: list, n: int, n_joints: int, fill: tuple) -> np.ndarray:
+    """(n, n_joints, k) with ``values`` at joints ``ids`` and ``fill`` elsewhere."""
+    if ids == list(range(n_joints)):
+        return values
+    if is_constant(values):
+        row = np.empty((n_joints, values.shape[-1]))
+        row[...] = fill
+        row[ids] = values[0]
+        return constant_channel(row, n)
+    out = np.empty((n, n_joints, values.shape[-1]))
+    out[...] = fill
+    out[:, ids] = values
+    return out

@@ -17,13 +17,16 @@ from ...core.edits import transition as core
 from ...core.edits.transition import Cut, TransitionOptions
 from ...core.errors import InputError
 from ...core.motion import Motion
-from .. import read, write
+from ...core.skeleton import Skeleton
+from .. import compat, read, write
+from ..channels import rotation_prop
 from ..armature import owner_armature, require_armature
 from .base import Edit, EditContext, EditResult, common_data
 
 WORLD_UP = np.array([0.0, 0.0, 1.0])
 WORLD_FORWARD = np.array([0.0, -1.0, 0.0])   # Blender characters face -Y
 MILLIMETRE = 0.001                            # metres: the smallest per-frame motion the cut search counts
+QUALITY_SECONDS = 1.0                         # the quality numbers look this far before and after the blend
 
 
 def armature_axes(obj: bpy.types.Object) -> tuple:
@@ -39,13 +42,16 @@ def armature_axes(obj: bpy.types.Object) -> tuple:
 class _Clip:
     """An action read into a Motion, with what maps its motion frames to Blender frames."""
 
-    def __init__(self, obj, action, scene, fps=None):
+    def __init__(self, obj: bpy.types.Object, action: bpy.types.Action | None, scene: bpy.types.Scene,
+                 fps: float | None = None, keep_keys: bool = False):
         src = read.open_action(obj, action, scene, fps)
         self.grid = src.grid()
         self.scene_fps = src.fps
         self.motion, self.animated = src.sample(self.grid, src.grid_fps(self.grid))
         self.action, self.modes, self.warnings = src.action, src.modes, list(src.warnings)
-        src.release()
+        self.source = src if keep_keys else None     # A's keys give its values before the cut as stored
+        if not keep_keys:
+            src.release()
 
     def frame_of(self, seconds: float) -> float:
         """The Blender frame at ``seconds`` after the clip's first frame."""
@@ -55,47 +61,69 @@ class _Clip:
         return (float(frame) - float(self.grid[0])) / self.scene_fps
 
 
-def at_rate(motion: Motion, fps: float) -> Motion:
-    """``motion`` sampled by time at ``fps`` from its first pose to its last (not past it)."""
-    n = int(np.floor(motion.duration * fps + 1e-9)) + 1
-    if fps == motion.fps:
-        return motion
-    pose = motion.sample(np.arange(n) / fps)
-    return Motion(motion.skeleton, fps, pose.rotations, pose.locations, pose.scales)
-
-
-def transition_action(obj, options: TransitionOptions, context: EditContext) -> EditResult:
+def transition_action(obj: bpy.types.Object, options: TransitionOptions, context: EditContext) -> EditResult:
     require_armature(obj)
     scene = context.scene
-    clip_a = _Clip(obj, context.resolve(options.from_action).action, scene)
+    clip_a = _Clip(obj, context.resolve(options.from_action).action, scene, keep_keys=True)
     ref_b = context.resolve(options.to_action)
     owner_b = ref_b.owner or owner_armature(ref_b.action, obj)
     require_armature(owner_b)
     clip_b = _Clip(owner_b, ref_b.action, scene, ref_b.fps)
     context.mark("read", 0.2)
     a = clip_a.motion
-    b = core.onto(at_rate(clip_b.motion, a.fps), a.skeleton)
+    b_all = core.AtRateOn(clip_b.motion, a.fps, a.skeleton)
     step_a = float(clip_a.grid[1] - clip_a.grid[0]) if len(clip_a.grid) > 1 else 1.0
     blend = core.blend_frames(None if options.blend is None else options.blend / step_a, a.fps)
     up, forward = armature_axes(obj)
-    cut = _choose_cut(obj, a, b, clip_a, clip_b, options, blend, up, forward, step_a)
+    cut = _choose_cut(obj, a, b_all, clip_a, clip_b, options, blend, up, forward, step_a)
+    # Only B's frames from a second before its cut on are made (the quality numbers look there).
+    start = max(0, cut.b - int(round(QUALITY_SECONDS * a.fps)))
+    b, local = b_all.take(np.arange(start, b_all.n_frames)), Cut(cut.a, cut.b - start)
+    core.check_cut(a, b, local, blend)
     if options.align == "ground":
-        b = core.move_roots(b, core.ground_alignment(a, cut.a, b, cut.b, up, forward))
-    out = core.transition(a, b, cut, blend, options.method)
+        b = core.move_roots(b, core.ground_alignment(a, local.a, b, local.b, up, forward))
+    out = core.transition(a, b, local, blend, options.method)
     context.mark("core", 0.6)
     frames = clip_a.grid[0] + np.arange(out.n_frames) * step_a
     channels = _channels(a.skeleton, clip_a.animated, clip_b.animated)
     name = f"{clip_a.action.name}>{clip_b.action.name}"
-    new = write.write_action(obj, out, name, frames, channels, clip_a.modes)
+    new = write.write_channels(obj, name, frames, _output_values(clip_a, out, cut.a, channels))
+    clip_a.source.release()
     if options.set_scene:
         scene.frame_start, scene.frame_end = int(np.floor(frames[0])), int(np.ceil(frames[-1]))
     context.mark("write", 0.9)
-    report = _quality(obj, a, b, out, cut, blend, new)
+    report = _quality(obj, a, b, out, local, blend, new)
     context.mark("core", 1.0)
     return _result(obj, new, clip_a, clip_b, cut, blend * step_a, options, frames, report)
 
 
-def _choose_cut(obj, a, b, clip_a, clip_b, options, blend, up, forward, step_a) -> Cut:
+def _output_values(clip_a: _Clip, out: Motion, cut_a: int, channels: dict) -> dict:
+    """{bone: {data property: (N, k) key values}}: before the cut A's own values as Blender plays
+    them (no rotation converted back), from the cut on the output's, continuing A's Euler branch
+    and quaternion sign."""
+    head = clip_a.source.evaluate(clip_a.grid[:cut_a])
+    names = out.skeleton.names
+    values = {}
+    for bone, kinds in channels.items():
+        j, mode = names.index(bone), clip_a.modes[bone]
+        before = head.get(bone, {})
+        arrays = {}
+        for kind in kinds:
+            prop = rotation_prop(mode) if kind == "rotation" else kind
+            h = before.get(prop)
+            if h is None:
+                h = write.joint_channel_arrays(clip_a.motion.take(np.arange(cut_a)), j, mode, {kind})[prop]
+            if kind == "rotation":
+                t = write.channel_values(out.rotations[cut_a:, j], mode, h[-1] if len(h) else None)
+            else:
+                t = (out.locations if kind == "location" else out.scales)[cut_a:, j]
+            arrays[prop] = np.concatenate([h, t], axis=0)
+        values[bone] = arrays
+    return values
+
+
+def _choose_cut(obj: bpy.types.Object, a: Motion, b: core.AtRateOn, clip_a: _Clip, clip_b: _Clip,
+                options: TransitionOptions, blend: int, up: np.ndarray, forward: np.ndarray, step_a: float) -> Cut:
     """The cut as motion frame indices: given (Blender frames of each clip) or searched."""
     if options.cut is not None:
         return Cut(_index_a(clip_a, options.cut[0], step_a, "the cut in A"),
@@ -121,7 +149,7 @@ def _metres_per_unit(obj: bpy.types.Object) -> float:
     return float(np.cbrt(abs(np.linalg.det(np.array(obj.matrix_world)[:3, :3]))))
 
 
-def _index_a(clip, frame: float, step: float, what: str) -> int:
+def _index_a(clip: _Clip, frame: float, step: float, what: str) -> int:
     k = (float(frame) - float(clip.grid[0])) / step
     if not -1e-6 <= k <= len(clip.grid) - 1 + 1e-6:
         raise InputError(f"{what} ({frame:g}) is outside {clip.action.name}'s frames "
@@ -129,7 +157,7 @@ def _index_a(clip, frame: float, step: float, what: str) -> int:
     return int(round(k))
 
 
-def _index_b(clip, frame: float, fps: float, n: int, what: str) -> int:
+def _index_b(clip: _Clip, frame: float, fps: float, n: int, what: str) -> int:
     k = clip.seconds_of(frame) * fps
     if not -1e-6 <= k <= n - 1 + 1e-6:
         raise InputError(f"{what} ({frame:g}) is outside {clip.action.name}'s frames "
@@ -144,11 +172,11 @@ def _positions(motion: Motion, frames: slice = slice(None)) -> np.ndarray:
     return fk.joint_positions(g)
 
 
-def _feet(motion: Motion, up) -> list:
+def _feet(motion: Motion, up: np.ndarray) -> list:
     return quality.find_feet(motion.skeleton, _positions(motion, slice(0, 1)), up)
 
 
-def _channels(skeleton, animated_a: dict, animated_b: dict) -> dict:
+def _channels(skeleton: Skeleton, animated_a: dict, animated_b: dict) -> dict:
     """Channels to key: what either clip animates, and the roots' rotation and location (alignment)."""
     out = {}
     for j, name in enumerate(skeleton.names):
@@ -162,10 +190,8 @@ def _channels(skeleton, animated_a: dict, animated_b: dict) -> dict:
     return out
 
 
-QUALITY_SECONDS = 1.0      # the quality numbers look this far before and after the cut (and the blend)
-
-
-def _quality(obj, a, b, out, cut, blend, action) -> dict:
+def _quality(obj: bpy.types.Object, a: Motion, b: Motion, out: Motion, cut: Cut, blend: int,
+             action: bpy.types.Action) -> dict:
     """Seam and foot slide around the cut (world space, cm) and the written quaternion sign flips.
 
     The clips are measured where the edit joins them: from QUALITY_SECONDS before the cut to
@@ -177,7 +203,7 @@ def _quality(obj, a, b, out, cut, blend, action) -> dict:
     ka, kb = min(margin, cut.a), min(margin, cut.b)
     after = blend + margin
 
-    def around(m, k, before):
+    def around(m: Motion, k: int, before: int) -> np.ndarray:
         return tf.transform_points(world, _positions(m, slice(k - before, k + after + 1)))
     pa, pb, po = around(a, cut.a, ka), around(b, cut.b, kb), around(out, cut.a, ka)
     up = WORLD_UP
@@ -193,9 +219,8 @@ def _quality(obj, a, b, out, cut, blend, action) -> dict:
             "sign_flips": written_quaternion_flips(obj, action)}
 
 
-def written_quaternion_flips(obj, action) -> int:
+def written_quaternion_flips(obj: bpy.types.Object, action: bpy.types.Action) -> int:
     """Sign flips between consecutive keys of the action's quaternion curves."""
-    from .. import compat
     by_bone: dict = {}
     for fc in compat.channels_for(obj, action).fcurves:
         if fc.data_path.endswith(".rotation_quaternion"):
@@ -207,7 +232,8 @@ def written_quaternion_flips(obj, action) -> int:
     return flips
 
 
-def _result(obj, new, clip_a, clip_b, cut, blend_frames, options, frames, report) -> EditResult:
+def _result(obj: bpy.types.Object, new: bpy.types.Action, clip_a: _Clip, clip_b: _Clip, cut: Cut,
+            blend_frames: float, options: TransitionOptions, frames: np.ndarray, report: dict) -> EditResult:
     cut_a = float(clip_a.grid[cut.a]) if cut.a < len(clip_a.grid) else float(frames[cut.a])
     cut_b = round(clip_b.frame_of(cut.b / clip_a.motion.fps), 6)   # B's own frames: not whole when rates differ
     seam = report["seam"]

@@ -28,6 +28,8 @@ from ..errors import InputError
 from ..motion import Motion, constant_channel, is_constant
 from ..options import Choice, Cli, Options, option
 from ..orientation import UP, basis_for_world, heading_quat, world_rotations
+from ..skeleton import Skeleton
+from ..transforms import Vector3
 
 SPACE_CHOICES = (Choice("LOCAL", "Local", "Copy the splice root's rotation relative to its parent"),
                  Choice("HEADING", "Heading", "Keep the upper torso's orientation relative to its root's heading"),
@@ -63,7 +65,7 @@ class SpliceOptions(Options):
             raise InputError("choose the upper-body action")
 
 
-def default_splice_root(skeleton, up=UP):
+def default_splice_root(skeleton: Skeleton, up: Vector3 = UP) -> str:
     """The lowest joint whose subtree holds every upper-body end effector and no leg.
 
     Upper-body end effectors (head, hands) are those above the skeleton root in the
@@ -88,7 +90,7 @@ def default_splice_root(skeleton, up=UP):
     return skeleton.names[lca]
 
 
-def upper_times(lower, upper, timing, offset_frames):
+def upper_times(lower: Motion, upper: Motion, timing: str, offset_frames: float) -> np.ndarray:
     """Upper-motion times (seconds) for every lower-motion frame."""
     if timing not in TIMINGS:
         raise InputError(f"splice timing must be one of {', '.join(TIMINGS)}, got {timing!r}")
@@ -101,7 +103,8 @@ def upper_times(lower, upper, timing, offset_frames):
     return t
 
 
-def splice(lower, upper, root=None, weight=1.0, space="LOCAL", timing="hold", offset=0.0, up=UP):
+def splice(lower: Motion, upper: Motion, root: str | None = None, weight: float = 1.0, space: str = "LOCAL",
+           timing: str = "hold", offset: float = 0.0, up: Vector3 = UP) -> Motion:
     """A new Motion: ``lower`` with ``upper``'s subtree of ``root`` spliced in, blended by ``weight``."""
     space = space.upper()
     if space not in SPACES:

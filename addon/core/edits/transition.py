@@ -29,6 +29,7 @@ the window length) plus a constant number of pair distances per level (logarithm
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -248,14 +249,15 @@ def transition(a: Motion, b: Motion, cut: Cut, blend: int, method: str = "inerti
         raise InputError(f"transition method must be inertialize or crossfade, got {method!r}")
     if b.skeleton.names != a.skeleton.names:
         raise ValueError("transition needs B on A's skeleton (retarget.onto_skeleton)")
-    _check_cut(a, b, cut, blend)
+    check_cut(a, b, cut, blend)
     tail = (inertialize if method == "inertialize" else crossfade)(a, cut.a, b, cut.b, blend)
     parts = [np.concatenate([np.asarray(x)[:cut.a], y], axis=0)
              for x, y in zip((a.rotations, a.locations, a.scales), tail)]
     return Motion(a.skeleton, a.fps, *parts)
 
 
-def _check_cut(a: Motion, b: Motion, cut: Cut, blend: int) -> None:
+def check_cut(a: Motion, b: Motion, cut: Cut, blend: int) -> None:
+    """The cut inside both clips, with the blend's frames after it in B."""
     if not 0 <= cut.a < a.n_frames:
         raise InputError(f"the cut in A (frame index {cut.a}) is outside A's {a.n_frames} frames")
     if not 0 <= cut.b < b.n_frames:
@@ -286,7 +288,7 @@ def features(motion: Motion, frames: np.ndarray, feet: list, up: Vector3 = UP, f
     frames = np.asarray(frames, np.int64)
     before = np.maximum(frames - 1, 0)
     needed, where = np.unique(np.concatenate([before, frames]), return_inverse=True)
-    local, skeleton_p = _root_aligned_positions(motion, needed, up, forward)
+    local, skeleton_p = _root_aligned_positions(motion.take(needed), up, forward)
     k = len(frames)
     at, prev = where[k:], where[:k]
     span = np.maximum(frames - before, 1)[:, None]
@@ -304,11 +306,9 @@ def features(motion: Motion, frames: np.ndarray, feet: list, up: Vector3 = UP, f
     return np.concatenate(values, axis=1), np.concatenate(weights, axis=1)
 
 
-def _root_aligned_positions(motion: Motion, frames: np.ndarray, up: Vector3, forward: Vector3) -> tuple:
-    """(root-aligned, skeleton-space) (len(frames), J, 3) joint positions: the first with the root's
-    ground position at the origin and its heading removed."""
-    sub = Motion(motion.skeleton, motion.fps, motion.rotations[frames], motion.locations[frames],
-                 motion.scales[frames])
+def _root_aligned_positions(sub: Motion, up: Vector3, forward: Vector3) -> tuple:
+    """(root-aligned, skeleton-space) (F, J, 3) joint positions of every frame of ``sub``: the first
+    with the root's ground position at the origin and its heading removed."""
     p = fk.local2global(sub.skeleton, sub.rotations, sub.locations, sub.scales)[:, :, :3, 3]
     root_p, heading = root_ground_frames(sub, up, forward)
     inv = tf.quat_to_matrix(tf.quat_conjugate(heading))
@@ -331,7 +331,8 @@ def _symmetric_cost(a: tuple, b: tuple) -> float:
     return float(np.sum((np.minimum(wa, wb) * (fa - fb)) ** 2))
 
 
-def search_cut(feature_a, feature_b, window_a: tuple, window_b: tuple) -> Cut:
+def search_cut(feature_a: Callable[[np.ndarray], tuple], feature_b: Callable[[np.ndarray], tuple],
+               window_a: tuple, window_b: tuple) -> Cut:
     """The pair (i, j) of window_a x window_b (inclusive index ranges) whose frames differ least,
     coarse to fine. ``feature_a(frames)`` returns the (values, weights) of A's frames (``features``).
 
@@ -396,3 +397,25 @@ def blend_frames(blend: float | None, fps: float) -> int:
 def onto(b: Motion, skeleton: Skeleton) -> Motion:
     """B played by A's skeleton (same names, other rests allowed)."""
     return b if b.skeleton is skeleton else retarget.onto_skeleton(b, skeleton)
+
+
+class AtRateOn:
+    """Clip B as the transition plays it, sampled by time at ``fps`` (A's rate) and played by
+    ``skeleton`` (A's), made only for the frames asked for (``take``): the cut search needs a few
+    hundred frames of B and the output only B's frames from the cut on.
+    """
+
+    def __init__(self, motion: Motion, fps: float, skeleton: Skeleton):
+        if not any(name in motion.skeleton for name in skeleton.names):
+            raise InputError("the two armatures have no bones in common")
+        self.source, self.fps, self.skeleton = motion, float(fps), skeleton
+        self.n_frames = motion.n_frames if self.fps == motion.fps else int(np.floor(motion.duration * fps + 1e-9)) + 1
+
+    def take(self, frames: np.ndarray) -> Motion:
+        frames = np.asarray(frames, np.int64)
+        if self.fps == self.source.fps:
+            m = self.source.take(frames)
+        else:
+            p = self.source.sample(frames / self.fps)
+            m = Motion(self.source.skeleton, self.fps, p.rotations, p.locations, p.scales)
+        return onto(m, self.skeleton)

@@ -170,3 +170,19 @@ def test_default_windows_and_blend():
     assert tr.default_windows(101, 61, 24) == ((50, 100), (0, 30))
     assert tr.default_windows(101, 40, 24) == ((50, 100), (0, 15))   # room for the blend after B's cut
     assert tr.blend_frames(None, 120.0) == 24 and tr.blend_frames(10.4, 120.0) == 10
+
+
+def test_b_at_a_rate_on_a_skeleton_is_made_for_the_frames_asked():
+    """B recorded at 60 fps played at A's 30: frame k of it is B's pose at k / 30 s, i.e. B's frame 2k."""
+    b60 = walker(121)
+    b60 = Motion(b60.skeleton, 60.0, b60.rotations, b60.locations)
+    lazy = tr.AtRateOn(b60, FPS, walker_skeleton())
+    assert lazy.n_frames == 61                                       # 2 s at 30 fps, both ends
+    part = lazy.take(np.array([0, 10, 60]))
+    np.testing.assert_allclose(part.rotations, b60.rotations[[0, 20, 120]], atol=1e-12)
+    np.testing.assert_allclose(part.locations, b60.locations[[0, 20, 120]], atol=1e-12)
+    same = tr.AtRateOn(walker(40), FPS, walker_skeleton())
+    np.testing.assert_array_equal(same.take(np.arange(5, 9)).rotations, walker(40).rotations[5:9])
+    other = Skeleton(["Tail"], [-1], np.eye(4)[None])
+    with pytest.raises(InputError, match="no bones in common"):
+        tr.AtRateOn(walker(40), FPS, other)
