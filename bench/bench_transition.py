@@ -114,6 +114,23 @@ def bench_size(label, seconds, args):
     return row
 
 
+def _judge(rows: dict) -> list:
+    """The issue's targets, on the longest take measured."""
+    if not rows:
+        return []
+    label, r = max(rows.items(), key=lambda kv: kv[1]["frames_in"])
+    lines = [f"target: transition under {TARGETS['seconds_10m']:g} s at {label}: {r['wall_s']:.2f} s "
+             f"{'met' if r['wall_s'] < TARGETS['seconds_10m'] else 'NOT met'}"]
+    if "vs_nla" in r:
+        lines.append(f"target: at least {TARGETS['vs_nla']:g}x the NLA path at {label}: {r['vs_nla']:.0f}x "
+                     f"{'met' if r['vs_nla'] >= TARGETS['vs_nla'] else 'NOT met'}")
+    small = min(rows.values(), key=lambda x: x["frames_in"])
+    lines.append(f"cut search: windows {small['window_frames']} -> {r['window_frames']} frames, features of "
+                 f"{small['feature_frames']} -> {r['feature_frames']} frames, {small['search_s']:.3f} -> "
+                 f"{r['search_s']:.3f} s")
+    return lines
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--sizes", default="10s,1m,10m")
@@ -131,7 +148,10 @@ def main(argv=None):
               f"search alone {r['search_s']:.3f} s over {r['window_frames']} frames, "
               f"{r['feature_frames']} feature frames"
               + (f"; NLA+bake {r['nla_s']:.1f} s = {r['vs_nla']:.0f}x" if "nla_s" in r else ""), flush=True)
-    out = {"machine": machine_info(), "rows": rows, "targets": TARGETS}
+    judged = _judge(rows)
+    for line in judged:
+        print(line)
+    out = {"machine": machine_info(), "rows": rows, "targets": TARGETS, "judged": judged}
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(out, indent=1))
     print(f"wrote {args.json}")
