@@ -176,3 +176,34 @@ def test_no_bones_in_common(bpy, walk, mocap_dir):
     daz = import_bvh(mocap_dir / "14_37.bvh", update_scene=False)
     with pytest.raises(InputError, match="no bones in common"):
         run_edit("transition", walk, to_action=daz.animation_data.action.name)
+
+
+def test_same_rate_clips_b_exactly_after_the_blend(bpy, mocap_dir, walk):
+    """The walk into the wave (another subject, the same 120.00048 fps): from cut + blend on every
+    bone's rotation relative to its parent, in armature axes, is the wave's to float32 precision,
+    and the root's path is the wave's under one rigid motion (distances kept to 1e-6 of the size)."""
+    from addon.blender.files import import_bvh
+    wave = import_bvh(mocap_dir / "cmu-13_26.bvh", scale=CMU_METRES, update_scene=False)
+    bpy.context.view_layer.objects.active = walk
+    result = run_edit("transition", walk, to_action=wave.animation_data.action.name, cut=(400.0, 900.0),
+                      blend=24.0)
+    assert result.data["cut_b"] == 900.0
+    k = np.arange(424, 524)
+    out, ob_b = blender_pose_matrices(bpy, walk, k), blender_pose_matrices(bpy, wave, 900 + (k - 400))
+    names_a, names_b = [b.name for b in walk.data.bones], [b.name for b in wave.data.bones]
+    rest = lambda ob, n: np.array(ob.data.bones[n].matrix_local)[:3, :3]
+    worst = 0.0
+    for j, bone in enumerate(walk.data.bones):
+        if bone.parent is None:
+            continue
+        p, jb, pb = names_a.index(bone.parent.name), names_b.index(bone.name), names_b.index(bone.parent.name)
+        w = lambda m, c, ob, n: m[:, c, :3, :3] @ rest(ob, n).T
+        l_out = w(out, p, walk, bone.parent.name).swapaxes(-1, -2) @ w(out, j, walk, bone.name)
+        l_b = w(ob_b, pb, wave, bone.parent.name).swapaxes(-1, -2) @ w(ob_b, jb, wave, bone.name)
+        worst = max(worst, rotation_angle(l_out, l_b).max())
+    assert worst < 2e-6, worst         # float32 keys on both sides
+    p_out = world_pose(bpy, walk, k)[:, 0, :3, 3]
+    p_b = world_pose(bpy, wave, 900 + (k - 400))[:, 0, :3, 3]
+    d = lambda p: np.linalg.norm(p[:, None, :2] - p[None, :, :2], axis=-1)
+    np.testing.assert_allclose(d(p_out), d(p_b), atol=1e-6 * 1.7)
+    np.testing.assert_allclose(p_out[:, 2], p_b[:, 2], atol=1e-6 * 1.7)
