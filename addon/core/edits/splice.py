@@ -10,7 +10,9 @@ Root space:
 * LOCAL: the splice root's L is copied (the torso rides on the lower pelvis).
 * WORLD: the root keeps the upper motion's skeleton-space orientation W.
 * HEADING: the upper root orientation relative to its own heading (yaw of the
-  skeleton root about ``up``) is applied on the lower motion's heading.
+  skeleton root about ``up``) is applied on the lower motion's heading. ``up`` and
+  ``forward`` are in skeleton space: the adapter takes them from the world (a Y-up
+  FBX armature's up is its +Y).
 
 Timing: output frame k (time t = k / fps of the lower motion) reads the upper motion
 at ``t - offset`` ('hold' clamps, 'loop' wraps) or, with 'fit', at the time stretched
@@ -27,7 +29,7 @@ from .. import transforms as tf
 from ..errors import InputError
 from ..motion import Motion, constant_channel, is_constant
 from ..options import Choice, Cli, Options, option
-from ..orientation import UP, basis_for_world, heading_quat, world_rotations
+from ..orientation import FORWARD, UP, basis_for_world, heading_quat, world_rotations
 from ..skeleton import Skeleton
 from ..transforms import Vector3
 
@@ -65,29 +67,69 @@ class SpliceOptions(Options):
             raise InputError("choose the upper-body action")
 
 
-def default_splice_root(skeleton: Skeleton, up: Vector3 = UP) -> str:
-    """The lowest joint whose subtree holds every upper-body end effector and no leg.
+LEG_BAND = 0.25   # legs end in the lowest quarter of the body's height, that far below the root
 
-    Upper-body end effectors (head, hands) are those above the skeleton root in the
-    rest pose; the rest (feet, toes) are the legs.
+
+def default_splice_root(skeleton: Skeleton, up: Vector3 = UP, positions: Vector3 | None = None) -> str:
+    """The splice root: the lowest joint whose subtree holds the head and both arms and no leg.
+
+    Found from the pose and the topology, not from names: ``positions`` (J, 3) are the joints'
+    positions in a space where ``up`` is up (the first frame in world space, as the adapter gives
+    them; default: the rest pose in skeleton space). The pelvis is where the chain to the head
+    and the chain to the lowest end effector part. Legs are the pelvis's subtrees that do not
+    hold the head and end in the lowest LEG_BAND of the body, at least LEG_BAND of it below the
+    skeleton's root (so hanging hands are not legs). The upper body is every other end
+    effector; its deepest common joint is the root. Refused, naming the candidates, when no leg
+    is found, or a leg's subtree also holds an end effector above the root (an arm hanging
+    with a leg), or nothing separates the upper body from the legs.
     """
-    rest = skeleton.rest_global[:, :3, 3] @ np.asarray(up, float)
-    root = skeleton.roots[0]
+    up = np.asarray(up, float) / np.linalg.norm(up)
+    p = skeleton.rest_global[:, :3, 3] if positions is None else np.asarray(positions, float)
+    h = p @ up
     ends = skeleton.end_effectors
-    upper = [e for e in ends if rest[e] > rest[root]]
-    lower = [e for e in ends if rest[e] <= rest[root]]
-    if not upper:
-        raise InputError("no end effector above the root: choose the splice root bone yourself")
-    common = set([upper[0]] + skeleton.ancestors(upper[0]))
-    for e in upper[1:]:
+    body = float(h.max() - h.min()) or 1.0
+    head = max(ends, key=lambda e: h[e])
+    pelvis = _common_joint(skeleton, [head, min(ends, key=lambda e: h[e])])
+    head_side = _child_towards(skeleton, pelvis, head)
+    legs = [c for c in skeleton.children(pelvis) if c != head_side and _is_leg(skeleton, c, h, body)]
+    leg_ends = {e for c in legs for e in skeleton.subtree(c) if e in ends}
+    upper = [e for e in ends if e not in leg_ends]
+    root = _common_joint(skeleton, upper)
+    candidates = ", ".join(skeleton.names[j] for j in [pelvis] + _path_down(skeleton, pelvis, head)[:4])
+    if not legs:
+        raise InputError(f"no legs found below {skeleton.names[skeleton.roots[0]]!r} in the first frame: "
+                         f"choose the splice root bone (candidates: {candidates})")
+    tangled = [skeleton.names[e] for e in leg_ends if h[e] > h[skeleton.roots[0]]]
+    if tangled or skeleton.subtree_mask(root)[list(leg_ends)].any():
+        raise InputError("no joint separates the upper body from the legs"
+                         + (f" ({', '.join(sorted(tangled))} hang(s) with a leg)" if tangled else "")
+                         + f": choose the splice root bone (candidates: {candidates})")
+    return skeleton.names[root]
+
+
+def _common_joint(skeleton: Skeleton, joints: list) -> int:
+    """The deepest joint whose subtree holds every joint of ``joints``."""
+    common = set([joints[0]] + skeleton.ancestors(joints[0]))
+    for e in joints[1:]:
         common &= set([e] + skeleton.ancestors(e))
-    lca = max(common, key=skeleton.depth)
-    inside = skeleton.subtree_mask(lca)
-    legs = [skeleton.names[e] for e in lower if inside[e]]
-    if legs:
-        raise InputError(f"no joint separates the upper body from the legs ({', '.join(legs)}): "
-                         "choose the splice root bone yourself")
-    return skeleton.names[lca]
+    return max(common, key=skeleton.depth)
+
+
+def _child_towards(skeleton: Skeleton, joint: int, descendant: int) -> int | None:
+    """The child of ``joint`` on the way to ``descendant`` (None if it is ``joint`` itself)."""
+    path = _path_down(skeleton, joint, descendant)
+    return path[0] if path else None
+
+
+def _path_down(skeleton: Skeleton, joint: int, descendant: int) -> list:
+    """Joints from ``joint``'s child down to ``descendant`` (empty when they are the same)."""
+    chain = [descendant] + skeleton.ancestors(descendant)
+    return list(reversed(chain[:chain.index(joint)])) if joint in chain else []
+
+
+def _is_leg(skeleton: Skeleton, child: int, h: np.ndarray, body: float) -> bool:
+    lowest = h[skeleton.subtree(child)].min()
+    return bool(lowest <= h.min() + LEG_BAND * body and lowest <= h[skeleton.roots[0]] - LEG_BAND * body)
 
 
 def upper_times(lower: Motion, upper: Motion, timing: str, offset_frames: float) -> np.ndarray:
@@ -104,7 +146,7 @@ def upper_times(lower: Motion, upper: Motion, timing: str, offset_frames: float)
 
 
 def splice(lower: Motion, upper: Motion, root: str | None = None, weight: float = 1.0, space: str = "LOCAL",
-           timing: str = "hold", offset: float = 0.0, up: Vector3 = UP) -> Motion:
+           timing: str = "hold", offset: float = 0.0, up: Vector3 = UP, forward: Vector3 = FORWARD) -> Motion:
     """A new Motion: ``lower`` with ``upper``'s subtree of ``root`` spliced in, blended by ``weight``."""
     space = space.upper()
     if space not in SPACES:
@@ -130,7 +172,8 @@ def splice(lower: Motion, upper: Motion, root: str | None = None, weight: float 
     rid = sk_l.index(root)
     if space != "LOCAL":
         rot_u = np.array(rot_u)
-        rot_u[:, 0] = _root_in_space(lower, upper, t, timing, rid, sk_u.index(root), rot_u[:, 0], space, up)
+        rot_u[:, 0] = _root_in_space(lower, upper, t, timing, rid, sk_u.index(root), rot_u[:, 0], space,
+                                     np.asarray(up, float) / np.linalg.norm(up), forward)
     rot = _blend_rotations(_columns(lower.rotations, subtree), rot_u, weight)
     loc = _lerp(_columns(lower.locations, subtree), loc_u, weight)
     scale = _lerp(_columns(lower.scales, subtree), scale_u, weight)
@@ -177,15 +220,15 @@ def _blend_rotations(a, b, w):
     return tf.quat_slerp(a, b, np.full(a.shape[:-1], w))
 
 
-def _root_in_space(lower, upper, t, timing, rid_l, rid_u, fallback, space, up):
+def _root_in_space(lower, upper, t, timing, rid_l, rid_u, fallback, space, up, forward):
     """Basis rotation of the splice root that gives it the WORLD/HEADING orientation."""
     sk_l = lower.skeleton
     root_u = upper.skeleton.roots[0]
     w_up = world_rotations(upper, [rid_u, root_u])  # (F_u, 2, 4)
     w_up_t = _sample_quats(upper, w_up[:, 0], t, timing == "loop")
     if space == "HEADING":
-        h_u = heading_quat(_sample_quats(upper, w_up[:, 1], t, timing == "loop"), up)
-        h_l = heading_quat(world_rotations(lower, [sk_l.roots[0]])[:, 0], up)
+        h_u = heading_quat(_sample_quats(upper, w_up[:, 1], t, timing == "loop"), up, forward)
+        h_l = heading_quat(world_rotations(lower, [sk_l.roots[0]])[:, 0], up, forward)
         w_up_t = tf.quat_multiply(tf.quat_multiply(h_l, tf.quat_conjugate(h_u)), w_up_t)
     p = sk_l.parents[rid_l]
     parent_pose = None if p < 0 else fk.local2global(sk_l, lower.rotations, lower.locations, lower.scales,

@@ -124,20 +124,48 @@ def parent_relative_world(motion):
 
 
 def test_default_splice_root_is_spine1():
-    # The lowest joint above every upper end effector (Head, hands: above the hips) and no leg.
+    # Legs: the hips' subtrees (not the head's) that end in the lowest quarter of the body, a
+    # quarter of it below the hips. The root: the deepest joint holding every other end effector.
     assert sp.default_splice_root(humanoid()) == "Spine1"
     assert sp.default_splice_root(hips_spine_leg()) == "Spine"
-    # Upside down (up = -Z) the leg is the only end effector above the hips.
-    assert sp.default_splice_root(hips_spine_leg(), up=[0, 0, -1]) == "Leg"
-    with pytest.raises(InputError, match="no end effector above the root"):
+    # Upside down (up = -Z) nothing hangs below the hips: no legs, so it cannot tell.
+    with pytest.raises(InputError, match=r"no legs found below 'Hips'.*candidates: Hips, Leg"):
+        sp.default_splice_root(hips_spine_leg(), up=[0, 0, -1])
+    with pytest.raises(InputError, match="no legs found"):
         sp.default_splice_root(two_joints(head_a=(0, 0, 1), head_b=(0, 0, 0.5)))
-    # Head (above) hangs off Hips, Arm (above) and Leg (below) off Spine: only Hips holds both
-    # upper end effectors, and it holds the leg too.
+    # Head hangs off Hips; Arm (above the hips) and Leg (below) off Spine: the leg's subtree
+    # holds an arm, so no joint separates them.
     rest = np.tile(np.eye(4), (5, 1, 1))
     rest[:, :3, 3] = [[0, 0, 1], [0, 0, 0.2], [0, 0, 0.5], [0.3, 0, 0.2], [0.1, 0, -0.6]]
     tangled = Skeleton(["Hips", "Spine", "Head", "Arm", "Leg"], [-1, 0, 0, 1, 1], rest)
-    with pytest.raises(InputError, match=r"no joint separates the upper body from the legs \(Leg\)"):
+    with pytest.raises(InputError, match=r"no joint separates the upper body from the legs \(Arm hang"):
         sp.default_splice_root(tangled)
+
+
+def test_default_splice_root_reads_the_pose_not_the_rest():
+    """The humanoid's rest lying along +X (another studio's export), or hanging fingers below the
+    hips: the first frame's pose, given with its up, decides."""
+    sk = humanoid()
+    p = sk.rest_global[:, :3, 3]
+    lying = p[:, [2, 1, 0]] * [1, 1, -1]           # z -> x: the rest pose lies along X
+    assert sp.default_splice_root(sk, up=[1, 0, 0], positions=lying) == "Spine1"
+    # Fingers below the hips (arms hanging): still the arms' common joint, not the head.
+    hanging = p.copy()
+    for name in ("LeftHand", "RightHand"):
+        hanging[sk.index(name), 2] = 0.9
+    assert sp.default_splice_root(sk, positions=hanging) == "Spine1"
+    # A torso with no legs: refused, naming where the splice could start.
+    torso = Skeleton.from_rest_global(
+        ["Hips", "Spine", "Head", "Arm"], [None, "Hips", "Spine", "Spine"],
+        np.array([_at(0, 0, 1), _at(0, 0, 1.2), _at(0, 0, 1.6), _at(0.3, 0, 1.0)]))
+    with pytest.raises(InputError, match="no legs found"):
+        sp.default_splice_root(torso)
+
+
+def _at(x, y, z):
+    m = np.eye(4)
+    m[:3, 3] = (x, y, z)
+    return m
 
 
 def test_splice_between_skeletons_preserves_parent_relative_rotations():
