@@ -33,6 +33,7 @@ import numpy as np  # noqa: E402
 import workload  # noqa: E402
 from bench_edits import Restore, best_of, machine_info, nla_bake, parse_duration  # noqa: E402
 from addon.blender import compat  # noqa: E402
+from addon.blender.armature import armature_axes  # noqa: E402
 from addon.blender.edits import EditContext, edit_named  # noqa: E402
 from addon.blender.edits import transition as adapter  # noqa: E402
 from addon.core.edits import transition as core  # noqa: E402
@@ -52,7 +53,7 @@ def time_cut_search(w):
     """The cut search alone over full windows: seconds and frames whose features were computed."""
     a = adapter._Clip(w.walk, None, bpy.context.scene)
     b = core.AtRateOn(adapter._Clip(w.wave, None, bpy.context.scene).motion, a.motion.fps, a.motion.skeleton)
-    up, forward = adapter.armature_axes(w.walk)
+    up, forward = armature_axes(w.walk)
     blend = core.blend_frames(None, a.motion.fps)
     feet = adapter._feet(a.motion, up)
     counted = []

@@ -69,3 +69,18 @@ def owner_armature(action: bpy.types.Action, default: bpy.types.Object | None,
 
 
 _DUPLICATE_SUFFIX = re.compile(r"\.\d{3}$")    # Blender's "Name.001" for a second ID of one name
+
+
+WORLD_UP = np.array([0.0, 0.0, 1.0])
+WORLD_FORWARD = np.array([0.0, -1.0, 0.0])   # Blender characters face -Y
+
+
+def armature_axes(obj: bpy.types.Object) -> tuple:
+    """(up, forward) unit vectors in the armature's space: the world's +Z and -Y through the object's
+    matrix, so a Y-up (FBX, Mixamo) armature's up is its +Y."""
+    inv = np.linalg.inv(np.array(obj.matrix_world)[:3, :3])
+    up = inv @ WORLD_UP
+    forward = inv @ WORLD_FORWARD
+    up /= np.linalg.norm(up)
+    forward = forward - (forward @ up) * up
+    return up, forward / np.linalg.norm(forward)

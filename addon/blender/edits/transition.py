@@ -20,23 +20,11 @@ from ...core.motion import Motion
 from ...core.skeleton import Skeleton
 from .. import compat, read, write
 from ..channels import rotation_prop
-from ..armature import owner_armature, require_armature
+from ..armature import WORLD_UP, armature_axes, owner_armature, require_armature
 from .base import Edit, EditContext, EditResult, common_data
 
-WORLD_UP = np.array([0.0, 0.0, 1.0])
-WORLD_FORWARD = np.array([0.0, -1.0, 0.0])   # Blender characters face -Y
 MILLIMETRE = 0.001                            # metres: the smallest per-frame motion the cut search counts
 QUALITY_SECONDS = 1.0                         # the quality numbers look this far before and after the blend
-
-
-def armature_axes(obj: bpy.types.Object) -> tuple:
-    """(up, forward) unit vectors in the armature's space: the world's +Z and -Y through the object's matrix."""
-    inv = np.linalg.inv(np.array(obj.matrix_world)[:3, :3])
-    up = inv @ WORLD_UP
-    forward = inv @ WORLD_FORWARD
-    up /= np.linalg.norm(up)
-    forward = forward - (forward @ up) * up
-    return up, forward / np.linalg.norm(forward)
 
 
 class _Clip:
