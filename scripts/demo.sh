@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Set up (once) and run the main job: all three edits on the bundled samples, headless.
+# Set up (once) and run the main job: every edit on the bundled samples, headless.
 # Results go to ${1:-out/demo}; the samples are never modified.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -23,6 +23,8 @@ motion freeze "$S/humanoid_walk_wave.blend" --action Walk --bones LeftArm,RightA
     -o "$OUT/walk_zombie_arms.blend"
 echo "== splice the wave onto the walk from Spine1 up"
 motion splice "$S/humanoid_walk_wave.blend" --lower Walk --upper Wave --time loop -o "$OUT/walk_and_wave.blend"
+echo "== transition from the walk into the wave: the cut found automatically, inertialized, aligned on the ground"
+motion transition "$S/humanoid_walk_wave.blend" --from Walk --to Wave -o "$OUT/walk_then_wave.blend"
 echo "== joint positions of the result"
 motion positions "$OUT/walk_and_wave.blend" --out "$OUT/walk_and_wave_positions.npz"
 rm -f "$OUT/last-stderr.log"
