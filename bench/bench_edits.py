@@ -528,7 +528,7 @@ def bench_size(label, seconds, args):
     root = edits.splice.default_splice_root(sk)
     subtree = {sk.names[j] for j in sk.subtree(root)}
     frozen_world = set(FREEZE_BONES) | {sk.names[a] for b in FREEZE_BONES for a in sk.ancestors(sk.index(b))}
-    n_out = core_resample.plan(workload.FPS, w.n_frames, 30.0).n
+    n_out = core_resample.plan((w.n_frames - 1) / workload.FPS, workload.FPS, 30.0).n
     rot_props = {"rotation_euler", "rotation_quaternion"}
     for suffix, ob in (("", w.walk), ("_quat", w.walk_quat)):
         all_curves = curves_of(ob)
@@ -573,7 +573,7 @@ def bench_size(label, seconds, args):
         src = read.open_action(w.walk)
         grid = src.grid()
         clip_fps = src.grid_fps(grid)
-        t_out = core_resample.plan(clip_fps, len(grid), 30.0).source_times
+        t_out = core_resample.plan((len(grid) - 1) / clip_fps, clip_fps, 30.0).source_times
         played = float(grid[0]) + t_out * (clip_fps * float(read.grid_step(grid)))
         out, animated = src.sample(played, 30.0)
         channels = {b: p for b, p in animated.items() if p}

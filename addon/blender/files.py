@@ -2,13 +2,16 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import math
 import os
 import re
+import stat
+import sys
 import tempfile
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
-from typing import Any, TypeAlias
+from typing import IO, Any, TypeAlias
 
 import bpy
 
@@ -34,10 +37,13 @@ def open_input(path: str | os.PathLike, bvh_scale: float = 1.0) -> list[bpy.type
     if suffix == ".blend":
         _check_readable_version(path)
         try:
-            bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False, use_scripts=False)
+            with blender_output_ended():
+                bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False, use_scripts=False)
         except RuntimeError as exc:
             raise InputError(f"cannot open {path}: {_first_line(exc)}") from None
     elif suffix == ".bvh":
+        bvh_fps(path)       # a file that is no BVH, or has no usable frame time, is refused before importing
+        check_bvh_scale(bvh_scale)
         bpy.ops.wm.read_factory_settings(use_empty=True)
         import_bvh(path, bvh_scale)
     else:
@@ -58,13 +64,30 @@ def append_from(path: str | os.PathLike) -> Iterator[tuple[Any, Any]]:
         raise InputError(f"cannot open {path}: {_first_line(exc)}") from None
 
 
+_ZSTD_MAGIC = b"\x28\xb5\x2f\xfd"   # a compressed .blend (Blender 3.0+) starts with a Zstandard frame
+
+
 def _check_readable_version(path: str | os.PathLike) -> None:
-    """Blender 5.0 changed the file header; versions before 4.5 cannot read such files."""
+    """Blender 5.0 changed the file header; versions before 4.5 cannot read such files (compressed
+    or not: a compressed file's header is read from the start of its first Zstandard frame)."""
     with open(path, "rb") as fh:
         head = fh.read(9)
+        if head.startswith(_ZSTD_MAGIC):
+            fh.seek(0)
+            head = _zstd_head(fh, 9)
     if head == b"BLENDER17" and bpy.app.version < (4, 5, 0):
         raise InputError(f"cannot open {path}: it was saved by Blender 5.0 or newer, which "
-                         f"Blender {bpy.app.version_string} cannot read")
+                         f"Blender {bpy.app.version_string} cannot read (it needs Blender 4.5 or newer)")
+
+
+def _zstd_head(fh: IO[bytes], size: int) -> bytes:
+    """The first ``size`` bytes of a Zstandard stream (b"" when it cannot be read)."""
+    try:
+        import zstandard   # bundled with Blender (and the bpy module)
+        reader = zstandard.ZstdDecompressor().stream_reader(fh)
+        return reader.read(size)
+    except Exception:  # noqa: BLE001 - no header found: Blender itself says what is wrong
+        return b""
 
 
 def import_bvh(path: str | os.PathLike, scale: float = 1.0, rotate_mode: str = "NATIVE",
@@ -74,10 +97,12 @@ def import_bvh(path: str | os.PathLike, scale: float = 1.0, rotate_mode: str = "
     ``update_scene`` sets the scene's fps and frame range from the file (one key per
     BVH frame either way).
     """
+    check_bvh_scale(scale)
     before = set(bpy.data.objects)
     try:
-        bpy.ops.import_anim.bvh(filepath=str(path), global_scale=float(scale), rotate_mode=rotate_mode,
-                                update_scene_fps=update_scene, update_scene_duration=update_scene)
+        with blender_output_ended():
+            bpy.ops.import_anim.bvh(filepath=str(path), global_scale=float(scale), rotate_mode=rotate_mode,
+                                    update_scene_fps=update_scene, update_scene_duration=update_scene)
     except RuntimeError as exc:
         raise InputError(f"cannot import {Path(path).name}: {_first_line(exc)}") from None
     new = [o for o in bpy.data.objects if o not in before and o.type == "ARMATURE"]
@@ -116,46 +141,247 @@ def pick_armature(name: str | None = None) -> bpy.types.Object:
     return arms[0]
 
 
+class OutputError(InputError, OSError, RuntimeError):
+    """Writing an output failed (full disk, no permission): an InputError (one line, nothing written)
+    that is still the OSError / RuntimeError the failure was."""
+
+
 def save_atomically(path: str | os.PathLike) -> None:
-    """Save the current file to ``path`` (checked by ``check_output``) through a temporary file and a rename."""
+    """Save the current file to ``path`` (checked by ``check_output``) through a temporary file and a rename.
+
+    An existing ``path`` keeps its mode and (as root) its owner. A failure (Blender's save, a full
+    disk, the rename) leaves ``path`` as it was and no temporary file: an ``OutputError`` naming the cause.
+    """
+    def save(tmp: str) -> None:
+        with blender_output_ended():
+            bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True, compress=False)
+        if os.path.getsize(tmp) == 0:       # Blender reported nothing, but wrote nothing either
+            raise OSError(errno.EIO, "the file came out empty")
+
+    _write_atomically(path, save, ".blend", leftovers=("1",))  # Blender may leave a backup of the temporary
+
+
+def write_atomically(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> None:
+    """Write ``path`` with ``write(binary file)`` through a temporary file in its folder and a rename
+    (as ``save_atomically``): on any failure ``path`` is untouched and nothing is left behind."""
+    def fill(tmp: str) -> None:
+        with open(tmp, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+
+    _write_atomically(path, fill, Path(path).suffix)
+
+
+_TEMP_STEM = 32     # characters of the output's name kept in the temporary's (which must fit NAME_MAX)
+
+
+def _write_atomically(path: str | os.PathLike, fill: Callable[[str], None], suffix: str,
+                      leftovers: Iterable[str] = ()) -> None:
     path = Path(path).resolve()
-    fd, tmp = tempfile.mkstemp(prefix="." + path.stem + "-", suffix=".blend", dir=path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix="." + path.stem[:_TEMP_STEM] + "-", suffix=suffix, dir=path.parent)
+    except OSError as exc:
+        raise _write_error(path, exc) from None
     os.close(fd)
     try:
-        bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True, compress=False)
+        fill(tmp)
+        _copy_mode(path, tmp)
         os.replace(tmp, path)
+    except (OSError, RuntimeError) as exc:
+        raise _write_error(path, exc) from None
     finally:
-        # The temporary file, and the backup of it Blender may leave behind.
-        for leftover in (tmp, tmp + "1"):
-            if os.path.exists(leftover):
+        for leftover in (tmp, *(tmp + end for end in leftovers)):
+            if os.path.lexists(leftover):
                 os.unlink(leftover)
 
 
-def check_output(output: str | os.PathLike, inputs: Iterable[str | os.PathLike], in_place: bool = False) -> Path:
-    """``output`` must be a .blend in an existing folder, and not an input unless ``in_place``."""
+def _copy_mode(path: Path, tmp: str) -> None:
+    """Give the temporary file ``path``'s mode and owner (a new file: the mode the umask gives)."""
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        return
+    os.chmod(tmp, stat.S_IMODE(st.st_mode))
+    if hasattr(os, "chown") and os.geteuid() == 0:
+        os.chown(tmp, st.st_uid, st.st_gid)
+
+
+def _write_error(path: Path, exc: BaseException) -> OutputError:
+    if isinstance(exc, OutputError):
+        return exc
+    if isinstance(exc, OSError) and exc.strerror:
+        cause = exc.strerror
+    else:
+        # Blender's failed save says only what errno last held ("Error: Success", "... ioctl ..."):
+        # the free space says more.
+        cause = f"Blender's save failed ({_first_line(exc)})"
+    free = _free_bytes(path.parent)
+    if free is not None and free < _NEARLY_FULL and "No space left" not in cause:
+        cause += f"; the disk is full ({free // 1024} KB free)"
+    return OutputError(f"cannot write {path}: {cause}")
+
+
+_NEARLY_FULL = 1 << 20
+
+
+def _free_bytes(folder: Path) -> int | None:
+    try:
+        st = os.statvfs(folder)
+    except OSError:
+        return None
+    return st.f_bavail * st.f_frsize
+
+
+_PATH_MAX = 1023    # Blender's FILE_MAX less its terminator: longer paths are cut
+
+
+def check_output(output: str | os.PathLike, inputs: Iterable[str | os.PathLike], in_place: bool = False,
+                 other_inputs: Mapping[str, Iterable[str | os.PathLike]] | None = None,
+                 suffixes: tuple[str, ...] = (".blend",), flag: str = "-o") -> Path:
+    """``output`` must be a file with one of ``suffixes`` that can be written in an existing folder,
+    not ``inputs`` unless ``in_place``, and never one of ``other_inputs`` ({flag: files}: the files
+    the options read, such as ``--upper FILE``)."""
     out = Path(output)
-    if out.suffix.lower() != ".blend":
-        raise InputError(f"-o must be a .blend file, got {out.name}")
-    if not out.resolve().parent.is_dir():
-        raise InputError(f"output folder does not exist: {out.resolve().parent}")
-    if any(out.resolve() == Path(p).resolve() for p in inputs) and not in_place:
-        raise InputError("-o is the input file: pass --in-place to overwrite it")
+    if out.suffix.lower() not in suffixes:
+        kinds = f"be a {suffixes[0]} file" if len(suffixes) == 1 else f"end in {' or '.join(suffixes)}"
+        raise InputError(f"{flag} must {kinds}, got {out.name}")
+    folder = out.absolute().parent.resolve()
+    if not folder.is_dir():
+        raise InputError(f"output folder does not exist: {folder}")
+    name_max = _name_max(folder)
+    if len(os.fsencode(out.name)) > name_max:
+        raise InputError(f"{flag}: the file name is {len(os.fsencode(out.name))} bytes long, more than "
+                         f"the {name_max} this file system allows")
+    resolved = out.resolve()
+    if len(str(resolved)) > _PATH_MAX:
+        raise InputError(f"{flag}: the path is {len(str(resolved))} characters long, more than Blender's "
+                         f"{_PATH_MAX}")
+    if resolved.is_dir():
+        raise InputError(f"{flag} {out} is a folder: give a file name")
+    if resolved.exists() and not resolved.is_file():
+        raise InputError(f"{flag} {out} is not a regular file")
+    if _same_file(out, inputs) and not in_place:
+        raise InputError(f"{flag} is the input file: pass --in-place to overwrite it")
+    for option_flag, paths in (other_inputs or {}).items():
+        if _same_file(out, paths):
+            raise InputError(f"{flag} is an input file ({option_flag}): choose another output")
+    if not os.access(folder, os.W_OK | os.X_OK) or not _writable_file_system(folder):
+        raise InputError(f"cannot write {resolved}: the folder {folder} is not writable")
     return out
 
 
+def _same_file(path: Path, others: Iterable[str | os.PathLike]) -> bool:
+    """Is ``path`` one of ``others`` (spelt differently, through a link, or a hard link)?"""
+    resolved = path.resolve()
+    for other in others:
+        other = Path(other)
+        if resolved == other.resolve():
+            return True
+        with contextlib.suppress(OSError):
+            if os.path.samefile(path, other):
+                return True
+    return False
+
+
+def _name_max(folder: Path) -> int:
+    try:
+        return int(os.pathconf(folder, "PC_NAME_MAX"))
+    except (OSError, ValueError, AttributeError):
+        return 255
+
+
+def _writable_file_system(folder: Path) -> bool:
+    """False where files cannot be made at all (``/proc``, ``/sys``, a read-only mount), even as root."""
+    try:
+        st = os.statvfs(folder)
+    except OSError:
+        return False
+    return not st.f_flag & os.ST_RDONLY and not str(folder).startswith(("/proc", "/sys"))
+
+
 def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip().splitlines()
-    line = text[-1] if text else type(exc).__name__
-    return line[len("Error: "):] if line.startswith("Error: ") else line
+    """The cause in an error's text: its last line that is not Blender's "Location: ..." of the failure
+    (an operator's Python traceback ends with the exception, then the location)."""
+    lines = [ln.strip() for ln in str(exc).strip().splitlines() if ln.strip()]
+    lines = [ln for ln in lines if not ln.startswith("Location:")] or lines
+    line = lines[-1] if lines else type(exc).__name__
+    for prefix in ("Error: ", "Exception: ", "RuntimeError: ", "ValueError: "):
+        if line.startswith(prefix):
+            line = line[len(prefix):]
+    return line or type(exc).__name__
+
+
+def _flush_output() -> None:
+    """Flush Python's and C's stdio buffers (Blender prints through C's)."""
+    with contextlib.suppress(Exception):
+        sys.stdout.flush()
+        sys.stderr.flush()
+    with contextlib.suppress(Exception):
+        import ctypes
+        ctypes.CDLL(None).fflush(None)
+
+
+@contextlib.contextmanager
+def blender_output_ended() -> Iterator[None]:
+    """What Blender prints in the block (its reports end without a newline, long ones cut off) is
+    passed on to stdout afterwards with its last line ended, so the next line starts a line of its
+    own. When the block fails, it is dropped: the ``error: ...`` line made from the failure says
+    the cause (Blender's dump is the operator's traceback)."""
+    _flush_output()
+    try:
+        saved = (os.dup(1), os.dup(2))
+        buf = tempfile.TemporaryFile()
+    except OSError:
+        yield
+        return
+    failed = False
+    try:
+        os.dup2(buf.fileno(), 1)
+        os.dup2(buf.fileno(), 2)
+        yield
+    except BaseException:
+        failed = True   # the caller's one-line error says why: Blender's dump (a traceback) is dropped
+        raise
+    finally:
+        _flush_output()
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in saved:
+            os.close(fd)
+        with buf:
+            buf.seek(0)
+            text = buf.read()
+        if text and not failed:
+            with contextlib.suppress(OSError):
+                os.write(1, text if text.endswith(b"\n") else text + b"\n")
+
+
+def check_bvh_scale(scale: float) -> float:
+    """A BVH import scale Blender's importer takes (its ``global_scale`` is 0.0001..1000000)."""
+    if not math.isfinite(scale) or not BVH_SCALE_MIN <= scale <= BVH_SCALE_MAX:
+        raise InputError(f"--bvh-scale must be between {BVH_SCALE_MIN:g} and {BVH_SCALE_MAX:g}, got {scale:g}")
+    return scale
+
+
+BVH_SCALE_MIN, BVH_SCALE_MAX = 1e-4, 1e6
 
 
 def bvh_fps(path: str | os.PathLike) -> float:
-    """Frames per second from a BVH file's ``Frame Time:`` line."""
+    """Frames per second from a BVH file's ``Frame Time:`` line; a file that does not start with
+    ``HIERARCHY`` (what Blender's importer requires) is not a BVH file."""
+    name = Path(path).name
     with open(path, "r", errors="replace") as fh:
+        first = next((ln.strip() for ln in fh if ln.strip()), "")
+        if (first.split() or [""])[0].lower() != "hierarchy":
+            raise InputError(f"cannot import {name}: not a BVH file (it does not start with HIERARCHY)")
         for line in fh:
             if line.strip().lower().startswith("frame time:"):
-                return _rate_from_frame_time(Path(path).name, line.strip())
-    raise InputError(f"{Path(path).name}: no valid 'Frame Time:' line")
+                return _rate_from_frame_time(name, line.strip())
+    raise InputError(f"cannot import {name}: no valid 'Frame Time:' line")
 
 
 def _rate_from_frame_time(name: str, line: str) -> float:
@@ -164,7 +390,7 @@ def _rate_from_frame_time(name: str, line: str) -> float:
     except ValueError:
         dt = float("nan")
     if not math.isfinite(dt) or dt <= 0 or not math.isfinite(1.0 / dt):
-        raise InputError(f"{name}: the frame time must be a positive number of seconds, got {line!r}")
+        raise InputError(f"cannot import {name}: the frame time must be a positive number of seconds, got {line!r}")
     return 1.0 / dt
 
 
@@ -183,10 +409,14 @@ def load_action_file(path: Path, action_name: str | None, bvh_scale: float) -> L
 
 
 def _action_of_open_file(path: Path, action_name: str | None) -> LoadedAction:
-    """The file being edited (Blender cannot append from it): its actions are already here."""
-    if not action_name:
+    """The file being edited (Blender cannot append from it): its actions are already here. Without a
+    name, the action of its only animated armature, as for any other file."""
+    if action_name:
+        return read.find_action(action_name), None, None, []
+    animated = [o for o in armatures() if o.animation_data and o.animation_data.action]
+    if len(animated) != 1:
         raise InputError(f"{path.name} is the input file: name the action as {path.name}:ACTION")
-    return read.find_action(action_name), None, None, []
+    return animated[0].animation_data.action, None, None, []
 
 
 def _load_bvh_action(path: Path, action_name: str | None, bvh_scale: float) -> LoadedAction:
@@ -270,6 +500,12 @@ def remove_temporary(ids: Iterable[bpy.types.ID], keep: Iterable[bpy.types.Actio
 
 
 _ACTION_FILE = re.compile(r"^(?P<path>.+?\.(?:blend|bvh))(?::(?P<action>.+))?$", re.IGNORECASE)
+
+
+def action_option_file(text: str) -> Path | None:
+    """The file an action option names (``FILE[:ACTION]``), or None for an action of the open file."""
+    m = _ACTION_FILE.match(text or "")
+    return Path(m.group("path")) if m else None
 
 
 class FileActions:

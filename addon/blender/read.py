@@ -93,6 +93,11 @@ class ActionSource:
         """The Blender frames to sample (see ``_sample_grid``)."""
         return _sample_grid(self.curves, frame_range, self.action)
 
+    def key_range(self) -> tuple:
+        """(first, last) Blender frames of the keys read: where the action's data starts and ends."""
+        keyed = [c.co[:, 0] for c in self.curves if len(c.co)]
+        return float(min(k[0] for k in keyed)), float(max(k[-1] for k in keyed))
+
     def grid_fps(self, grid: np.ndarray) -> float:
         """Samples per second on ``grid`` (the scene's fps over the grid's step)."""
         return self.fps / grid_step(grid)
@@ -191,8 +196,13 @@ def open_action(obj: bpy.types.Object, action: bpy.types.Action | None = None, s
         if action is None:
             raise InputError(f"armature {obj.name!r} has no action: assign one or choose one")
     container = compat.channels_for(obj, action)
+    empty = InputError(f"action {action.name!r} is empty: it has no F-curves (no keys) to read")
     if container is None:
+        if compat.slot_for(obj, action) is not None and not compat.all_fcurves(action):
+            raise empty     # its slot for the armature holds nothing yet
         raise InputError(f"action {action.name!r} has no slot for armature {obj.name!r}")
+    if not compat.all_fcurves(action):
+        raise empty
     fps = effective_fps(scene) if fps is None else float(fps)
     if not np.isfinite(fps) or fps <= 0:
         raise InputError(f"frame rate must be positive, got {fps:g}")
@@ -287,6 +297,15 @@ def _read_curve_keys(curves: list[_Curve], action: bpy.types.Action) -> None:
             k = int(np.flatnonzero(~np.isfinite(c.co).all(axis=1))[0])
             raise InputError(f"action {action.name!r}: F-curve {c.fcurve.data_path}[{c.index}] has a NaN or "
                              f"infinite key (key {k})")
+        back = np.flatnonzero(np.diff(c.co[:, 0]) < 0)
+        if len(back):   # Blender sorts keys when they are edited; a script may leave them out of order
+            k = int(back[0]) + 1
+            raise InputError(f"action {action.name!r}: F-curve {c.fcurve.data_path}[{c.index}] has keys out of "
+                             f"order (key {k} at frame {c.co[k, 0]:g} comes after frame {c.co[k - 1, 0]:g}): "
+                             "move a key in the Graph Editor (or call FCurve.update()) to sort them")
+    if not any(len(c.co) for c in curves):
+        raise InputError(f"action {action.name!r} has no keys on the bones of the armature (only F-curve "
+                         "modifiers): bake the action first")
     first = curves[0].co[:, 0]
     if all(len(c.co) == len(first) and np.array_equal(c.co[:, 0], first) for c in curves):
         for c in curves:

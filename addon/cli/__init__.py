@@ -68,9 +68,11 @@ def main(argv: list[str] | None = None) -> int:
             real_stdout.write(text + "\n")
             real_stdout.close()
     except (InputError, UsageError) as exc:
+        _flush_c_stdio()        # Blender's prints first: the error line comes last, on a line of its own
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except Exception as exc:  # noqa: BLE001 - the last line of defence of a CLI
+        _flush_c_stdio()
         traceback.print_exc(file=sys.stderr)
         print(f"error: unexpected failure: {type(exc).__name__}: {exc}", file=sys.stderr)
         return EXIT_FAILURE

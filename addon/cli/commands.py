@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import io
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -14,7 +15,7 @@ from ..blender.edits import EDITS, Edit, EditContext
 from ..blender.positions import world_positions
 from ..blender.read import find_action, read_action
 from ..core.errors import InputError
-from ..core.options import parse_frame_range
+from ..core.options import Options, fields, parse_frame_range
 from .parser import options_from_args
 
 
@@ -50,23 +51,23 @@ def cmd_info(args: argparse.Namespace) -> Result:
 
 
 def cmd_positions(args: argparse.Namespace) -> Result:
-    """``positions``: every joint's world position at every frame of an action, to .npz or .csv."""
-    out = Path(args.out)
-    if out.suffix.lower() not in (".npz", ".csv"):
-        raise InputError(f"--out must end in .npz or .csv, got {out.name}")
-    if not out.resolve().parent.is_dir():
-        raise InputError(f"output folder does not exist: {out.resolve().parent}")
+    """``positions``: every joint's world position at every frame of an action, to .npz or .csv
+    (written atomically: an existing file is replaced only by a complete one)."""
+    out = files.check_output(args.out, [args.input], suffixes=(".npz", ".csv"), flag="--out")
     frame_range = parse_frame_range(args.frames, "--frames") if args.frames else None
     ob = files.open_armature(args.input, args.bvh_scale, args.armature)
     read = read_action(ob, find_action(args.action), bpy.context.scene, frame_range)
     pos = world_positions(ob, read)
     joints = list(read.motion.skeleton.names)
     if out.suffix.lower() == ".npz":
-        np.savez(out, positions=pos, joints=np.array(joints), frames=read.frames)
+        buf = io.BytesIO()     # in memory first: numpy's zip writer leaves its file half-closed when a write fails
+        np.savez(buf, positions=pos, joints=np.array(joints), frames=read.frames)
+        files.write_atomically(out, lambda fh: fh.write(buf.getbuffer()))
     else:
         header = "frame," + ",".join(f"{j}.{a}" for j in joints for a in "xyz")
         table = np.column_stack([read.frames, pos.reshape(len(pos), -1)])
-        np.savetxt(out, table, delimiter=",", header=header, comments="", fmt="%.7g")
+        files.write_atomically(out, lambda fh: np.savetxt(fh, table, delimiter=",", header=header, comments="",
+                                                          fmt="%.7g"))
     data = {"armature": ob.name, "action": read.action.name, "frames": len(read.frames),
             "frame_start": read.frame_start, "frame_end": read.frame_end, "joints": len(joints),
             "out": str(out), "warnings": read.warnings}
@@ -77,9 +78,13 @@ def cmd_positions(args: argparse.Namespace) -> Result:
 
 
 def run_edit(edit: Edit, args: argparse.Namespace) -> Result:
-    """Check the output, parse the options, open IN, run the edit, save OUT atomically."""
-    files.check_output(args.output, [args.input], args.in_place)
+    """Check the output, parse the options, open IN, run the edit, save OUT atomically.
+
+    Every file the command reads is protected: OUT may be IN only with ``--in-place``, and is
+    never a file an action option names (``--upper FILE[:ACTION]``, ``--to FILE``).
+    """
     options = options_from_args(edit.options, args)
+    files.check_output(args.output, [args.input], args.in_place, other_inputs=option_files(edit, options))
     ob = files.open_armature(args.input, args.bvh_scale, args.armature)
     with files.FileActions(args.bvh_scale) as resolve:
         result = edit(ob, options, EditContext(resolve=resolve))
@@ -88,3 +93,14 @@ def run_edit(edit: Edit, args: argparse.Namespace) -> Result:
     data = dict(result.data, output=str(args.output), warnings=result.warnings, command=edit.name,
                 options=options.to_json())
     return Result("\n".join(lines), data)
+
+
+def option_files(edit: Edit, options: Options) -> dict[str, list[Path]]:
+    """{flag: files} of the files the edit's action options name (``FILE[:ACTION]``)."""
+    out: dict[str, list[Path]] = {}
+    for f in fields(edit.options):
+        if f.spec.kind == "action" and f.spec.cli is not None:
+            path = files.action_option_file(getattr(options, f.name))
+            if path is not None:
+                out.setdefault(f.flag, []).append(path)
+    return out

@@ -25,7 +25,21 @@ class _Parser(argparse.ArgumentParser):
 def parse_args(argv: list[str]) -> argparse.Namespace:
     """Parse a command line; a value that starts with a minus and a digit (``--range -15:-5``,
     ``--offset -3``) is the value of the flag before it, not a flag of its own."""
-    return build_parser().parse_args(_join_negative_values([str(a) for a in argv]))
+    args = build_parser().parse_args(_join_negative_values([str(a) for a in argv]))
+    _check_repeated_required(args)
+    return args
+
+
+def _check_repeated_required(args: argparse.Namespace) -> None:
+    """A required list of names needs ``--bones A,B`` or ``--bone A`` (argparse cannot say "one or both")."""
+    from ..blender.edits import EDITS
+    edit = next((e for e in EDITS if e.name == getattr(args, "command", None)), None)
+    for f in fields(edit.options) if edit else ():
+        repeat = _repeat_flag(f)
+        if repeat and f.spec.cli.required and getattr(args, _dest(f, 0), None) is None \
+                and not getattr(args, _dest(f, "each"), None):
+            raise UsageError(f"the following arguments are required: {f.flag} (or {repeat} NAME, repeatable) "
+                             f"(see motion {edit.name} --help)")
 
 
 def _join_negative_values(argv: list[str]) -> list[str]:
@@ -102,6 +116,15 @@ def _spellings(f: Field) -> list[_Spelling]:
     return [(f.flag, cli.metavar, cli.help or f.spec.description.lower(), cli.parse)] + list(cli.extra)
 
 
+def _repeat_flag(f: Field) -> str | None:
+    """A list of names (kind ``bones``) can also be given one name per flag, ``--bone NAME`` repeated
+    (the singular of its flag), so that a name with a comma in it can be given."""
+    if f.spec.kind != "bones" or f.spec.cli is None or f.spec.cli.parse not in (None, parse_names):
+        return None
+    flag = f.flag
+    return flag[:-1] if flag.endswith("s") and len(flag) > 3 else flag + "-name"
+
+
 def add_options(p: argparse.ArgumentParser, options_type: type[Options]) -> None:
     """Arguments for every field of ``options_type`` that the CLI has."""
     groups: dict[str, argparse._MutuallyExclusiveGroup] = {}
@@ -110,6 +133,7 @@ def add_options(p: argparse.ArgumentParser, options_type: type[Options]) -> None
         if cli is None:
             continue
         target = p
+        repeat = _repeat_flag(f)     # its requirement is checked by parse_args: either spelling will do
         if cli.group:
             if cli.group not in groups:
                 required = any(g.spec.cli and g.spec.cli.group == cli.group and g.spec.cli.required
@@ -131,8 +155,12 @@ def add_options(p: argparse.ArgumentParser, options_type: type[Options]) -> None
                 kw["default"] = None
             else:
                 kw["metavar"] = metavar or f.name.upper()
-                kw["required"] = cli.required and not cli.group
+                kw["required"] = cli.required and not cli.group and not repeat
             target.add_argument(flag, **kw)
+        if repeat:
+            target.add_argument(repeat, dest=_dest(f, "each"), action="append", metavar="NAME",
+                                help=f"one name (repeat the flag for more; the name may hold commas): "
+                                     f"the same as {f.flag}")
 
 
 def options_from_args(options_type: type[Options], args: argparse.Namespace) -> Options:
@@ -152,6 +180,14 @@ def options_from_args(options_type: type[Options], args: argparse.Namespace) -> 
             if raw is None or raw is False:
                 continue
             values[f.name] = _value(f, raw, flag, parse)
+            values.update(cli.sets)
+        repeat = _repeat_flag(f)
+        each = getattr(args, _dest(f, "each"), None) if repeat else None
+        if each:
+            names = tuple(n.strip() for n in each)
+            if not all(names):
+                raise InputError(f"{repeat} needs a name, got an empty one")
+            values[f.name] = tuple(dict.fromkeys(tuple(values.get(f.name, ())) + names))   # with FLAGS A,B
             values.update(cli.sets)
     return options_type(**values).validate()
 

@@ -35,6 +35,10 @@ KINDS = (
 )
 UNITS = ("NONE", "FRAMES", "SECONDS", "FPS", "FACTOR")
 
+# What Blender can hold (its DNA limits), shared by every front end's checks.
+MAX_FRAME = 1048574             # MAXFRAME: the last frame a scene or a key can have (and -MAX_FRAME the first)
+MAX_TYPED_NUMBER = 1e9          # the size of a number typed in a list (angles, quaternion components)
+
 
 @dataclass(frozen=True)
 class Choice:
@@ -186,6 +190,12 @@ def _check_field(f: Field, value: Any) -> None:
     elif spec.kind == "rotation":
         if len(value) != 4 or not all(math.isfinite(float(v)) for v in value):
             raise InputError(f"{_label(f)} must be 4 finite numbers (w, x, y, z), got {value!r}")
+        if not math.isfinite(math.hypot(*(float(v) for v in value))) or not any(float(v) for v in value):
+            raise InputError(f"{_label(f)} must be a rotation (w, x, y, z) of unit length, got {value!r}")
+
+
+# The largest size of a number of each frame kind: a frame, or a number of frames between two frames.
+_FRAME_REACH = {"frame": MAX_FRAME, "frame_range": MAX_FRAME, "frame_pair": MAX_FRAME, "frames": 2 * MAX_FRAME}
 
 
 def _check_number(f: Field, value: Any) -> None:
@@ -196,6 +206,10 @@ def _check_number(f: Field, value: Any) -> None:
         raise InputError(f"{_label(f)} must be a number, got {value!r}") from None
     if not math.isfinite(v):
         raise InputError(f"{_label(f)} must be a finite number, got {value!r}")
+    reach = _FRAME_REACH.get(spec.kind)
+    if reach is not None and abs(v) > reach:
+        raise InputError(f"{_label(f)} {v:g} is past what Blender can hold: frames go from {-MAX_FRAME} to "
+                         f"{MAX_FRAME}")
     low = spec.min is not None and (v <= spec.min if spec.min_exclusive else v < spec.min)
     high = spec.max is not None and v > spec.max
     if not (low or high):
@@ -238,24 +252,32 @@ def parse_rate(text: str, flag: str) -> float:
 
 
 def parse_frame_range(text: str, flag: str) -> tuple:
-    """``A:B``: two frame numbers, B not before A."""
+    """``A:B``: two frame numbers Blender can hold (within +-MAX_FRAME), B not before A."""
     try:
         a, b = (float(x) for x in text.split(":"))
     except ValueError:
         raise InputError(f"{flag} expects A:B (two frame numbers), got {text!r}") from None
+    if not (math.isfinite(a) and math.isfinite(b)):
+        raise InputError(f"{flag} expects A:B (two finite frame numbers), got {text!r}")
+    if max(abs(a), abs(b)) > MAX_FRAME:
+        raise InputError(f"{flag} {text}: Blender's frames go from {-MAX_FRAME} to {MAX_FRAME}")
     if b < a:
         raise InputError(f"{flag} {text}: the end is before the start")
     return a, b
 
 
 def parse_numbers(text: str, n: int, flag: str) -> tuple:
-    """``n`` comma-separated numbers."""
+    """``n`` comma-separated finite numbers, none larger than MAX_TYPED_NUMBER."""
     try:
         values = tuple(float(x) for x in text.split(","))
     except ValueError:
         values = ()
     if len(values) != n:
         raise InputError(f"{flag} expects {n} comma-separated numbers, got {text!r}")
+    if not all(math.isfinite(v) for v in values):
+        raise InputError(f"{flag} expects {n} finite numbers, got {text!r}")
+    if max(abs(v) for v in values) > MAX_TYPED_NUMBER:
+        raise InputError(f"{flag} {text}: each number must be at most {MAX_TYPED_NUMBER:g} in size")
     return values
 
 

@@ -548,6 +548,11 @@ def test_load_action_file_from_the_open_file(bpy, tmp_path):
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
     local = bpy.data.actions["Walk"]
     assert files.load_action_file(path, "Walk", 1.0) == (local, None, None, [])
+    # Without a name: the action of the file's only animated armature, as for any other file.
+    assert files.load_action_file(path, None, 1.0) == (local, None, None, [])
+    # With two animated armatures it cannot tell: name it.
+    other = _rig(bpy, "Other")
+    other.animation_data_create().action = local
     with pytest.raises(_input_error()) as info:
         files.load_action_file(path, None, 1.0)
     assert "work.blend:ACTION" in _one_line(info)

@@ -21,10 +21,9 @@ from .base import Edit, EditContext, EditResult, common_data
 
 
 def scene_rate(fps: float) -> tuple[int, float]:
-    """(fps, fps_base) for Blender: integer fps over a base, e.g. 29.97 -> (30, 1.001)."""
-    fps = core.standard_rate(fps)
-    whole = max(1, int(round(fps)))
-    return whole, whole / fps
+    """(fps, fps_base) for Blender: integer fps over a base, e.g. 29.97 -> (30, 1.001); a rate no scene
+    can play is an InputError (``core.edits.resample.scene_rate``)."""
+    return core.scene_rate(fps)
 
 
 def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: EditContext) -> EditResult:
@@ -32,17 +31,22 @@ def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: Ed
     scene = context.scene
     src = read.open_action(obj, context.resolve(options.action).action, scene)   # every key read once, checked
     grid = src.grid()
-    frame_start, frame_step = float(grid[0]), float(read.grid_step(grid))
     clip_fps = src.grid_fps(grid)
+    # The source spans its keys, first to last (a last key on a sub-frame ends it there): the keys are
+    # the data. Its frames play at the scene's rate.
+    frame_start, frame_end = src.key_range()
     context.mark("read", 0.3)
     # Without a target rate the output plays at the scene's rate (sub-frame keys become whole frames).
     fps = src.fps if options.target_fps() is None else core.standard_rate(options.target_fps())
-    timing = core.plan(clip_fps, len(grid), fps, options.target_duration(), options.target_factor())
+    timing = core.plan((frame_end - frame_start) / src.fps, src.fps, fps, options.target_duration(),
+                       options.target_factor(), first_frame=frame_start, curves=len(src.curves))
+    if options.set_scene:
+        scene_rate(timing.fps)      # the scene can be set to the result's rate (checked before writing)
     frames = float(np.round(frame_start)) + np.arange(timing.n)
     name = _resampled_name(src.action.name, fps if fps != src.fps else None,
                            options.target_duration(), options.target_factor())
     if options.method == "slerp" and not options.lowpass:
-        values = src.evaluate(frame_start + timing.source_times * (clip_fps * frame_step))
+        values = src.evaluate(frame_start + timing.source_times * src.fps)
         src.release()
         context.mark("core", 0.6)
         new = write.write_channels(obj, name, frames, values)
@@ -50,8 +54,9 @@ def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: Ed
         motion, animated = src.sample(grid, clip_fps)
         src.release()
         context.mark("read")
-        out = core.resample(motion, fps=fps, duration=options.target_duration(), factor=options.target_factor(),
-                            method=options.method, lowpass=options.lowpass)
+        # The grid's whole frames may run past a last key on a sub-frame (held there, as played):
+        # the output plans on the keys' span, so the motion is resampled to exactly that many frames.
+        out = core.resample(motion, method=options.method, lowpass=options.lowpass, timing=timing)
         del motion
         context.mark("core", 0.6)
         channels = {b: props for b, props in animated.items() if props}

@@ -15,7 +15,13 @@ import numpy as np
 from .. import transforms as tf
 from ..errors import InputError
 from ..motion import Motion
-from ..options import Choice, Cli, Options, option, parse_rate
+from ..options import MAX_FRAME, Choice, Cli, Options, option, parse_rate
+
+# What a Blender scene can play and hold (RenderSettings.fps, .fps_base; MAXFRAME).
+SCENE_FPS_MAX = 32767           # RenderSettings.fps is a whole number 1..32767
+FPS_BASE_MIN, FPS_BASE_MAX = 1e-5, 1e6
+FPS_MIN = 1.0 / FPS_BASE_MAX    # 1 fps over the largest base
+MAX_KEYS = 100_000_000          # output frames x F-curves an edit may write (about 8 GB of Blender keys)
 
 TARGETS = (Choice("FPS", "Frame Rate", "Same timing at another frame rate"),
            Choice("DURATION", "Duration", "Stretch or squash the action to a duration in seconds"),
@@ -33,7 +39,8 @@ class ResampleOptions(Options):
     target: str = option("FPS", "choice", "Target", "What to change: the frame rate, the duration or the speed",
                          choices=TARGETS, cli=None)
     fps: float = option(30.0, "float", "FPS", "Frame rate of the new action (29.97 means 30000/1001)",
-                        unit="FPS", min=0.0, min_exclusive=True, soft_max=240.0, precision=3,
+                        unit="FPS", min=FPS_MIN, max=float(SCENE_FPS_MAX), soft_min=1.0, soft_max=240.0,
+                        precision=3,
                         shown=lambda o: o.target == "FPS",
                         cli=Cli(parse=parse_rate, group="target", required=True, sets={"target": "FPS"},
                                 help="target frame rate: 30, 29.97 or 30000/1001"))
@@ -54,6 +61,10 @@ class ResampleOptions(Options):
                              "Set the scene's fps and frame range so timing is unchanged",
                              cli=Cli(flags=("--keep-scene-fps",), invert=True,
                                      help="leave the scene's fps and frame range alone"))
+
+    def check(self) -> None:
+        if self.target == "FPS":
+            scene_rate(self.fps)        # a rate Blender's scene can be set to
 
     def target_fps(self) -> float | None:
         return self.fps if self.target == "FPS" else None
@@ -102,10 +113,35 @@ def standard_rate(fps: float) -> float:
     return fps
 
 
-def plan(source_fps: float, source_frames: int, fps: float | None = None, duration: float | None = None,
-         factor: float | None = None) -> Plan:
-    """The output timing for a target fps (default: the source's), duration (seconds) or speed factor."""
-    source_duration = (source_frames - 1) / source_fps
+def scene_rate(fps: float) -> tuple[int, float]:
+    """(fps, fps_base) a Blender scene plays ``fps`` at: a whole fps over a base, e.g. 29.97 -> (30, 1.001).
+
+    A rate no scene can be set to (above SCENE_FPS_MAX, or so slow that the base is
+    past FPS_BASE_MAX) is an InputError naming the limit.
+    """
+    fps = standard_rate(fps)
+    if not np.isfinite(fps) or fps <= 0:
+        raise InputError(f"the frame rate must be positive, got {fps:g}")
+    whole = max(1, int(round(fps)))
+    base = whole / fps
+    if whole > SCENE_FPS_MAX:
+        raise InputError(f"a frame rate of {fps:g} fps is more than Blender's scenes play ({SCENE_FPS_MAX} fps)")
+    if not FPS_BASE_MIN <= base <= FPS_BASE_MAX:
+        raise InputError(f"a frame rate of {fps:g} fps needs an fps base of {base:g}: Blender's is "
+                         f"{FPS_BASE_MIN:g} to {FPS_BASE_MAX:g} (rates from {FPS_MIN:g} fps)")
+    return whole, base
+
+
+def plan(source_duration: float, source_fps: float, fps: float | None = None, duration: float | None = None,
+         factor: float | None = None, first_frame: float = 0.0, curves: int = 1) -> Plan:
+    """The output timing of a source ``source_duration`` seconds long (from its first pose to its
+    last) for a target fps (default: ``source_fps``), duration (seconds) or speed factor.
+
+    The output starts on ``first_frame`` and has ``curves`` F-curves: one that would end past
+    Blender's last frame (MAX_FRAME) or hold more than MAX_KEYS keys is an InputError, before
+    anything is allocated.
+    """
+    source_duration = float(source_duration)
     fps_out = source_fps if fps is None else float(fps)
     if not np.isfinite(fps_out) or fps_out <= 0:
         raise InputError(f"target frame rate must be positive, got {fps_out:g}")
@@ -123,16 +159,34 @@ def plan(source_fps: float, source_frames: int, fps: float | None = None, durati
         speed = float(factor)
         if not np.isfinite(speed) or speed <= 0:
             raise InputError(f"speed factor must be positive, got {speed:g}")
+    _check_size(source_duration / speed * fps_out, first_frame, curves)
     n = int(round(source_duration / speed * fps_out)) + 1
     return Plan(fps_out, speed, n, source_duration)
 
 
+def _check_size(steps: float, first_frame: float, curves: int) -> None:
+    """Refuse an output of ``steps`` + 1 frames from ``first_frame`` that Blender cannot hold."""
+    first = float(np.round(first_frame))
+    last = first + np.round(steps) if np.isfinite(steps) else np.inf
+    if not last <= MAX_FRAME:
+        raise InputError(f"the result would have {steps + 1:.4g} frames, from frame {first:g} to {last:.6g}: "
+                         f"Blender's last frame is {MAX_FRAME}")
+    keys = (int(np.round(steps)) + 1) * max(int(curves), 1)
+    if keys > MAX_KEYS:
+        raise InputError(f"the result would have {int(np.round(steps)) + 1:,} frames x {curves} F-curves = "
+                         f"{keys:,} keys: more than the {MAX_KEYS:,} an edit writes")
+
+
 def resample(source: Motion, fps: float | None = None, duration: float | None = None, factor: float | None = None,
-             method: str = "slerp", lowpass: bool = False) -> Motion:
-    """A new Motion at ``fps`` (default: the source's) retimed by ``duration`` or ``factor``."""
+             method: str = "slerp", lowpass: bool = False, timing: Plan | None = None) -> Motion:
+    """A new Motion at ``fps`` (default: the source's) retimed by ``duration`` or ``factor``.
+
+    ``timing``: a Plan made by the caller (the adapter plans on the keys' span, which may end
+    before the source's last sampled frame); by default ``plan`` on the whole source.
+    """
     if method not in METHODS:
         raise InputError(f"resample method must be one of {', '.join(METHODS)}, got {method!r}")
-    timing = plan(source.fps, source.n_frames, fps, duration, factor)
+    timing = plan(source.duration, source.fps, fps, duration, factor) if timing is None else timing
     fps_out, times = timing.fps, timing.source_times
     src = source
     rate_out = fps_out / timing.speed  # source seconds per output sample, as a rate

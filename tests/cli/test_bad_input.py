@@ -1,0 +1,522 @@
+"""Bad input to every command, table-driven: each case must exit 2 with exactly one ``error: ...``
+line naming the problem, write no output, and leave every input byte-identical (issue 9).
+
+The cases run in a few bpy processes (``addon.cli.main`` called in a loop, this file run as a
+script), not one process per case: the whole table takes seconds, not minutes. The fixtures
+(broken BVH files, actions a script left broken, ...) are made by one more such process.
+"""
+import hashlib
+import json
+import os
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+if __name__ != "__main__":
+    from tests.conftest import _bpy
+    pytestmark = [pytest.mark.skipif(_bpy is None, reason="the CLI needs the bpy module (run scripts/setup.sh)"),
+                  pytest.mark.bpy_module, pytest.mark.slow]
+
+SMALL_BVH = """HIERARCHY
+ROOT Hips
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT Spine
+  {
+    OFFSET 0 1 0
+    CHANNELS 3 Zrotation Xrotation Yrotation
+    End Site
+    {
+      OFFSET 0 1 0
+    }
+  }
+}
+MOTION
+Frames: 3
+Frame Time: 0.04
+0 0 0 0 0 0 0 0 0
+0 0 0 10 0 0 5 0 0
+0 0 0 20 0 0 10 0 0
+"""
+
+
+# ------------------------------------------------------------------------------------------- subprocesses
+
+def _run_script(*args, timeout=600):
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.run([sys.executable, str(Path(__file__).resolve()), *map(str, args)], capture_output=True,
+                          text=True, env=env, cwd=REPO, timeout=timeout)
+    if proc.returncode != 0:
+        raise AssertionError(f"exit {proc.returncode}: {proc.stderr[-3000:]}")
+    return proc.stdout
+
+
+def run_batch(cases, workers=2):
+    """Run [(argv, ...)] cases in ``workers`` processes; returns {case id: result}."""
+    chunks = [cases[i::workers] for i in range(workers)]
+    paths = []
+    for i, chunk in enumerate(chunks):
+        path = Path(cases[0]["tmp"]) / f".cases-{i}.json"
+        path.write_text(json.dumps(chunk))
+        paths.append(path)
+    with ThreadPoolExecutor(workers) as pool:
+        outs = list(pool.map(lambda p: _run_script("run", p), paths))
+    for p in paths:
+        p.unlink()
+    results = {}
+    for out in outs:
+        for line in out.splitlines():
+            if line.startswith("{"):
+                r = json.loads(line)
+                results[r["id"]] = r
+    return results
+
+
+def digest(path):
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+# ------------------------------------------------------------------------------------------- inside bpy
+
+def _capture_call(argv):
+    """(exit status, stderr) of ``addon.cli.main(argv)``, with C-level output captured too."""
+    import tempfile
+    from addon.cli import main
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = os.dup(1), os.dup(2)
+    with tempfile.TemporaryFile() as err, tempfile.TemporaryFile() as out:
+        os.dup2(out.fileno(), 1)
+        os.dup2(err.fileno(), 2)
+        try:
+            rc = main(argv)
+        except BaseException as exc:  # noqa: BLE001 - reported as a failed case
+            rc = f"raised {type(exc).__name__}: {exc}"
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            try:
+                import ctypes
+                ctypes.CDLL(None).fflush(None)
+            except OSError:
+                pass
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+        err.seek(0)
+        return rc, err.read().decode(errors="replace")
+
+
+def _sha(path):
+    return hashlib.sha256(open(path, "rb").read()).hexdigest() if os.path.isfile(path) else None
+
+
+def _listing(folder):
+    return sorted(os.listdir(folder)) if os.path.isdir(folder) else []
+
+
+def run_cases(path):
+    """Run the cases of a JSON file; print one JSON result a line."""
+    for case in json.loads(Path(path).read_text()):
+        watched = case["inputs"] + case["outputs"]
+        before = {p: _sha(p) for p in watched}
+        folders = sorted({os.path.dirname(os.path.abspath(p)) for p in case["outputs"]})
+        listing = {f: _listing(f) for f in folders}
+        rc, stderr = _capture_call(case["argv"])
+        result = {"id": case["id"], "rc": rc, "stderr": stderr[-4000:],
+                  "changed": [p for p in watched if _sha(p) != before[p]],
+                  "listing_changed": [f for f in folders if _listing(f) != listing[f]]}
+        print(json.dumps(result), flush=True)
+
+
+def make_fixtures(folder, mocap):
+    """The files the cases read, made with Blender's own API (not the add-on's writer)."""
+    import shutil
+
+    import bpy
+    import numpy as np
+    sys.path.insert(0, str(REPO))
+    from addon.blender import compat
+    from tests.builders import edit_armature
+
+    folder, mocap = Path(folder), Path(mocap)
+    shutil.copy(mocap / "fairmotion_sinusoidal.bvh", folder / "walk.bvh")
+    shutil.copy(REPO / "sample_blends" / "humanoid_walk_wave.blend", folder / "humanoid.blend")
+    bvh = {"small.bvh": SMALL_BVH,
+           "negative_time.bvh": SMALL_BVH.replace("Frame Time: 0.04", "Frame Time: -0.04"),
+           "zero_time.bvh": SMALL_BVH.replace("Frame Time: 0.04", "Frame Time: 0"),
+           "word_time.bvh": SMALL_BVH.replace("Frame Time: 0.04", "Frame Time: fast"),
+           "trailing_time.bvh": SMALL_BVH.replace("Frame Time: 0.04", "Frame Time: 0.04 seconds"),
+           "no_time.bvh": SMALL_BVH.replace("Frame Time: 0.04\n", ""),
+           "garbage.bvh": "this is not motion capture\n" * 50,
+           "bad_offset.bvh": SMALL_BVH.replace("OFFSET 0 1 0", "OFFSET a b c", 1),
+           "short_rows.bvh": SMALL_BVH.replace("0 0 0 10 0 0 5 0 0", "0 0 0 10") + "1 2\n" * 4000,
+           "empty.bvh": ""}
+    for name, text in bvh.items():
+        (folder / name).write_text(text)
+    (folder / "garbage.blend").write_bytes(b"not a blend file at all" * 10)
+    (folder / "empty.blend").write_bytes(b"")
+    header50 = b"BLENDER17-01v0500" + b"\0" * 200
+    (folder / "from50.blend").write_bytes(header50)
+    import zstandard
+    (folder / "from50_zstd.blend").write_bytes(zstandard.ZstdCompressor().compress(header50))
+    (folder / "notes.txt").write_text("hello")
+
+    def rig_file(name, build):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        ob = edit_armature(bpy, "Rig", [("Root", None, (0, 0, 0), (0, 0, 1), 0.0, False),
+                                        ("L,R", "Root", (0, 0, 1), (0, 0, 2), 0.0, True)])
+        build(ob)
+        bpy.ops.wm.save_as_mainfile(filepath=str(folder / name))
+
+    def keyed(ob, frames=(1, 5, 10), update=True, modifier=False):
+        action, bag = compat.new_action_for(ob, "Act")
+        fc = compat.new_fcurve(bag, 'pose.bones["Root"].location', 0, "Root")
+        if modifier:
+            fc.modifiers.new("NOISE")
+        if frames:
+            fc.keyframe_points.add(len(frames))
+            co = np.column_stack([np.asarray(frames, float), np.arange(len(frames), dtype=float)])
+            fc.keyframe_points.foreach_set("co", co.ravel())
+            if update:
+                fc.update()
+        fc2 = compat.new_fcurve(bag, 'pose.bones["L,R"].rotation_quaternion', 0, "L,R")
+        if not modifier:
+            fc2.keyframe_points.add(2)
+            fc2.keyframe_points.foreach_set("co", [1.0, 1.0, 10.0, 1.0])
+            fc2.update()
+        return action
+
+    rig_file("comma_bone.blend", lambda ob: keyed(ob))
+    rig_file("unsorted.blend", lambda ob: keyed(ob, frames=(1, 10, 5), update=False))
+    rig_file("modifier_only.blend", lambda ob: keyed(ob, frames=(), modifier=True))
+
+    def empty_action(ob):
+        action = bpy.data.actions.new("Empty")
+        ad = ob.animation_data_create()
+        ad.action = action
+        if compat.HAS_SLOTS:
+            ad.action_slot = action.slots.new(id_type="OBJECT", name=ob.name)
+    rig_file("empty_action.blend", empty_action)
+
+    def two_rigs(ob):
+        keyed(ob)
+        bpy.context.view_layer.update()
+    rig_file("rig.blend", two_rigs)
+
+
+# ------------------------------------------------------------------------------------------- the table
+
+def _version():
+    return tuple(_bpy.app.version)
+
+
+def cases_for(d, mocap):
+    """[(argv, message, extra inputs)]: every case, over every command."""
+    walk, hum, small = d / "walk.bvh", d / "humanoid.blend", d / "small.bvh"
+    out, npz = d / "out" / "o.blend", d / "out" / "p.npz"
+    edits = {"resample": ["--fps", "30"], "freeze": ["--bones", "child1", "--rest"],
+             "splice": ["--upper", small], "transition": ["--to", small]}
+    hum_edits = {"resample": ["--fps", "30"], "freeze": ["--bones", "LeftArm", "--rest"],
+                 "splice": ["--upper", "Wave"], "transition": ["--to", "Wave"]}
+    c = []
+
+    def add(argv, message, inputs=()):
+        c.append((list(map(str, argv)), message, [str(p) for p in inputs]))
+
+    # Every command: files it cannot read.
+    for cmd, opts in [("info", []), ("positions", ["--out", npz])] + [(k, v + ["-o", out]) for k, v in edits.items()]:
+        add([cmd, d / "missing.bvh", *opts], "input file not found")
+        add([cmd, d / "notes.txt", *opts], "expected a .blend or .bvh file")
+        add([cmd, d / "garbage.bvh", *opts], "garbage.bvh: not a BVH file")
+        add([cmd, d / "empty.bvh", *opts], "empty.bvh: not a BVH file")
+        add([cmd, d / "negative_time.bvh", *opts], "Frame Time: -0.04")
+        add([cmd, d / "zero_time.bvh", *opts], "Frame Time: 0")
+        add([cmd, d / "word_time.bvh", *opts], "Frame Time: fast")
+        add([cmd, d / "no_time.bvh", *opts], "no valid 'Frame Time:' line")
+        add([cmd, d / "bad_offset.bvh", *opts], "could not convert string to float")
+        add([cmd, d / "short_rows.bvh", *opts], "cannot import short_rows.bvh: IndexError")
+        add([cmd, d / "garbage.blend", *opts], "cannot open")
+        add([cmd, d / "empty.blend", *opts], "cannot open")
+        add([cmd, walk, "--bvh-scale", "0", *opts], "--bvh-scale must be between 0.0001 and 1e+06, got 0")
+        add([cmd, walk, "--bvh-scale", "-1", *opts], "--bvh-scale must be between")
+        add([cmd, walk, "--bvh-scale", "1e30", *opts], "got 1e+30")
+        add([cmd, walk, "--bvh-scale", "nan", *opts], "--bvh-scale must be between")
+        if _version() < (4, 5, 0):
+            add([cmd, d / "from50.blend", *opts], "needs Blender 4.5 or newer")
+            add([cmd, d / "from50_zstd.blend", *opts], "needs Blender 4.5 or newer")
+        else:
+            add([cmd, d / "from50_zstd.blend", *opts], "cannot open")
+        # Actions a script left broken (every command that reads the action).
+        rig_opts = ["--bones", "Root", "--rest", "-o", out] if cmd == "freeze" else opts
+        for name, message in [("empty_action", "is empty: it has no F-curves"),
+                              ("unsorted", "has keys out of order (key 2 at frame 5 comes after frame 10)"),
+                              ("modifier_only", "has no keys on the bones")]:
+            if cmd != "info":
+                add([cmd, d / f"{name}.blend", *rig_opts], message)
+        add([cmd, "--json"], "required: IN" if cmd == "info" else "required")
+
+    # Every edit: outputs that cannot be, or must not be, written.
+    (d / "out" / "folder.blend").mkdir(parents=True, exist_ok=True)
+    for cmd, opts in edits.items():
+        add([cmd, walk, *opts, "-o", d / "o.txt"], "-o must be a .blend file, got o.txt")
+        add([cmd, walk, *opts, "-o", d / "nowhere" / "o.blend"], "output folder does not exist")
+        add([cmd, walk, *opts, "-o", d / "out" / "folder.blend"], "is a folder")
+        add([cmd, walk, *opts, "-o", "/proc/x.blend"], "cannot write /proc/x.blend")
+        add([cmd, walk, *opts, "-o", d / "out" / ("n" * 250 + ".blend")], "more than the 255")
+        add([cmd, hum, *hum_edits[cmd], "-o", hum], "-o is the input file: pass --in-place")
+        add([cmd, hum, *hum_edits[cmd], "-o", d / "sub" / ".." / "humanoid.blend"], "pass --in-place")
+        add([cmd, hum, *hum_edits[cmd], "--armature", "Nope", "-o", out], "no object named 'Nope'")
+        add([cmd, hum, *hum_edits[cmd], "--bogus", "-o", out], "unrecognized arguments: --bogus")
+        add([cmd, walk, *opts], "required: -o/--output")
+    (d / "sub").mkdir(exist_ok=True)
+    os.link(d / "humanoid.blend", d / "hardlink.blend") if not (d / "hardlink.blend").exists() else None
+    add(["freeze", hum, "--bones", "LeftArm", "--rest", "-o", d / "hardlink.blend"], "pass --in-place")
+
+    # Item 1: every input file is protected, --in-place or not.
+    for flag in ([], ["--in-place"]):
+        add(["splice", walk, "--upper", hum, "-o", hum, *flag], "-o is an input file (--upper): choose another")
+        add(["splice", walk, "--upper", f"{hum}:Wave", "-o", hum, *flag], "-o is an input file (--upper)")
+        add(["transition", walk, "--to", f"{hum}:Wave", "-o", hum, *flag], "-o is an input file (--to)")
+        add(["splice", walk, "--upper", f"{hum}:Wave", "-o", d / "hardlink.blend", *flag], "input file (--upper)")
+
+    # resample: options, and outputs Blender cannot hold (items 9, 10, 17).
+    r = ["resample", walk]
+    for fps, message in [("0", "--fps must be positive"), ("-30", "--fps must be positive"),
+                         ("abc", "--fps expects a number"), ("1/0", "--fps expects a number"),
+                         ("nan", "--fps must be positive"), ("inf", "--fps must be positive"),
+                         ("1e308", "FPS must be between 1e-06 and 32767, got 1e+308"),
+                         ("1e9", "FPS must be between 1e-06 and 32767, got 1e+09"),
+                         ("1e6", "got 1e+06"), ("60000", "got 60000"), ("32767.6", "got 32767.6"),
+                         ("1e-300", "FPS must be between 1e-06 and 32767, got 1e-300"),
+                         ("1e-7", "got 1e-07")]:
+        add([*r, "--fps", fps, "-o", out], message)
+    add([*r, "--fps", "30", "--duration", "2", "-o", out], "not allowed with argument --fps")
+    add([*r, "-o", out], "one of the arguments --fps --duration --factor is required")
+    add([*r, "--duration", "0", "-o", out], "Duration must be positive, got 0")
+    add([*r, "--duration", "-2", "-o", out], "Duration must be positive")
+    add([*r, "--duration", "nan", "-o", out], "Duration must be a finite number")
+    add([*r, "--duration", "1e6", "-o", out], "Blender's last frame is 1048574")
+    add([*r, "--duration", "1e300", "-o", out], "Blender's last frame is 1048574")
+    add([*r, "--factor", "1e-9", "-o", out], "Blender's last frame is 1048574")
+    add([*r, "--factor", "1e-300", "-o", out], "Blender's last frame is 1048574")
+    add([*r, "--factor", "0", "-o", out], "Speed must be positive")
+    add([*r, "--factor", "inf", "-o", out], "Speed must be a finite number")
+    add([*r, "--factor", "x2", "-o", out], "--factor expects a number")
+    add(["resample", hum, "--duration", "30000", "-o", out], "Blender's last frame is 1048574")
+    add(["resample", mocap / "cmu_12_01_walk.bvh", "--factor", "0.0005", "-o", out],
+        "1,046,001 frames x 96 F-curves = 100,416,096 keys: more than the 100,000,000", [mocap / "cmu_12_01_walk.bvh"])
+    add(["resample", hum, "--fps", "30000", "--keep-scene-fps", "-o", out], "")
+    c.pop()
+    add([*r, "--fps", "30", "--method", "spline", "-o", out], "invalid choice: 'spline'")
+    add([*r, "--fps", "30", "--action", "Nope", "-o", out], "no action named 'Nope'")
+
+    # freeze: options (items 10, 21).
+    f = ["freeze", walk, "--bones"]
+    f_bone = "child1"
+    add([*f, f_bone, "--rest", "--blend", "nan", "-o", out], "Blend must be a finite number")
+    add([*f, f_bone, "--rest", "--blend", "inf", "-o", out], "Blend must be a finite number")
+    add([*f, f_bone, "--rest", "--blend", "-3", "-o", out], "Blend must be at least 0")
+    add([*f, f_bone, "--rest", "--blend", "1e300", "-o", out], "past what Blender can hold")
+    for flag, text, message in [("--quat", "nan,0,0,0", "--quat expects 4 finite numbers"),
+                                ("--quat", "1,inf,0,0", "--quat expects 4 finite numbers"),
+                                ("--quat", "1e200,0,0,0", "at most 1e+09"),
+                                ("--quat", "0,0,0,0", "--quat must not be all zeros"),
+                                ("--quat", "1,0,0", "--quat expects 4 comma-separated numbers"),
+                                ("--euler", "nan,0,0", "--euler expects 3 finite numbers"),
+                                ("--euler", "0,-inf,0", "--euler expects 3 finite numbers"),
+                                ("--euler", "1e200,0,0", "at most 1e+09"),
+                                ("--euler", "0,0,0:QXZ", "--euler order must be one of"),
+                                ("--euler", "1,2", "--euler expects 3 comma-separated numbers")]:
+        add([*f, f_bone, flag, text, "-o", out], message)
+    add([*f, f_bone, "--rest", "--mean", "-o", out], "not allowed with argument --rest")
+    add([*f, f_bone, "-o", out], "choose what to hold")
+    add([*f, "Tail", "--rest", "-o", out], "has no bone named 'Tail'")
+    add([*f, ",", "--rest", "-o", out], "--bones needs at least one name")
+    add(["freeze", walk, "--rest", "-o", out], "the following arguments are required: --bones (or --bone NAME")
+    add(["freeze", walk, "--bone", "child1", "--bones", "Spine", "--rest", "-o", out], "no bone named 'Spine'")
+    add(["freeze", d / "comma_bone.blend", "--bones", "L,R", "--rest", "-o", out], "has no bone named 'L'")
+    add(["freeze", d / "comma_bone.blend", "--bone", "L,R", "--bone", "Tail", "--rest", "-o", out],
+        "has no bone named 'Tail'")
+    add(["freeze", d / "comma_bone.blend", "--bone", " ", "--rest", "-o", out], "--bone needs a name")
+    add([*f, f_bone, "--rest", "--range", "1:inf", "-o", out], "--range expects A:B (two finite frame numbers)")
+    add([*f, f_bone, "--rest", "--range", "nan:5", "-o", out], "two finite frame numbers")
+    add([*f, f_bone, "--rest", "--range", "10:5", "-o", out], "--range 10:5: the end is before the start")
+    add([*f, f_bone, "--rest", "--range", "-15:-5", "-o", out], "range start -15 is outside the action")
+    add([*f, f_bone, "--rest", "--range", "1:2e6", "-o", out], "Blender's frames go from -1048574 to 1048574")
+    add([*f, f_bone, "--rest", "--range", "900:950", "-o", out], "outside the action")
+    add([*f, f_bone, "--frame", "nan", "-o", out], "Frame must be a finite number")
+    add([*f, f_bone, "--frame", "1e300", "-o", out], "past what Blender can hold")
+    add([*f, f_bone, "--frame", "5000", "-o", out], "frame 5000 is outside the action")
+    add([*f, f_bone, "--frame", "x", "-o", out], "--frame expects a number")
+    add([*f, f_bone, "--frame", "3", "--offset", "-o", out], "an offset needs a target other than the frame")
+    add([*f, f_bone, "--rest", "--space", "sky", "-o", out], "invalid choice: 'sky'")
+
+    # splice (items 1, 10, 22).
+    s = ["splice", hum]
+    add([*s, "--upper", "Wave", "--offset", "nan", "-o", out], "Offset must be a finite number")
+    add([*s, "--upper", "Wave", "--offset", "inf", "-o", out], "Offset must be a finite number")
+    add([*s, "--upper", "Wave", "--offset", "1e300", "-o", out], "past what Blender can hold")
+    add([*s, "--upper", "Wave", "--weight", "3", "-o", out], "between 0 and 1")
+    add([*s, "--upper", "Wave", "--weight", "nan", "-o", out], "Weight must be a finite number")
+    add([*s, "--upper", "Nope", "-o", out], "no action named 'Nope'")
+    add([*s, "--upper", d / "negative_time.bvh", "-o", out], "Frame Time: -0.04")
+    add([*s, "--upper", d / "trailing_time.bvh", "-o", out], "Frame Time: 0.04 seconds")
+    add([*s, "--upper", d / "garbage.bvh", "-o", out], "garbage.bvh: not a BVH file")
+    add([*s, "--upper", f"{d / 'garbage.blend'}:Wave", "-o", out], "cannot open")
+    add([*s, "--upper", d / "missing.blend", "-o", out], "file not found")
+    add([*s, "--upper", f"{hum}:Nope", "-o", out], "no action named 'Nope'")
+    add([*s, "--upper", "Wave", "--root-bone", "Tail", "-o", out], "Tail")
+    add([*s, "--upper", "Wave", "--time", "later", "-o", out], "invalid choice: 'later'")
+    add([*s, "--upper", mocap / "131_01.bvh", "--root-bone", "Spine1", "-o", out],
+        "bone 'Spine1' is missing from the upper motion's armature", [mocap / "131_01.bvh"])
+
+    # transition.
+    t = ["transition", hum, "--to", "Wave"]
+    add([*t, "--cut", "x", "-o", out], "--cut expects auto or A:B")
+    add([*t, "--cut", "900:5", "-o", out], "the cut in A (900) is outside")
+    add([*t, "--window-b", "1:9000", "-o", out], "window B's end (9000) is outside")
+    add([*t, "--window-a", "1:inf", "-o", out], "--window-a expects A:B (two finite frame numbers)")
+    add([*t, "--blend", "nan", "-o", out], "Blend must be a finite number")
+    add([*t, "--method", "morph", "-o", out], "invalid choice: 'morph'")
+    add(["transition", hum, "--to", "Nope", "-o", out], "no action named 'Nope'")
+
+    # positions (items 4, 10).
+    p = ["positions", walk, "--out"]
+    add([*p, d / "p.txt"], "--out must end in .npz or .csv")
+    add([*p, d / "nowhere" / "p.npz"], "output folder does not exist")
+    add([*p, "/proc/p.npz"], "cannot write /proc/p.npz")
+    add([*p, npz, "--frames", "1:inf"], "--frames expects A:B (two finite frame numbers)")
+    add([*p, npz, "--frames", "1:1e9"], "Blender's frames go from -1048574 to 1048574")
+    add([*p, npz, "--frames", "5:1"], "the end is before the start")
+    add([*p, npz, "--frames", "a:b"], "--frames expects A:B")
+    add([*p, npz, "--action", "Nope"], "no action named 'Nope'")
+    add([*p, npz, "--armature", "Nope"], "no object named 'Nope'")
+    add(["positions", walk], "required: --out")
+    add(["bogus"], "invalid choice")
+    return c
+
+
+def _table(tmp_path, mocap_dir):
+    d = tmp_path / "in"
+    d.mkdir()
+    (d / "out").mkdir()
+    _run_script("fixtures", d, mocap_dir)
+    raw = cases_for(d, mocap_dir)
+    inputs = sorted(str(x) for x in d.iterdir() if x.is_file())
+    return d, [{"id": i, "argv": argv, "message": message, "inputs": inputs + extra,
+                "outputs": [str(d / "out" / "o.blend"), str(d / "out" / "p.npz")], "tmp": str(tmp_path)}
+               for i, (argv, message, extra) in enumerate(raw)]
+
+
+def test_bad_input_table(tmp_path, mocap_dir):
+    d, cases = _table(tmp_path, mocap_dir)
+    assert len(cases) >= 120
+    before = {p: digest(p) for p in cases[0]["inputs"]}
+    results = run_batch(cases)
+    failures = []
+    for case in cases:
+        r = results.get(case["id"])
+        if r is None:
+            failures.append(f"{case['argv']}: no result (the runner died)")
+            continue
+        errors = [ln for ln in r["stderr"].splitlines() if ln.startswith("error: ")]
+        problems = []
+        if r["rc"] != 2:
+            problems.append(f"exit {r['rc']}")
+        if len(errors) != 1 or "Traceback" in r["stderr"]:
+            problems.append(f"{len(errors)} error lines")
+        elif case["message"] not in errors[0]:
+            problems.append(f"message {errors[0]!r} lacks {case['message']!r}")
+        if r["changed"] or r["listing_changed"]:
+            problems.append(f"files changed: {r['changed'] + r['listing_changed']}")
+        if problems:
+            failures.append(f"{case['argv'][:6]}: {'; '.join(problems)}\n    {r['stderr'][-600:]}")
+    assert not failures, f"{len(failures)} of {len(cases)} cases failed:\n" + "\n".join(failures)
+    assert {p: digest(p) for p in before} == before
+    assert sorted(x.name for x in (d / "out").iterdir()) == ["folder.blend"]
+
+
+def test_good_input_next_to_the_table(tmp_path, mocap_dir):
+    """What the table refuses has a spelling that works: ``--bone`` with a comma, ``--upper IN``
+    (its assigned action), a 255-character output name, and ``--in-place`` keeps mode and owner."""
+    d = tmp_path / "in"
+    d.mkdir()
+    _run_script("fixtures", d, mocap_dir)
+    hum = d / "humanoid.blend"
+    os.chmod(hum, 0o640)
+    os.chown(hum, 1234, 2345) if os.geteuid() == 0 else None
+    long_name = d / ("n" * 249 + ".blend")
+    assert len(long_name.name) == 255
+    cases = [["freeze", d / "comma_bone.blend", "--bone", "L,R", "--rest", "-o", d / "comma_out.blend"],
+             ["splice", hum, "--upper", hum, "-o", d / "self_splice.blend"],
+             ["resample", d / "walk.bvh", "--fps", "32767", "-o", d / "fast.blend"],
+             ["resample", d / "walk.bvh", "--fps", "30", "-o", long_name],
+             ["positions", d / "walk.bvh", "--out", d / "p.csv", "--frames", "-15:-5"],
+             ["freeze", hum, "--bones", "LeftArm", "--rest", "-o", hum, "--in-place"]]
+    tagged = [{"id": i, "argv": list(map(str, a)), "inputs": [], "outputs": [], "tmp": str(tmp_path)}
+              for i, a in enumerate(cases)]
+    results = run_batch(tagged, workers=1)
+    for case in tagged:
+        r = results[case["id"]]
+        assert r["rc"] == 0, (case["argv"], r["stderr"][-2000:])
+    st = os.stat(hum)
+    assert oct(st.st_mode & 0o777) == oct(0o640)
+    if os.geteuid() == 0:
+        assert (st.st_uid, st.st_gid) == (1234, 2345)
+    assert long_name.is_file() and (d / "p.csv").is_file()
+    leftovers = [x.name for x in d.iterdir() if x.name.startswith(".")]
+    assert not leftovers
+
+
+def _mount_tiny_tmpfs(folder):
+    if os.geteuid() != 0:
+        pytest.skip("a full disk is simulated with a tiny tmpfs, which needs root")
+    folder.mkdir()
+    proc = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=200k", "tmpfs", str(folder)], capture_output=True,
+                          text=True)
+    if proc.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs to fill up: {proc.stderr.strip()}")
+
+
+def test_full_disk_is_one_error_line_and_keeps_the_old_output(tmp_path, mocap_dir):
+    d = tmp_path / "in"
+    d.mkdir()
+    _run_script("fixtures", d, mocap_dir)
+    full = tmp_path / "full"
+    _mount_tiny_tmpfs(full)
+    try:
+        (full / "o.blend").write_bytes(b"old output")
+        (full / "p.npz").write_bytes(b"old positions")
+        st = os.statvfs(full)
+        (full / "filler").write_bytes(b"\0" * max(st.f_bavail * st.f_frsize - 16384, 0))   # 16 KB left
+        cases = [(["resample", d / "humanoid.blend", "--fps", "30", "-o", full / "o.blend"], "cannot write"),
+                 (["positions", d / "humanoid.blend", "--out", full / "p.npz"], "cannot write"),
+                 (["resample", d / "humanoid.blend", "--fps", "30", "-o", full / "new.blend"], "cannot write")]
+        tagged = [{"id": i, "argv": list(map(str, a)), "inputs": [str(d / "humanoid.blend")], "outputs": [],
+                   "tmp": str(tmp_path)} for i, (a, _m) in enumerate(cases)]
+        results = run_batch(tagged, workers=1)
+        for case, (_a, message) in zip(tagged, cases):
+            r = results[case["id"]]
+            errors = [ln for ln in r["stderr"].splitlines() if ln.startswith("error: ")]
+            assert r["rc"] == 2 and len(errors) == 1 and message in errors[0], r["stderr"][-2000:]
+            assert "Traceback" not in r["stderr"] and not r["changed"]
+        assert (full / "o.blend").read_bytes() == b"old output"
+        assert (full / "p.npz").read_bytes() == b"old positions"
+        assert sorted(x.name for x in full.iterdir()) == ["filler", "o.blend", "p.npz"]
+    finally:
+        subprocess.run(["umount", str(full)], check=False)
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(REPO))
+    if sys.argv[1] == "fixtures":
+        make_fixtures(sys.argv[2], sys.argv[3])
+    else:
+        run_cases(sys.argv[2])
