@@ -16,19 +16,22 @@ from typing import IO, Any, TypeAlias
 import bpy
 
 from ..core.errors import InputError
-from . import read
+from . import importers, read
 from .armature import not_an_armature, owner_armature
+from .importers import ImportOptions
 from .read import ActionRef
 
 # (action, the armature it plays on or None, its fps or None, temporary IDs to remove afterwards)
 LoadedAction: TypeAlias = tuple[bpy.types.Action, bpy.types.Object | None, float | None, list[bpy.types.ID]]
 
 
-def open_input(path: str | os.PathLike, bvh_scale: float = 1.0) -> list[bpy.types.Object]:
-    """Load a .blend (scripts disabled) or import a .bvh into an empty scene.
+def open_input(path: str | os.PathLike, bvh_scale: float = 1.0,
+               import_options: ImportOptions | None = None) -> list[bpy.types.Object]:
+    """Load a .blend (scripts disabled), or import a .bvh, .fbx, .glb or .gltf into an empty scene.
 
-    Returns the armature objects of the scene. A .bvh sets the scene's fps from
-    its frame time, as Blender's importer does with "Update Scene FPS".
+    Returns the armature objects of the scene. A .bvh sets the scene's fps from its frame
+    time, as Blender's importer does with "Update Scene FPS"; an .fbx sets it where the file
+    states its rate; glTF keys land on the scene's frames at its rate (``importers``).
     """
     path = Path(path)
     if not path.is_file():
@@ -46,8 +49,13 @@ def open_input(path: str | os.PathLike, bvh_scale: float = 1.0) -> list[bpy.type
         check_bvh_scale(bvh_scale)
         bpy.ops.wm.read_factory_settings(use_empty=True)
         import_bvh(path, bvh_scale)
+    elif importers.kind_of(path) is not None:
+        (import_options or ImportOptions()).check()
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        with blender_output_ended():
+            importers.import_motion(path, import_options or ImportOptions())
     else:
-        raise InputError(f"{path.name}: expected a .blend or .bvh file")
+        raise InputError(f"{path.name}: expected a .blend, .bvh, .fbx, .glb or .gltf file")
     return armatures()
 
 
@@ -112,9 +120,10 @@ def import_bvh(path: str | os.PathLike, scale: float = 1.0, rotate_mode: str = "
     return new[0]
 
 
-def open_armature(path: str | os.PathLike, bvh_scale: float = 1.0, name: str | None = None) -> bpy.types.Object:
+def open_armature(path: str | os.PathLike, bvh_scale: float = 1.0, name: str | None = None,
+                  import_options: ImportOptions | None = None) -> bpy.types.Object:
     """Open (or import) ``path`` and pick its armature (``name``, or the only one)."""
-    open_input(path, bvh_scale)
+    open_input(path, bvh_scale, import_options)
     return pick_armature(name)
 
 
@@ -394,7 +403,8 @@ def _rate_from_frame_time(name: str, line: str) -> float:
     return 1.0 / dt
 
 
-def load_action_file(path: Path, action_name: str | None, bvh_scale: float) -> LoadedAction:
+def load_action_file(path: Path, action_name: str | None, bvh_scale: float,
+                     import_options: ImportOptions | None = None) -> LoadedAction:
     """Bring an action of another file (and the armature it plays on) into this one.
 
     Returns (action, armature object, fps, temporary IDs to remove afterwards).
@@ -405,6 +415,8 @@ def load_action_file(path: Path, action_name: str | None, bvh_scale: float) -> L
         return _action_of_open_file(path, action_name)
     if path.suffix.lower() == ".bvh":
         return _load_bvh_action(path, action_name, bvh_scale)
+    if importers.kind_of(path) in ("fbx", "gltf"):
+        return _import_action(path, action_name, import_options or ImportOptions())
     return _append_blend_action(path, action_name)
 
 
@@ -431,6 +443,35 @@ def _load_bvh_action(path: Path, action_name: str | None, bvh_scale: float) -> L
     action = arm.animation_data.action
     action.name = action_name or action.name
     return action, arm, fps, [arm]
+
+
+def _import_action(path: Path, action_name: str | None, options: ImportOptions) -> LoadedAction:
+    """Import an .fbx or glTF file next to the open file's objects: its armature, the action (the
+    one named, or the armature's) and the rate the importer gave it; the open scene keeps its own."""
+    scene = bpy.context.scene
+    kept = (scene.render.fps, scene.render.fps_base, scene.frame_start, scene.frame_end)
+    before_actions = set(bpy.data.actions)
+    try:
+        with blender_output_ended():
+            made = importers.import_motion(path, options)
+        fps = read.effective_fps(scene)
+    finally:
+        scene.render.fps, scene.render.fps_base, scene.frame_start, scene.frame_end = kept
+    new_actions = [a for a in bpy.data.actions if a not in before_actions]
+    if action_name:
+        action = next((a for a in new_actions if a.name == action_name), None)
+        if action is None:
+            remove_temporary(made)
+            raise InputError(f"{path.name} has no action named {action_name!r} "
+                             f"(it has {', '.join(a.name for a in new_actions) or 'none'})")
+        owner = owner_armature(action, made[0], candidates=made)
+    else:
+        animated = [o for o in made if o.animation_data and o.animation_data.action]
+        if len(animated) != 1:
+            remove_temporary(made)
+            raise InputError(f"{path.name}: name the action as {path.name}:ACTION")
+        owner, action = animated[0], animated[0].animation_data.action
+    return action, owner, fps, list(made)
 
 
 def _append_blend_action(path: Path, action_name: str | None) -> LoadedAction:
@@ -499,7 +540,7 @@ def remove_temporary(ids: Iterable[bpy.types.ID], keep: Iterable[bpy.types.Actio
             bpy.data.actions.remove(action)
 
 
-_ACTION_FILE = re.compile(r"^(?P<path>.+?\.(?:blend|bvh))(?::(?P<action>.+))?$", re.IGNORECASE)
+_ACTION_FILE = re.compile(r"^(?P<path>.+?\.(?:blend|bvh|fbx|glb|gltf))(?::(?P<action>.+))?$", re.IGNORECASE)
 
 
 def action_option_file(text: str) -> Path | None:
@@ -516,8 +557,9 @@ class FileActions:
     fake user). Use as a context manager.
     """
 
-    def __init__(self, bvh_scale: float = 1.0) -> None:
+    def __init__(self, bvh_scale: float = 1.0, import_options: ImportOptions | None = None) -> None:
         self.bvh_scale = bvh_scale
+        self.import_options = import_options
         self._kept: list = []
         self._temporary: list[bpy.types.ID] = []
 
@@ -525,7 +567,8 @@ class FileActions:
         m = _ACTION_FILE.match(text or "")
         if not m:
             return ActionRef(read.find_action(text))
-        action, owner, fps, temporary = load_action_file(Path(m.group("path")), m.group("action"), self.bvh_scale)
+        action, owner, fps, temporary = load_action_file(Path(m.group("path")), m.group("action"), self.bvh_scale,
+                                                         self.import_options)
         self._temporary += temporary
         self._kept.append(action)
         return ActionRef(action, owner, fps)

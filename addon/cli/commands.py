@@ -16,7 +16,7 @@ from ..blender.positions import world_positions
 from ..blender.read import find_action, read_action
 from ..core.errors import InputError
 from ..core.options import Options, fields, parse_frame_range
-from .parser import options_from_args
+from .parser import import_options, options_from_args
 
 
 @dataclass
@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> Result:
 
 def cmd_info(args: argparse.Namespace) -> Result:
     """``info``: the scene, armatures and actions of IN."""
-    files.open_input(args.input, args.bvh_scale)
+    files.open_input(args.input, args.bvh_scale, import_options(args))
     data = describe_file(str(Path(args.input)))
     sc = data["scene"]
     lines = [f"{data['file']}: scene {sc['name']!r} at {sc['effective_fps']:.6g} fps, "
@@ -55,7 +55,7 @@ def cmd_positions(args: argparse.Namespace) -> Result:
     (written atomically: an existing file is replaced only by a complete one)."""
     out = files.check_output(args.out, [args.input], suffixes=(".npz", ".csv"), flag="--out")
     frame_range = parse_frame_range(args.frames, "--frames") if args.frames else None
-    ob = files.open_armature(args.input, args.bvh_scale, args.armature)
+    ob = files.open_armature(args.input, args.bvh_scale, args.armature, import_options(args))
     read = read_action(ob, find_action(args.action), bpy.context.scene, frame_range)
     pos = world_positions(ob, read)
     joints = list(read.motion.skeleton.names)
@@ -85,8 +85,8 @@ def run_edit(edit: Edit, args: argparse.Namespace) -> Result:
     """
     options = options_from_args(edit.options, args)
     files.check_output(args.output, [args.input], args.in_place, other_inputs=option_files(edit, options))
-    ob = files.open_armature(args.input, args.bvh_scale, args.armature)
-    with files.FileActions(args.bvh_scale) as resolve:
+    ob = files.open_armature(args.input, args.bvh_scale, args.armature, import_options(args))
+    with files.FileActions(args.bvh_scale, import_options(args)) as resolve:
         result = edit(ob, options, EditContext(resolve=resolve))
     files.save_atomically(args.output)
     lines = [f"warning: {w}" for w in result.warnings] + [result.message, f"Saved {args.output}"]

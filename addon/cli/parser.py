@@ -83,9 +83,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def add_input(p: argparse.ArgumentParser) -> None:
-    """IN and ``--bvh-scale``."""
-    p.add_argument("input", metavar="IN", help=".blend, or .bvh imported with Blender's importer")
+    """IN and how BVH and FBX files are imported."""
+    p.add_argument("input", metavar="IN", help=".blend, or .bvh, .fbx, .glb or .gltf imported with Blender's importer")
     p.add_argument("--bvh-scale", type=float, default=1.0, metavar="S", help="BVH import scale (default 1)")
+    p.add_argument("--fbx-scale", type=float, default=1.0, metavar="S", help="FBX import scale (default 1)")
+    p.add_argument("--fbx-bone-axes", default="Y,X", metavar="P,S",
+                   help="FBX primary and secondary bone axes (default Y,X: Blender's)")
+    p.add_argument("--fbx-auto-bone-orientation", action="store_true",
+                   help="let the FBX importer re-orient bones (off: the file's bone axes are kept)")
+
+
+def import_options(args: argparse.Namespace):
+    """The ImportOptions the IN flags describe (checked when a file is imported)."""
+    from ..blender.importers import ImportOptions
+    primary, _, secondary = str(args.fbx_bone_axes).upper().partition(",")
+    return ImportOptions(scale=float(args.fbx_scale), automatic_bone_orientation=bool(args.fbx_auto_bone_orientation),
+                         primary_bone_axis=primary.strip(), secondary_bone_axis=secondary.strip())
 
 
 def add_armature(p: argparse.ArgumentParser) -> None:

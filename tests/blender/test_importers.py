@@ -137,3 +137,22 @@ def test_import_options_are_checked(kwargs, message):
     from addon.core.errors import InputError
     with pytest.raises(InputError, match=message):
         ImportOptions(**kwargs).check()
+
+
+def test_the_command_line_takes_fbx_and_gltf_like_bvh(bpy, exported, tmp_path, capfd):
+    """IN an .fbx, --to a .glb, in one process (addon.cli.main): the result keeps the file's transform."""
+    import json
+    from addon.cli import main
+    out = tmp_path / "walk_then_walk.blend"
+    capfd.readouterr()
+    assert main(["transition", str(exported["fbx"]), "--to", str(exported["glb"]), "--cut", "20:10",
+                 "-o", str(out), "--json"]) == 0
+    data = json.loads(capfd.readouterr().out.strip().splitlines()[-1])
+    assert data["armature"] == "Armature" and data["to_action"] == "Walk" and data["cut_a"] == 20.0
+    assert main(["info", str(out), "--json"]) == 0
+    info = json.loads(capfd.readouterr().out.strip().splitlines()[-1])
+    assert info["armatures"][0]["action"] == data["action"] and len(info["armatures"]) == 1
+    assert main(["resample", str(exported["fbx"]), "--fps", "24", "--fbx-bone-axes", "Q,X",
+                 "-o", str(tmp_path / "r.blend")]) == 2
+    assert "error: bone axes must be one of" in capfd.readouterr().err
+    assert not (tmp_path / "r.blend").exists()
