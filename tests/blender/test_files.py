@@ -170,8 +170,8 @@ def test_open_input_bvh_scale(bpy, tmp_path):
 @pytest.mark.parametrize("name, content, words", [
     ("missing.blend", None, "not found"),
     ("missing.bvh", None, "not found"),
-    ("notes.txt", b"hello", "expected a .blend or .bvh"),
-    ("noext", b"hello", "expected a .blend or .bvh"),
+    ("notes.txt", b"hello", "expected a .blend, .bvh, .fbx, .glb or .gltf"),
+    ("noext", b"hello", "expected a .blend, .bvh, .fbx, .glb or .gltf"),
     ("garbage.blend", b"this is not a blend file at all" * 10, "cannot open"),
     ("garbage.bvh", b"HIERARCHY\nROOT\n{ nonsense", "cannot import"),
 ])

@@ -167,6 +167,8 @@ def make_fixtures(folder, mocap):
     import zstandard
     (folder / "from50_zstd.blend").write_bytes(zstandard.ZstdCompressor().compress(header50))
     (folder / "notes.txt").write_text("hello")
+    (folder / "garbage.fbx").write_bytes(b"Kaydara FBX Binary  \x00 and then nothing")
+    (folder / "garbage.glb").write_bytes(b"glTF\x02\x00\x00\x00 truncated")
 
     def rig_file(name, build):
         bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -233,7 +235,7 @@ def cases_for(d, mocap):
     # Every command: files it cannot read.
     for cmd, opts in [("info", []), ("positions", ["--out", npz])] + [(k, v + ["-o", out]) for k, v in edits.items()]:
         add([cmd, d / "missing.bvh", *opts], "input file not found")
-        add([cmd, d / "notes.txt", *opts], "expected a .blend or .bvh file")
+        add([cmd, d / "notes.txt", *opts], "expected a .blend, .bvh, .fbx, .glb or .gltf file")
         add([cmd, d / "garbage.bvh", *opts], "garbage.bvh: not a BVH file")
         add([cmd, d / "empty.bvh", *opts], "empty.bvh: not a BVH file")
         add([cmd, d / "negative_time.bvh", *opts], "Frame Time: -0.04")
@@ -243,6 +245,10 @@ def cases_for(d, mocap):
         add([cmd, d / "bad_offset.bvh", *opts], "could not convert string to float")
         add([cmd, d / "short_rows.bvh", *opts], "cannot import short_rows.bvh: IndexError")
         add([cmd, d / "garbage.blend", *opts], "cannot open")
+        add([cmd, d / "garbage.fbx", *opts], "cannot import garbage.fbx")
+        add([cmd, d / "garbage.glb", *opts], "cannot import garbage.glb")
+        add([cmd, d / "garbage.fbx", "--fbx-bone-axes", "Y,-Y", *opts], "secondary bone axes must differ")
+        add([cmd, d / "garbage.fbx", "--fbx-scale", "0", *opts], "import scale must be between")
         add([cmd, d / "empty.blend", *opts], "cannot open")
         add([cmd, walk, "--bvh-scale", "0", *opts], "--bvh-scale must be between 0.0001 and 1e+06, got 0")
         add([cmd, walk, "--bvh-scale", "-1", *opts], "--bvh-scale must be between")
