@@ -700,6 +700,200 @@ def test_gui_sidebar_resample_button_click(box, ext_zip, samples, tmp_path):
     assert all(len(c["co"]) == 2 * 67 for c in walk30.values())
 
 
+# The menu and F3 open a dialog prefilled from the sidebar; each panel is photographed.
+# Runs the helpers of GUI_SCRIPT (up to its step machine) with its own steps: screenshots of
+# the sidebar in Object, Pose and Edit Mode (and with the Options sub-panels open), then F3
+# "Splice Upper Body" -> dialog (Upper picked in the panel, Weight 0.5 from the panel) ->
+# Return; then the Motion Toolkit menu -> "Resample..." -> dialog (the panel says Speed x2)
+# -> Return; the operators' properties are logged to status.json.
+GUI_DIALOG_STEPS = r"""
+SHOTS = []
+
+
+def sidebar_shot(name):
+    win, area, region = view3d()
+    img = screenshot(name + "_full.png")
+    l, t, r, b = region_rect(win, region)
+    subprocess.run(["convert", os.path.join(OUT, name + "_full.png"), "-crop", f"{r - l}x{b - t}+{l}+{t}",
+                    "+repage", os.path.join(OUT, name + ".png")], check=True, timeout=20)
+    os.remove(os.path.join(OUT, name + "_full.png"))
+    SHOTS.append(name + ".png")
+    return img
+
+
+def override():
+    win, area, region = view3d()
+    main = next(r for r in area.regions if r.type == "WINDOW")
+    return bpy.context.temp_override(window=win, area=area, region=main)
+
+
+def mode(m):
+    with override():
+        bpy.ops.object.mode_set(mode=m)
+
+
+def hover_viewport():
+    win, area, region = view3d()
+    ox, oy = window_origin()
+    x = ox + area.x + area.width // 3
+    y = oy + win.height - (area.y + area.height // 2)
+    subprocess.run(["xdotool", "mousemove", str(x), str(y)], timeout=10)
+
+
+def last_op(idname):
+    ops = [o for o in bpy.context.window_manager.operators if o.bl_idname == idname]
+    if not ops:
+        return None
+    p = ops[-1].properties
+    return {k: (getattr(p, k) if not hasattr(getattr(p, k), "__len__") or isinstance(getattr(p, k), str)
+                else list(getattr(p, k))) for k in p.bl_rna.properties.keys() if k != "rna_type"}
+
+
+def step():
+    now = time.monotonic()
+    if now - T0 > P["timeout"]:
+        finish(False, "timeout in phase " + S["phase"])
+        return None
+    win, area, region = view3d()
+    ob = bpy.data.objects[P["armature"]]
+    phase, waited = S["phase"], now - S["since"]
+    if phase == "setup":
+        area.spaces.active.show_region_ui = True
+        for o in win.view_layer.objects:
+            o.select_set(o == ob)
+        win.view_layer.objects.active = ob
+        try:
+            region.active_panel_category = "Motion"
+        except (TypeError, AttributeError) as exc:
+            log("category not settable yet:", exc)
+        settings = bpy.context.scene.motion_toolkit
+        settings.splice.weight = 0.5
+        settings.resample.target, settings.resample.factor = "FACTOR", 2.0
+        ob.motion_toolkit.splice_upper_action = bpy.data.actions["Wave"]
+        S["start_action"] = ob.animation_data.action.name
+        area.tag_redraw()
+        if region.active_panel_category == "Motion" and region.width > 1 and bpy.context.mode == "OBJECT":
+            log("sidebar region", region.x, region.y, region.width, region.height, "window", win.width, win.height)
+            goto("shot_object")
+    elif phase == "shot_object" and waited > 1.5:
+        sidebar_shot("panels_object_mode")
+        mode("POSE")
+        for pb in ob.pose.bones:
+            if hasattr(pb, "select"):
+                pb.select = False
+            else:
+                pb.bone.select = False
+        area.tag_redraw()
+        goto("shot_pose")
+    elif phase == "shot_pose" and waited > 1.0:
+        sidebar_shot("panels_pose_mode_nothing_selected")
+        mode("EDIT")
+        area.tag_redraw()
+        goto("shot_edit")
+    elif phase == "shot_edit" and waited > 1.0:
+        sidebar_shot("panels_edit_mode")
+        mode("OBJECT")
+        area.tag_redraw()
+        goto("f3")
+    elif phase == "f3" and waited > 1.0:
+        hover_viewport()
+        press("F3")
+        goto("f3_type")
+    elif phase == "f3_type" and waited > 1.0:
+        subprocess.Popen(["xdotool", "type", "--delay", "60", "Splice Upper"])
+        goto("f3_pick")
+    elif phase == "f3_pick" and waited > 2.0:
+        screenshot("f3_search.png")
+        press("Return")
+        goto("splice_dialog")
+    elif phase == "splice_dialog" and waited > 1.5:
+        screenshot("splice_dialog.png")
+        S["before_splice_confirm"] = ob.animation_data.action.name
+        press("Return")
+        goto("splice_done")
+    elif phase == "splice_done":
+        name = ob.animation_data.action.name
+        if name != S["start_action"]:
+            S["splice_action"] = name
+            S["splice_op"] = last_op("MOTION_OT_splice_upper_body")
+            log("spliced", name, S["splice_op"])
+            goto("menu")
+        elif waited > 6.0:
+            screenshot("splice_failed.png")
+            finish(False, "the splice dialog did not run the edit")
+            return None
+    elif phase == "menu" and waited > 1.0:
+        hover_viewport()
+        with override():
+            bpy.ops.wm.call_menu(name="MOTION_MT_edit")
+        goto("menu_open")
+    elif phase == "menu_open" and waited > 1.0:
+        screenshot("menu.png")            # the first entry (Resample...) is under the pointer
+        press("Return")
+        goto("resample_dialog")
+    elif phase == "resample_dialog" and waited > 1.5:
+        screenshot("resample_dialog.png")
+        press("Return")
+        goto("resample_done")
+    elif phase == "resample_done":
+        name = ob.animation_data.action.name
+        if name != S["splice_action"]:
+            S["resample_action"] = name
+            S["resample_op"] = last_op("MOTION_OT_resample")
+            log("resampled", name, S["resample_op"])
+            goto("options_open")
+        elif waited > 6.0:
+            screenshot("resample_failed.png")
+            finish(False, "the resample dialog did not run the edit")
+            return None
+    elif phase == "options_open" and waited > 1.0:
+        sidebar_shot("panels_after_edits")
+        S["shots"] = SHOTS
+        finish(True, "done")
+        return None
+    return 0.25
+
+
+bpy.app.timers.register(tick, first_interval=0.5)
+"""
+GUI_DIALOG_SCREEN = (1400, 1500)
+DIALOG_SHOTS = ("panels_object_mode.png", "panels_pose_mode_nothing_selected.png", "panels_edit_mode.png",
+                "f3_search.png", "splice_dialog.png", "menu.png", "resample_dialog.png", "panels_after_edits.png")
+
+
+def test_gui_menu_and_f3_open_dialogs_prefilled_from_the_sidebar(box, ext_zip, samples, tmp_path):
+    install(box, ext_zip)
+    head = GUI_SCRIPT[: GUI_SCRIPT.index("\ndef tick():")]
+    tick = GUI_SCRIPT[GUI_SCRIPT.index("\ndef tick():"): GUI_SCRIPT.index("\ndef step():")]
+    script = box.root / "gui_dialog_script.py"
+    script.write_text(head + tick + GUI_DIALOG_STEPS)
+    params = box.root / "gui_params.json"
+    params.write_text(json.dumps({"out": str(box.out), "saved": "", "armature": "Humanoid",
+                                  "timeout": GUI_TIMEOUT + 15}))
+    w, h = GUI_DIALOG_SCREEN
+    proc = run(["bash", CHROOT_SH, "run", "--", "xvfb-run", "-a", "-s", f"-screen 0 {w}x{h}x24",
+                "blender", WALK_WAVE, "--python-exit-code", "1", "--python", script, "--", params],
+               box.env, timeout=GUI_TIMEOUT + 45)
+    log_text = proc.stdout + proc.stderr
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    for name in DIALOG_SHOTS + ("status.json", "splice_failed.png", "resample_failed.png"):
+        if (box.out / name).is_file():
+            shutil.copy2(box.out / name, ARTIFACTS / f"gui_dialog_{name}")
+    assert (box.out / "status.json").is_file(), f"exit {proc.returncode}\n{log_text[-4000:]}"
+    status = json.loads((box.out / "status.json").read_text())
+    print("\n".join(status["log"]))
+    assert status["ok"], f"{status['why']}\n" + "\n".join(status["log"]) + "\n" + log_text[-3000:]
+    assert "Traceback" not in log_text, log_text[-5000:]
+    # F3 -> Splice Upper Body: the dialog had the upper action picked in the panel and its weight.
+    assert status["splice_action"] == "Walk+Wave"
+    assert status["splice_op"]["upper_action"] == "Wave" and status["splice_op"]["weight"] == 0.5
+    # The menu's Resample...: the panel's Speed x2, not 30 fps.
+    assert status["resample_op"]["target"] == "FACTOR" and status["resample_op"]["factor"] == 2.0
+    assert status["resample_action"] == "Walk+Wave_x2"
+    for name in DIALOG_SHOTS:
+        assert (ARTIFACTS / f"gui_dialog_{name}").is_file(), name
+
+
 # --------------------------------------------------------------------------- d. files across versions
 
 @pytest.fixture(scope="module")

@@ -1,12 +1,15 @@
 """Motions and channel values to new actions, in bulk (``keyframe_points.add`` + ``foreach_set``).
 
 Every writer makes a new action (or a copy of the source) and assigns it; the
-object's previous action is kept (with a fake user if it would be orphaned), and a
-write that fails half-way leaves nothing behind (``undo_on_failure``).
+object's previous action is kept (with a fake user if it would be orphaned, unless the
+add-on made it: results are marked with ``RESULT_KEY`` and are not protected, so
+intermediates of chained edits go away), and a write that fails half-way leaves nothing
+behind (``undo_on_failure``).
 """
 from __future__ import annotations
 
 import contextlib
+import re
 from collections.abc import Collection, Iterator, Mapping
 
 import bpy
@@ -136,10 +139,49 @@ def default_channels(skeleton: Skeleton) -> dict[str, set[str]]:
             for j, name in enumerate(skeleton.names)}
 
 
+RESULT_KEY = "motion_toolkit_result"     # custom property of actions the add-on made: the edit's name
+SOURCE_KEY = "motion_toolkit_source"     # ... and the name of the user's action it was made from
+_NUMBERED = re.compile(r"\.\d{3,}$")
+
+
+def is_result(action: bpy.types.Action | None) -> bool:
+    """Whether the add-on made ``action`` (an edit's result, marked by ``mark_result``)."""
+    return action is not None and bool(action.get(RESULT_KEY))
+
+
+def mark_result(action: bpy.types.Action, edit: str, source: bpy.types.Action | None) -> None:
+    """Mark ``action`` as made by ``edit`` from ``source`` (the user's action at the start of a chain)."""
+    action[RESULT_KEY] = edit
+    if source is not None:
+        action[SOURCE_KEY] = str(source.get(SOURCE_KEY) or source.name) if is_result(source) else source.name
+
+
+def unstacked_name(source_name: str, name: str) -> str:
+    """``name`` without a suffix repeated from ``source_name`` (Walk_frozen + _frozen -> Walk_frozen).
+
+    Blender then numbers it (Walk_frozen.001) if the name is taken.
+    """
+    if not name.startswith(source_name) or name == source_name:
+        return name
+    tail = name[len(source_name):]
+    base = _NUMBERED.sub("", source_name)
+    return base if base.endswith(tail) else name
+
+
+def unused_results() -> list[bpy.types.Action]:
+    """The add-on's results that nothing uses (a fake user alone does not count)."""
+    return [a for a in bpy.data.actions if is_result(a) and a.users - int(a.use_fake_user) <= 0]
+
+
 def protect_current_action(obj: bpy.types.Object) -> None:
-    """Give the object's current action a fake user if reassigning would orphan it."""
+    """Give the object's current action a fake user if reassigning would orphan it.
+
+    The add-on's own results are not protected: an intermediate of chained edits
+    (Walk_frozen, then resampled) goes away when nothing uses it.
+    """
     ad = obj.animation_data
-    if ad is not None and ad.action is not None and ad.action.users <= 1 and not ad.action.use_fake_user:
+    if ad is not None and ad.action is not None and ad.action.users <= 1 and not ad.action.use_fake_user \
+            and not is_result(ad.action):
         ad.action.use_fake_user = True
 
 
@@ -219,6 +261,9 @@ def copy_action_for(obj: bpy.types.Object, source: bpy.types.Action, name: str) 
     action = source.copy()
     action.name = name
     action.use_fake_user = False
+    for key in (RESULT_KEY, SOURCE_KEY):      # the copy is marked again by its edit
+        if key in action:
+            del action[key]
     compat.assign_action(obj, action, slot_id)
     container = compat.channels_for(obj, action)
     return action, container

@@ -1,9 +1,9 @@
 """Operators, menus, and the sidebar panels (3D Viewport > Sidebar > Motion) with their settings."""
 from __future__ import annotations
 
-from . import operators, panels, settings
+from . import operators, panels, settings, sources
 
-_modules = (settings, operators, panels)
+_modules = (settings, sources, operators, panels)
 
 
 def register() -> None:

@@ -3,33 +3,97 @@
 Each operator class is made from its ``Edit`` entry (``addon.blender.edits.EDITS``):
 its properties from the options declaration (``ui.props``), its redo panel draws
 the options that apply, and ``execute`` runs the same code path as the CLI.
+
+* From a menu or F3 (``invoke``) the operator opens a dialog prefilled from the
+  sidebar's settings and the armature's picked actions, with the values that follow
+  the clip (range, frame, duration) where neither set them; the sidebar's button runs
+  it directly (``EXEC_DEFAULT``) with the settings it passes.
+* The poll only needs an armature in Object or Pose mode: the operator cannot see its
+  properties there, so an action picked in the panel or dialog counts, and a missing
+  action or an edit that would change nothing is refused in ``execute`` with a report.
+* A button's tooltip (``description``) says what it will do and, from the sidebar, why
+  it is greyed out.
 """
 from __future__ import annotations
 
-from collections.abc import Collection
+from collections.abc import Callable, Collection
 from typing import Any
 
 import bpy
+from bpy.props import BoolProperty
 
+from ..blender import write
 from ..blender.edits import EDITS, Edit, EditContext
 from ..core.errors import InputError
-from ..core.options import Options, applies, fields
-from . import props
+from ..core.options import Field, Options, applies, fields
+from . import props, sources
+
+# Rarer options: drawn in a collapsed "Options" sub-panel (sidebar) or section (dialogs, redo).
+ADVANCED = {
+    "resample": ("method", "lowpass"),
+    "freeze": ("frame_range", "blend", "offset", "children"),
+    "splice": ("space", "timing", "offset"),
+    "transition": ("window_a", "window_b", "method", "align", "set_scene"),
+}
 
 
-def armature_poll(cls: type[bpy.types.Operator], context: bpy.types.Context, need_action: bool = True) -> bool:
-    """An armature is active, in Object or Pose mode (with an action if ``need_action``); else says why."""
-    ob = context.object
-    if ob is None or ob.type != "ARMATURE":
-        cls.poll_message_set("Select an armature (the active object is not one)")
-        return False
-    if context.mode not in ("OBJECT", "POSE"):
-        cls.poll_message_set("Switch to Object or Pose mode")
-        return False
-    if need_action and not (ob.animation_data and ob.animation_data.action):
-        cls.poll_message_set(f"Armature {ob.name!r} has no action to edit")
+# Fields drawn only where they have an effect, beyond their declaration's ``shown``
+# (Blend fades in before the range and out after it: without a range there is no outside).
+UI_SHOWN: dict[tuple[str, str], Callable[[Options], bool]] = {
+    ("FreezeOptions", "blend"): lambda o: o.frame_range is not None,
+}
+
+
+def shown_in_ui(current: Options | None, f: Field) -> bool:
+    """Whether the UI draws field ``f`` for ``current`` (all when None)."""
+    if current is None:
+        return True
+    rule = UI_SHOWN.get((type(current).__name__, f.name))
+    return applies(current, f) and (rule is None or rule(current))
+
+
+def armature_poll(cls: type[bpy.types.Operator], context: bpy.types.Context) -> bool:
+    """An armature is active, in Object or Pose mode; else says why."""
+    why = context_problem(context)
+    if why is not None:
+        cls.poll_message_set(why)
         return False
     return True
+
+
+def context_problem(context: bpy.types.Context) -> str | None:
+    """Why no edit can run in this context (no armature, wrong mode), or None."""
+    ob = context.object
+    if ob is None or ob.type != "ARMATURE":
+        return "Select an armature (the active object is not one)"
+    if context.mode not in ("OBJECT", "POSE"):
+        return "Switch to Object or Pose mode"
+    return None
+
+
+def ordered_fields(options_type: type[Options]) -> tuple[Field, ...]:
+    """Fields in the order the sidebar, dialogs and redo panels draw them: actions first."""
+    fs = fields(options_type)
+    return tuple(f for f in fs if f.spec.kind == "action") + tuple(f for f in fs if f.spec.kind != "action")
+
+
+def split_fields(edit: Edit) -> tuple[tuple[Field, ...], tuple[Field, ...]]:
+    """(main fields, rarer fields) in drawing order."""
+    rare = ADVANCED.get(edit.name, ())
+    fs = ordered_fields(edit.options)
+    return tuple(f for f in fs if f.name not in rare), tuple(f for f in fs if f.name in rare)
+
+
+def button_description(edit: Edit, properties: Any) -> str:
+    """What the button will do with these properties (the tooltip's first line)."""
+    if edit.name == "resample":
+        target = getattr(properties, "target", "FPS")
+        if target == "DURATION":
+            return f"Stretch or squash the action to {properties.duration:g} s"
+        if target == "FACTOR":
+            return f"Play the action {properties.factor:g} times as fast"
+        return f"Rebuild the action at {properties.fps:g} fps, keeping its timing"
+    return edit.description
 
 
 class MotionOperator:
@@ -39,15 +103,58 @@ class MotionOperator:
 
     @classmethod
     def poll(cls, context: bpy.types.Context) -> bool:
-        return armature_poll(cls, context, need_action=cls.edit.needs_action)
+        return armature_poll(cls, context)
+
+    @classmethod
+    def description(cls, context: bpy.types.Context, properties: Any) -> str:
+        if not getattr(properties, "from_panel", False):
+            return cls.edit.description     # a menu entry or F3: the dialog shows the settings
+        text = button_description(cls.edit, properties)
+        if context_problem(context) is not None:
+            return text
+        try:
+            options = props.options_from(cls.edit.options, properties)
+            why = sources.problem(cls.edit, options, context.object, context.scene)
+        except InputError as exc:
+            why = sources.capitalised(str(exc))
+        return text if why is None else f"{text}\n\nDisabled: {why}"
+
+    def invoke(self, context: bpy.types.Context, event: Any) -> set[str]:
+        """From a menu or F3: a dialog prefilled from the sidebar and the clip."""
+        self.prefill(context)
+        return context.window_manager.invoke_props_dialog(self, width=340,
+                                                          confirm_text=self.edit.button or self.edit.label)
+
+    def prefill(self, context: bpy.types.Context) -> None:
+        """Set the properties the caller did not: from the sidebar's settings, then from the clip."""
+        ob, scene = context.object, context.scene
+        names = [n for f in fields(self.edit.options) if props.in_owner(f, False) for n in props.prop_names(f)]
+        unset = {n for n in names if not self.properties.is_property_set(n)}
+        settings = getattr(scene.motion_toolkit, self.edit.name)
+        props.copy_settings(settings, self, self.edit.options, sources.SourceView(self.edit, sources.sources_of(ob)),
+                            only=unset)
+        for name, value in sources.clip_defaults(self.edit, sources.source_action(self.edit, ob), scene).items():
+            if name in unset and not settings.is_property_set(name) and hasattr(self, name):
+                setattr(self, name, value)
+        if "bones" in unset and hasattr(self, "bones"):
+            self.bones = ",".join(sources.selected_bone_names(ob))
 
     def execute(self, context: bpy.types.Context) -> set[str]:
+        ob = context.object
+        try:
+            options = props.options_from(self.edit.options, self)
+        except InputError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        why = sources.problem(self.edit, options, ob, context.scene, check_selection=False)
+        if why is not None:
+            self.report({"ERROR"}, why)
+            return {"CANCELLED"}
+        selected = sources.selected_bone_names(ob) if hasattr(self, "bones") and not self.bones else []
         wm = context.window_manager
         wm.progress_begin(0.0, 1.0)
         try:
-            options = props.options_from(self.edit.options, self)
-            result = self.edit(context.object, options, EditContext(scene=context.scene,
-                                                                    progress=wm.progress_update))
+            result = self.edit(ob, options, EditContext(scene=context.scene, progress=wm.progress_update))
         except InputError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -56,30 +163,67 @@ class MotionOperator:
             return {"CANCELLED"}
         finally:
             wm.progress_end()
+        self.remember(result.data, selected)
         for w in result.warnings:
             self.report({"WARNING"}, w)
         self.report({"INFO"}, result.message)
         return {"FINISHED"}
 
+    def remember(self, data: dict, selected: list[str]) -> None:
+        """Show in the redo panel what the edit used: the selected bones and the source action."""
+        if selected:
+            self.bones = ",".join(selected)
+        first = next(iter(sources.action_fields(self.edit.options)), None)
+        used = data.get("source_actions") or []
+        if first is not None and not getattr(self, first.name) and used:
+            setattr(self, first.name, used[0])
+
     def draw(self, context: bpy.types.Context) -> None:
-        """The Adjust Last Operation panel: the options that apply, in declaration order."""
+        """The dialog and the Adjust Last Operation panel: the options that apply, in sidebar order."""
         layout = self.layout
         layout.use_property_split = True
+        layout.use_property_decorate = False
         try:
-            current = props.options_from(self.edit.options, self)
+            current = props.options_from(self.edit.options, self, validate=False)
         except InputError:
             current = None
-        draw_fields(layout, self, self.edit.options, current, panel=False)
+        main, rare = split_fields(self.edit)
+        ob = context.object
+        draw_fields(layout, self, main, current, panel=False, hints=field_hints(self.edit, current, ob))
+        shown = [f for f in rare if props.in_owner(f, False) and shown_in_ui(current, f)]
+        if shown:
+            header, body = layout.panel(f"MOTION_{self.edit.name}_options", default_closed=True)
+            header.label(text="Options")
+            if body is not None:
+                draw_fields(body, self, shown, current, panel=False)
 
 
-def draw_fields(layout: bpy.types.UILayout, owner: Any, options_type: type[Options], current: Options | None,
-                panel: bool, skip: Collection[str] = ()) -> None:
-    """Draw ``owner``'s properties for the fields that apply to ``current`` (all when None).
+def field_hints(edit: Edit, current: Options | None, ob: bpy.types.Object | None) -> dict[str, str]:
+    """{field name: text shown under it}: what an empty field will mean (the splice root chosen)."""
+    hints = {}
+    if current is None or ob is None or ob.type != "ARMATURE":
+        return hints
+    first = next(iter(sources.action_fields(edit.options)), None)
+    ad = ob.animation_data
+    if first is not None and not getattr(current, first.name) and ad and ad.action:
+        hints[first.name] = f"Using {ad.action.name}"     # shown by the dialog (the panel draws its own)
+    if edit.name == "splice" and not current.root_bone:
+        try:
+            hints["root_bone"] = f"Automatic: {sources.default_root(ob)}"
+        except InputError as exc:
+            hints["root_bone"] = sources.capitalised(str(exc))
+    return hints
+
+
+def draw_fields(layout: bpy.types.UILayout, owner: Any, field_list: Collection[Field], current: Options | None,
+                panel: bool, skip: Collection[str] = (), hints: dict[str, str] | None = None) -> None:
+    """Draw ``owner``'s properties for the fields of ``field_list`` that apply to ``current`` (all when None).
 
     ``owner``: an operator (``panel=False``) or an edit's sidebar settings.
     """
-    for f in fields(options_type):
-        if not props.in_owner(f, panel) or f.name in skip or (current is not None and not applies(current, f)):
+    ob = context_armature()
+    for f in field_list:
+        if not props.in_owner(f, panel) or f.name in skip or not shown_in_ui(current, f):
             continue
         names = props.prop_names(f)
         if f.spec.kind in ("frame_range", "frame_pair") or len(names) == 2:
@@ -93,10 +237,16 @@ def draw_fields(layout: bpy.types.UILayout, owner: Any, options_type: type[Optio
             order, euler, quaternion = props.prop_names(f)
             layout.prop(owner, order)
             layout.prop(owner, quaternion if getattr(owner, order) == "QUATERNION" else euler)
-        elif f.spec.kind == "bone" and context_armature() is not None:
-            layout.prop_search(owner, f.name, context_armature().data, "bones")
+        elif f.spec.kind == "bone" and ob is not None:
+            layout.prop_search(owner, f.name, ob.data, "bones")
+        elif f.spec.kind == "action" and not panel:
+            layout.prop_search(owner, f.name, bpy.data, "actions")
         else:
             layout.prop(owner, f.name)
+        if hints and f.name in hints:
+            row = layout.row()
+            row.alignment = "RIGHT"
+            row.label(text=hints[f.name], icon="ACTION" if f.spec.kind == "action" else "BONE_DATA")
 
 
 def context_armature() -> bpy.types.Object | None:
@@ -107,33 +257,63 @@ def context_armature() -> bpy.types.Object | None:
 
 def make_operator(edit: Edit) -> type[bpy.types.Operator]:
     """The operator class of ``edit``: ``bpy.ops.motion.<edit.operator>``."""
+    annotations = props.properties(edit.options, panel=False)
+    annotations["from_panel"] = BoolProperty(
+        name="From Panel", description="Run from the sidebar (its tooltip then says why it is greyed out)",
+        default=False, options={"HIDDEN", "SKIP_SAVE"})
     return type(f"MOTION_OT_{edit.operator}", (MotionOperator, bpy.types.Operator), {
         "bl_idname": f"motion.{edit.operator}",
         "bl_label": edit.label,
         "bl_description": edit.description,
         "edit": edit,
-        "__annotations__": props.properties(edit.options, panel=False),
+        "__annotations__": annotations,
     })
 
 
 OPERATORS = tuple(make_operator(e) for e in EDITS)
 
 
+class MOTION_OT_clean_up_results(bpy.types.Operator):
+    # In the "anim" category: bpy.ops.motion holds one operator per edit (the extension test lists them).
+    bl_idname = "anim.motion_clean_up_results"
+    bl_label = "Clean Up Results"
+    bl_description = ("Delete the actions Motion Toolkit made that nothing uses any more "
+                      "(intermediate results of chained edits)")
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        doomed = write.unused_results()
+        names = [a.name for a in doomed]
+        for action in doomed:
+            bpy.data.actions.remove(action)
+        if names:
+            self.report({"INFO"}, f"Removed {len(names)} unused result{'s' * (len(names) != 1)}: {', '.join(names)}")
+        else:
+            self.report({"INFO"}, "No unused results to remove")
+        return {"FINISHED"}
+
+
 class MOTION_MT_edit(bpy.types.Menu):
     bl_idname = "MOTION_MT_edit"
-    bl_label = "Motion"
+    bl_label = "Motion Toolkit"
 
     def draw(self, context: bpy.types.Context) -> None:
+        layout = self.layout
+        layout.operator_context = "INVOKE_REGION_WIN"
         for op in OPERATORS:
-            self.layout.operator(op.bl_idname, text=op.bl_label.replace(" Motion", "") + "...")
+            layout.operator(op.bl_idname, text=op.bl_label.replace(" Motion", "") + "...", icon=op.edit.icon)
+        layout.separator()
+        layout.operator(MOTION_OT_clean_up_results.bl_idname, icon="TRASH")
 
 
 def _menu_entry(self: bpy.types.Menu, context: bpy.types.Context) -> None:
+    self.layout.separator()
     self.layout.menu(MOTION_MT_edit.bl_idname)
 
 
 MENUS = ("VIEW3D_MT_pose", "VIEW3D_MT_object_animation")
-_register_classes, _unregister_classes = bpy.utils.register_classes_factory(OPERATORS + (MOTION_MT_edit,))
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(
+    OPERATORS + (MOTION_OT_clean_up_results, MOTION_MT_edit))
 
 
 def register() -> None:

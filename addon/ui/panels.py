@@ -1,54 +1,131 @@
 """3D Viewport > Sidebar > Motion: one panel per edit, drawn from its options declaration,
-with its settings in ``scene.motion_toolkit.<edit>`` and a button that runs its operator."""
+with its settings in ``scene.motion_toolkit.<edit>``, its source actions on the armature
+(``object.motion_toolkit``, see ``ui.sources``) and a button that runs its operator.
+
+The panels stay visible whatever is selected, greyed with the reason (as Copy Global
+Transform's are); a button that cannot run yet is greyed with the reason under it and in
+its tooltip. Rarer options are in a collapsed "Options" sub-panel.
+"""
 from __future__ import annotations
+
+from typing import Any
 
 import bpy
 
+from ..blender import write
 from ..blender.edits import EDITS, Edit
 from ..core.errors import InputError
-from ..core.options import Field, Options, fields
-from . import props
-from .operators import OPERATORS, draw_fields
+from ..core.options import Options
+from . import props, sources
+from .operators import (MOTION_OT_clean_up_results, OPERATORS, context_problem, draw_fields, field_hints,
+                        shown_in_ui, split_fields)
 
 
-class MotionPanel:
+class MotionPanelBase:
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
     bl_category = "Motion"
+
+
+def panel_state(edit: Edit, context: bpy.types.Context) -> tuple[Any, Any, Options | None, str | None]:
+    """(settings, sources view, options or None, why the button is greyed or None)."""
+    settings = getattr(context.scene.motion_toolkit, edit.name)
+    ob = context.object
+    view = sources.SourceView(edit, sources.sources_of(ob))
+    why = context_problem(context)
+    try:
+        current = props.options_from(edit.options, settings, panel=True, sources=view, validate=False)
+    except InputError as exc:
+        return settings, view, None, why or sources.capitalised(str(exc))
+    if why is None:
+        try:
+            current.validate()
+            why = sources.problem(edit, current, ob, context.scene)
+        except InputError as exc:
+            why = sources.capitalised(str(exc))
+    return settings, view, current, why
+
+
+class MotionPanel(MotionPanelBase):
     edit: Edit
     operator: str
 
-    @classmethod
-    def poll(cls, context: bpy.types.Context) -> bool:
-        ob = context.object
-        return ob is not None and ob.type == "ARMATURE" and context.mode in ("OBJECT", "POSE")
-
     def draw(self, context: bpy.types.Context) -> None:
-        settings = getattr(context.scene.motion_toolkit, self.edit.name)
         layout = self.layout
         layout.use_property_split = True
-        try:
-            current, problem = props.options_from(self.edit.options, settings, panel=True), None
-        except InputError as exc:
-            current, problem = None, str(exc)
-        source = _source_field(self.edit.options)
-        if source is not None:
-            layout.prop(settings, source.name)
-            if getattr(settings, source.name) is None:
-                ad = context.object.animation_data
-                layout.label(text=f"Using {ad.action.name}" if ad and ad.action else "No action assigned",
-                             icon="ACTION")
-        draw_fields(layout, settings, self.edit.options, current, panel=True,
-                    skip=(source.name,) if source is not None else ())
-        row = layout.row()
-        row.enabled = problem is None
+        layout.use_property_decorate = False
+        settings, view, current, why = panel_state(self.edit, context)
+        unusable = context_problem(context)
+        ob = context.object
+        body = layout.column()
+        if unusable is not None:
+            body.label(text=unusable, icon="INFO")
+            body.enabled = False
+        main, _ = split_fields(self.edit)
+        first = True
+        for f in main:
+            if f.spec.kind != "action" or not f.spec.in_panel:
+                continue
+            if view.sources is not None:
+                body.prop(view.sources, sources.source_prop(self.edit, f), text=f.spec.label)
+                if first and view.get(f) is None:
+                    ad = ob.animation_data
+                    row = body.row()
+                    row.alignment = "RIGHT"
+                    row.label(text=f"Using {ad.action.name}" if ad and ad.action else "No action assigned",
+                              icon="ACTION")
+            first = False
+        draw_fields(body, settings, [f for f in main if f.spec.kind != "action"], current, panel=True,
+                    hints=field_hints(self.edit, current, ob if unusable is None else None))
+        if self.edit.name == "freeze" and unusable is None:
+            bones = sources.selected_bone_names(ob)
+            if bones:
+                row = body.row()
+                row.alignment = "RIGHT"
+                row.label(text=("Bones: " + ", ".join(bones)) if len(bones) <= 3 else
+                          f"Bones: {len(bones)} selected", icon="BONE_DATA")
+        if why is not None and unusable is None:
+            body.label(text=why, icon="ERROR")
+        row = body.row()
+        row.enabled = why is None
+        row.operator_context = "EXEC_DEFAULT"     # the sidebar runs the edit with its settings, no dialog
         op = row.operator(self.operator, text=self.edit.button or self.edit.label, icon=self.edit.icon)
-        props.copy_settings(settings, op, self.edit.options)
+        props.copy_settings(settings, op, self.edit.options, view)
+        op.from_panel = True
 
 
-def _source_field(options_type: type[Options]) -> Field | None:
-    """The field named ``action`` (the edit's source), drawn first with what it defaults to."""
-    return next((f for f in fields(options_type) if f.name == "action" and f.spec.in_panel), None)
+class MotionOptionsPanel(MotionPanelBase):
+    """An edit's rarer options, collapsed."""
+    bl_label = "Options"
+    bl_options = {"DEFAULT_CLOSED"}
+    edit: Edit
+
+    def draw(self, context: bpy.types.Context) -> None:
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        settings, _, current, _ = panel_state(self.edit, context)
+        layout.enabled = context_problem(context) is None
+        _, rare = split_fields(self.edit)
+        shown = [f for f in rare if props.in_owner(f, True) and shown_in_ui(current, f)]
+        draw_fields(layout, settings, shown, current, panel=True)
+        if not shown:
+            layout.label(text="No further options apply")
+
+
+class VIEW3D_PT_motion_results(MotionPanelBase, bpy.types.Panel):
+    bl_idname = "VIEW3D_PT_motion_results"
+    bl_label = "Results"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context: bpy.types.Context) -> None:
+        layout = self.layout
+        unused = write.unused_results()
+        made = sum(1 for a in bpy.data.actions if write.is_result(a))
+        layout.label(text=f"{made} made by the add-on, {len(unused)} unused", icon="ACTION")
+        row = layout.row()
+        row.enabled = bool(unused)
+        row.operator(MOTION_OT_clean_up_results.bl_idname, icon="TRASH")
 
 
 def make_panel(edit: Edit, operator: type[bpy.types.Operator]) -> type[bpy.types.Panel]:
@@ -61,5 +138,14 @@ def make_panel(edit: Edit, operator: type[bpy.types.Operator]) -> type[bpy.types
     })
 
 
+def make_options_panel(edit: Edit) -> type[bpy.types.Panel]:
+    return type(f"VIEW3D_PT_motion_{edit.name}_options", (MotionOptionsPanel, bpy.types.Panel), {
+        "bl_idname": f"VIEW3D_PT_motion_{edit.name}_options",
+        "bl_parent_id": f"VIEW3D_PT_motion_{edit.name}",
+        "edit": edit,
+    })
+
+
 PANELS = tuple(make_panel(e, op) for e, op in zip(EDITS, OPERATORS))
-register, unregister = bpy.utils.register_classes_factory(PANELS)
+OPTIONS_PANELS = tuple(make_options_panel(e) for e in EDITS if split_fields(e)[1])
+register, unregister = bpy.utils.register_classes_factory(PANELS + OPTIONS_PANELS + (VIEW3D_PT_motion_results,))

@@ -3,8 +3,10 @@
 One field becomes one or more RNA properties (``prop_names``): a frame range is a
 Range switch with Start and End, a rotation is an Euler vector, an order (or
 Quaternion) and a quaternion. Operators get string properties for actions (their
-redo panel and ``bpy.ops`` take names); the sidebar settings get action pickers.
-Tool settings are not animatable (``options=set()``), as in Blender's own tools.
+redo panel and ``bpy.ops`` take names); the sidebar's action pickers are on the armature
+(``ui.sources``: each panel's source, remembered per armature). Tool settings are not
+animatable (``options=set()``), as in Blender's own tools. In the sidebar, switching a
+Range on or a choice that shows a frame or a duration fills it from the clip.
 """
 from __future__ import annotations
 
@@ -16,7 +18,7 @@ from bpy.props import (BoolProperty, EnumProperty, FloatProperty, FloatVectorPro
 
 from ..core import transforms as tf
 from ..core.errors import InputError
-from ..core.options import Field, Options, fields
+from ..core.options import Field, Options, applies, fields
 
 EULER_ORDER_ITEMS = [(o, o, f"Euler {o}") for o in tf.EULER_ORDERS]
 ROTATION_ORDER_ITEMS = EULER_ORDER_ITEMS + [("QUATERNION", "Quaternion", "A quaternion (W, X, Y, Z)")]
@@ -58,7 +60,50 @@ def properties(options_type: type[Options], panel: bool) -> dict:
     for f in fields(options_type):
         if in_owner(f, panel):
             out.update(_field_props(f, panel))
+    if panel:
+        for f in fields(options_type):
+            names = prop_names(f)
+            if f.spec.kind == "choice" and f.name in out:
+                out[f.name] = _with_update(out[f.name], _follow_clip(options_type, None, f))
+            elif f.spec.kind == "frame_range" and names[0] in out:
+                out[names[0]] = _with_update(out[names[0]], _follow_clip(options_type, names[1:]))
     return out
+
+
+def _with_update(prop: Any, update: Any) -> Any:
+    """A bpy.props definition with an update callback added."""
+    return prop.function(**{**prop.keywords, "update": update})
+
+
+def _follow_clip(options_type: type[Options], names: tuple | None, choice: Field | None = None):
+    """An update callback: fill the clip-following values just switched on (a range, a frame, a duration).
+
+    ``names``: the properties to fill (a range's start and end, when its switch is turned on);
+    else ``choice`` changed: fill the fields it shows (Hold = Frame shows Frame).
+    """
+    def update(self: Any, context: bpy.types.Context) -> None:
+        from . import sources
+        from ..blender.edits import EDITS
+        ob = context.object
+        if ob is None or ob.type != "ARMATURE":
+            return
+        edit = next(e for e in EDITS if e.options is options_type)
+        wanted = names
+        if wanted is None:
+            try:
+                current = options_from(options_type, self, panel=True, validate=False)
+            except InputError:
+                return
+            wanted = set()
+            others = [c.id for c in choice.spec.choices if c.id != getattr(current, choice.name)]
+            for f in fields(options_type):
+                if f.spec.kind in ("frame", "float") and applies(current, f) and not all(
+                        applies(current.replace(**{choice.name: o}), f) for o in others):
+                    wanted.update(prop_names(f))
+        elif not getattr(self, f"use_{names[0][:-len('_start')]}", True):
+            return
+        sources.apply_clip_defaults(edit, self, ob, context.scene, names=wanted)
+    return update
 
 
 def _common(f: Field) -> dict:
@@ -138,10 +183,23 @@ def _compound_props(f: Field) -> dict:
                                             **common)}
 
 
-def options_from(options_type: type[Options], owner: Any, panel: bool = False) -> Options:
-    """The options an operator's (or the settings') properties describe, validated."""
-    values = {f.name: _field_value(f, owner) for f in fields(options_type) if in_owner(f, panel)}
-    return options_type(**values).validate()
+def options_from(options_type: type[Options], owner: Any, panel: bool = False, sources: Any = None,
+                 validate: bool = True) -> Options:
+    """The options an operator's (or the settings') properties describe, validated (unless ``validate=False``).
+
+    ``sources``: a ``ui.sources.SourceView`` holding the action fields (the armature's picks).
+    """
+    values = {}
+    for f in fields(options_type):
+        if not in_owner(f, panel):
+            continue
+        if sources is not None and f.spec.kind == "action":
+            action = sources.get(f)
+            values[f.name] = action.name if action is not None else ""
+        else:
+            values[f.name] = _field_value(f, owner)
+    options = options_type(**values)
+    return options.validate() if validate else options
 
 
 def _field_value(f: Field, owner: Any) -> Any:
@@ -175,13 +233,22 @@ def _rotation(f: Field, owner: Any) -> tuple[float, float, float, float]:
     return tuple(float(v) for v in tf.quat_normalize(q))
 
 
-def copy_settings(settings: Any, op: Any, options_type: type[Options]) -> None:
-    """Fill an operator button's properties from the sidebar settings (actions as names)."""
+def copy_settings(settings: Any, op: Any, options_type: type[Options], sources: Any = None,
+                  only: Any = None) -> None:
+    """Fill an operator's properties from the sidebar settings (actions as names).
+
+    ``sources``: a ``ui.sources.SourceView`` for the action fields (the armature's picks);
+    ``only``: the property names to fill (``invoke``: those its caller did not set).
+    """
     for f in fields(options_type):
         if not (f.spec.in_panel and f.spec.in_operator):
             continue
         for name in prop_names(f):
-            value = getattr(settings, name)
+            if only is not None and name not in only:
+                continue
             if f.spec.kind == "action":
+                value = sources.get(f) if sources is not None else getattr(settings, name)
                 value = value.name if value is not None else ""
+            else:
+                value = getattr(settings, name)
             setattr(op, name, value)

@@ -15,6 +15,7 @@ import bpy
 import numpy as np
 
 from ...core.options import Options
+from .. import write
 from ..read import ActionRef, find_action
 
 
@@ -77,8 +78,23 @@ class Edit:
     needs_action: bool = True       # poll: the armature must have an action (or one be chosen)
 
     def __call__(self, obj: bpy.types.Object, options: Options, context: EditContext | None = None) -> EditResult:
-        """Run the edit on ``obj`` with ``options`` validated first."""
-        return self.run(obj, options.validate(), context or EditContext())
+        """Run the edit on ``obj`` with ``options`` validated first.
+
+        The new action is marked as this edit's result (``write.mark_result``) and a
+        suffix repeated from its source is dropped (Walk_frozen, not Walk_frozen_frozen).
+        """
+        result = self.run(obj, options.validate(), context or EditContext())
+        sources = [a for a in (bpy.data.actions.get(n) for n in result.data.get("source_actions", ())) if a]
+        source = sources[0] if sources else None
+        if source is not None:
+            name = write.unstacked_name(source.name, result.action.name)
+            if name != result.action.name:
+                old = result.action.name
+                result.action.name = name
+                result.message = result.message.replace(old, result.action.name)
+                result.data["action"] = result.action.name
+        write.mark_result(result.action, self.name, source)
+        return result
 
 
 def common_data(obj: bpy.types.Object, action: bpy.types.Action, sources: Sequence[bpy.types.Action],

@@ -9,8 +9,10 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 
 import bpy
+import numpy as np
 
 from ...core import Motion
+from ...core import transforms as tf
 from ...core.edits import freeze as core
 from ...core.edits.freeze import FreezeOptions
 from ...core.errors import InputError
@@ -38,29 +40,76 @@ def freeze_action(obj: bpy.types.Object, options: FreezeOptions, context: EditCo
     """Freeze (or offset) the options' bones in a copy of the action, assigned to ``obj``."""
     require_armature(obj)
     bones = _expand_bones(obj, options.bones or selected_bones(obj), options.children)
+    mirror = mirror_pairs(obj, bones) if options.mirror else {}
     src = read.open_action(obj, context.resolve(options.action).action, context.scene)
     sk = src.skeleton
-    needed = {sk.index(b) for b in bones}
+    needed = {sk.index(b) for b in bones} | {sk.index(b) for b in mirror}
     if options.space == "WORLD":
         for j in list(needed):
             needed.update(sk.ancestors(j))
     action_read = src.read(joints=needed or None)
     src.release()
     context.mark("read", 0.3)
-    out, ref = _freeze_motion(action_read, bones, options)
+    pose = current_pose(obj, action_read.motion) if options.value == "pose" else None
+    out, ref = _freeze_motion(action_read, bones, options, pose, mirror)
     context.mark("core", 0.6)
     new = write.rewrite_changed(obj, action_read, out, f"{action_read.action.name}_frozen")
     context.mark("write", 1.0)
     what = {"frame": f"the pose at frame {ref:g}", "rest": "the rest pose", "mean": "the mean pose",
-            "custom": "a custom rotation"}[options.value]
+            "custom": "a custom rotation", "pose": "the current pose"}[options.value]
+    frozen = list(bones) + [b for b in mirror if b not in bones]
+    mirrored = f", mirrored to {', '.join(mirror)}" if mirror else ""
     message = (f"{'Offset' if options.offset else 'Froze'} {', '.join(bones)} in {action_read.action.name} "
-               f"({options.space}, {what}) as {new.name}")
+               f"({options.space}, {what}{mirrored}) as {new.name}")
     data = common_data(obj, new, [action_read.action], action_read.frames, action_read.motion.fps)
-    data["bones"] = list(bones)
+    data["bones"] = frozen
     return EditResult(new, message, data, action_read.warnings)
 
 
-def _freeze_motion(action_read: ActionRead, bones: Sequence[str], options: FreezeOptions) -> tuple[Motion, float]:
+def mirror_pairs(obj: bpy.types.Object, bones: Sequence[str]) -> dict[str, str]:
+    """{counterpart: bone} for the bones' mirror counterparts (``bpy.utils.flip_name``).
+
+    A bone whose counterpart is also in ``bones`` is the source only if it comes first;
+    a bone without a counterpart (Spine, Head) is frozen without one.
+    """
+    pairs = {}
+    chosen = set(bones)
+    for b in bones:
+        other = bpy.utils.flip_name(b)
+        if other == b or other in pairs or b in pairs:
+            continue
+        if other not in obj.pose.bones:
+            continue
+        if other in chosen and bones.index(other) < bones.index(b):
+            continue
+        pairs[other] = b
+    if not pairs:
+        raise InputError(f"none of {', '.join(bones)} has a mirror counterpart (Left/Right, .L/.R, _l/_r names)")
+    return pairs
+
+
+def current_pose(obj: bpy.types.Object, motion: Motion) -> Motion:
+    """The pose bones' current values (keyed or not) as a one-frame Motion on ``motion``'s skeleton."""
+    names = motion.skeleton.names
+    rot = np.empty((1, len(names), 4))
+    loc = np.empty((1, len(names), 3))
+    scale = np.empty((1, len(names), 3))
+    for j, name in enumerate(names):
+        pb = obj.pose.bones[name]
+        if pb.rotation_mode == "QUATERNION":
+            q = np.array(pb.rotation_quaternion, float)
+            rot[0, j] = q / np.linalg.norm(q) if np.linalg.norm(q) > 0 else (1.0, 0.0, 0.0, 0.0)
+        elif pb.rotation_mode == "AXIS_ANGLE":
+            rot[0, j] = tf.axis_angle_to_quat(np.array(pb.rotation_axis_angle, float))
+        else:
+            rot[0, j] = tf.euler_to_quat(np.array(pb.rotation_euler, float), pb.rotation_mode)
+        loc[0, j] = pb.location
+        scale[0, j] = pb.scale
+    return Motion(motion.skeleton, motion.fps, rot, loc, scale)
+
+
+def _freeze_motion(action_read: ActionRead, bones: Sequence[str], options: FreezeOptions,
+                   pose: Motion | None = None, mirror: dict[str, str] | None = None) -> tuple[Motion, float]:
     """(frozen Motion, reference Blender frame): the options' Blender frames become motion indices."""
     rng = None
     frame_range = options.frame_range
@@ -74,7 +123,8 @@ def _freeze_motion(action_read: ActionRead, bones: Sequence[str], options: Freez
     blend_frames = int(round(float(options.blend) / action_read.frame_step))
     out = core.freeze(action_read.motion, bones, value=options.value, frame=frame_index(action_read, ref),
                       rotation_wxyz=options.rotation_wxyz, space=options.space, frame_range=rng,
-                      blend_in=blend_frames, blend_out=blend_frames, offset=options.offset)
+                      blend_in=blend_frames, blend_out=blend_frames, offset=options.offset, pose=pose,
+                      mirror=mirror)
     return out, ref
 
 

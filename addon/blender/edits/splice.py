@@ -14,7 +14,7 @@ from ...core.edits import splice as core
 from ...core.edits.splice import SpliceOptions
 from ...core.errors import InputError
 from .. import read, write
-from ..armature import owner_armature, require_armature
+from ..armature import owner_armature, require_armature, skeleton_from_armature
 from .base import Edit, EditContext, EditResult, common_data
 
 
@@ -51,6 +51,11 @@ def splice_action(obj: bpy.types.Object, options: SpliceOptions, context: EditCo
     data = common_data(obj, new, [lower.action, upper.action], lower.frames, lower.motion.fps)
     data.update(root_bone=root, lower_action=lower.action.name, upper_action=upper.action.name)
     return EditResult(new, message, data, lower.warnings + upper.warnings)
+
+
+def default_root(obj: bpy.types.Object) -> str:
+    """The splice root chosen on ``obj`` when no Root Bone is given (raises InputError if none fits)."""
+    return core.default_splice_root(skeleton_from_armature(obj))
 
 
 def _subtree_ids(sk_lower: Skeleton, sk_upper: Skeleton, root: str,

@@ -11,7 +11,14 @@ pose has W = identity in both spaces. Solving assumes the parent chain carries n
 non-uniform scale or shear (true of mocap and of most rigs).
 
 Values: ``'frame'`` (the pose at a reference frame), ``'rest'``, ``'mean'`` (over the
-range) or ``'custom'`` (a quaternion). Inside the range the weight is 1; it ramps
+range), ``'custom'`` (a quaternion) or ``'pose'`` (a pose given as a one-frame Motion: in
+Blender, the pose bones' current values, keyed or not).
+
+Mirror: ``mirror`` maps joints to the joint whose target they take mirrored across the
+X = 0 plane of the skeleton (zombie arms: one rotation typed for the left arm holds both).
+The mirror is taken in skeleton space: a WORLD target ``W`` becomes ``M W M`` with
+``M = diag(-1, 1, 1)``; a LOCAL target (a basis rotation) is taken to skeleton space with
+the parent at rest, mirrored, and brought back into the other joint's rest axes. Inside the range the weight is 1; it ramps
 to 0 over ``blend_in`` frames before and ``blend_out`` frames after (smoothstep).
 """
 from __future__ import annotations
@@ -30,7 +37,8 @@ from ..orientation import basis_for_world, mean_rotation, world_rotations_of_pos
 VALUE_CHOICES = (Choice("frame", "Frame", "The pose at a frame"),
                  Choice("rest", "Rest Pose", "The rest pose"),
                  Choice("mean", "Mean", "The mean rotation over the range"),
-                 Choice("custom", "Custom", "A rotation you enter"))
+                 Choice("custom", "Custom", "A rotation you enter"),
+                 Choice("pose", "Current Pose", "The bones' current pose, keyed or not (what you posed)"))
 SPACE_CHOICES = (Choice("LOCAL", "Local", "Constant rotation relative to the parent"),
                  Choice("WORLD", "World", "Constant orientation in armature space while the parent moves"))
 VALUES = tuple(c.id for c in VALUE_CHOICES)
@@ -62,7 +70,8 @@ class FreezeOptions(Options):
                           cli=Cli(metavar="A,B", required=True, parse=parse_names, help="bone names, comma-separated"))
     action: str = option("", "action", "Action", "Source action (default: the armature's current one)",
                          cli=Cli(flags=("--action",), metavar="X", help="action to read (default: the armature's)"))
-    value: str = option("frame", "choice", "Hold", "What the bones hold", choices=VALUE_CHOICES,
+    value: str = option("frame", "choice", "Hold", "What the bones hold (or, with Offset, move toward)",
+                        choices=VALUE_CHOICES,
                         cli=Cli(choice_flags=("rest", "mean"), group="value"))
     frame: float | None = option(None, "frame", "Frame", "Frame to hold, or the offset's reference frame",
                                  shown=lambda o: o.value == "frame" or o.offset,
@@ -74,11 +83,16 @@ class FreezeOptions(Options):
         cli=Cli(flags=("--euler",), metavar="X,Y,Z[:ORDER]", parse=parse_euler_degrees, group="value",
                 sets={"value": "custom"}, help="hold a rotation in degrees (default XYZ)",
                 extra=(("--quat", "W,X,Y,Z", "hold a quaternion", parse_quaternion),)))
+    mirror: bool = option(False, "bool", "Mirror",
+                          "Also freeze each bone's counterpart on the other side (Left/Right, .L/.R, _l/_r) "
+                          "with the rotation mirrored across the armature's X axis",
+                          cli=Cli(help="also freeze the bones' mirror counterparts, mirrored across X"))
     space: str = option("LOCAL", "choice", "Space", "Where the rotation is held", choices=SPACE_CHOICES)
     frame_range: tuple | None = option(None, "frame_range", "Range", "Freeze only a frame range",
                                        cli=Cli(flags=("--range",), metavar="A:B", parse=parse_frame_range,
                                                help="frames to freeze (default: all)"))
-    blend: float = option(0.0, "frames", "Blend", "Blend-in and blend-out frames", unit="FRAMES", min=0.0,
+    blend: float = option(0.0, "frames", "Blend", "Frames over which the freeze fades in before the range "
+                          "and out after it", unit="FRAMES", min=0.0,
                           cli=Cli(metavar="N", help="blend-in and blend-out frames"))
     offset: bool = option(False, "bool", "Offset", "Add a constant offset to the joints' motion instead of holding",
                           cli=Cli(help="add a constant offset instead of holding"))
@@ -96,11 +110,15 @@ class FreezeOptions(Options):
 
 
 def freeze(motion: Motion, joints, value: str = "frame", frame: int = 0, rotation_wxyz=None, space: str = "LOCAL",
-           frame_range: tuple | None = None, blend_in: int = 0, blend_out: int = 0, offset: bool = False) -> Motion:
+           frame_range: tuple | None = None, blend_in: int = 0, blend_out: int = 0, offset: bool = False,
+           pose: Motion | None = None, mirror: dict | None = None) -> Motion:
     """A new Motion whose ``joints`` hold a rotation (or carry an offset) in ``space``.
 
     ``frame`` is the reference frame (motion frame index) for ``value='frame'`` and for
     ``offset``; ``frame_range`` is (a, b) inclusive motion frame indices, default all.
+    ``pose``: for ``value='pose'``, a one-frame Motion on the same skeleton holding the pose.
+    ``mirror``: {joint: source joint} (names or ids): those joints take their source's
+    target mirrored across X (they are frozen too; see the module docstring).
     """
     space = space.upper()
     if value not in VALUES:
@@ -108,9 +126,12 @@ def freeze(motion: Motion, joints, value: str = "frame", frame: int = 0, rotatio
     if space not in SPACES:
         raise InputError(f"freeze space must be LOCAL or WORLD, got {space!r}")
     sk = motion.skeleton
-    ids = sorted({sk.index(j) for j in joints})
+    mirror = {_joint_id(sk, d): _joint_id(sk, s) for d, s in (mirror or {}).items()}
+    ids = sorted({sk.index(j) for j in joints} | set(mirror))
     if not ids:
         raise InputError("choose at least one joint to freeze")
+    if value == "pose" and (pose is None or pose.n_frames < 1 or pose.skeleton.names != sk.names):
+        raise InputError("the current-pose freeze value needs the pose (a one-frame motion of the same skeleton)")
     n = motion.n_frames
     a, b = (0, n - 1) if frame_range is None else (int(frame_range[0]), int(frame_range[1]))
     if not 0 <= a <= b <= n - 1:
@@ -127,14 +148,39 @@ def freeze(motion: Motion, joints, value: str = "frame", frame: int = 0, rotatio
                          "(rest, mean or a custom rotation)")
     weight = blend_weights(n, a, b, int(blend_in), int(blend_out))
     rotations = np.array(motion.rotations)          # only rotations change: the rest is shared
+    rest_rot = tf.rotation_to_quat(sk.rest_global[:, :3, :3])
     if space == "LOCAL":
+        targets = {j: _target(motion.rotations[:, j], value, int(frame), (a, b), rotation,
+                              None if pose is None else pose.rotations[0, j]) for j in ids}
+        for j, src in mirror.items():
+            targets[j] = mirror_local(targets[src], rest_rot[src], rest_rot[j])
         for j in ids:
-            target = _target(motion.rotations[:, j], value, int(frame), (a, b), rotation)
-            rotations[:, j] = _apply(motion.rotations[:, j], target, weight, offset, int(frame))
+            rotations[:, j] = _apply(motion.rotations[:, j], targets[j], weight, offset, int(frame))
     else:
-        rest_rot = tf.rotation_to_quat(sk.rest_global[:, :3, :3])
-        _freeze_world(motion, rotations, ids, value, int(frame), (a, b), rotation, weight, offset, rest_rot)
+        _freeze_world(motion, rotations, ids, value, int(frame), (a, b), rotation, weight, offset, rest_rot,
+                      pose, mirror)
     return motion.with_rotations(rotations)
+
+
+def _joint_id(sk, j) -> int:
+    return int(j) if isinstance(j, (int, np.integer)) else sk.index(j)
+
+
+def mirror_world(q):
+    """A skeleton-space rotation (w, x, y, z) mirrored across the X = 0 plane: M R M, M = diag(-1, 1, 1)."""
+    q = np.asarray(q, float)
+    return q * np.array([1.0, 1.0, -1.0, -1.0])
+
+
+def mirror_local(q, rest_src, rest_dst):
+    """A basis rotation of the joint with rest rotation ``rest_src``, mirrored onto the joint with ``rest_dst``.
+
+    The basis is taken to skeleton space with the parent at rest (``B q B^-1``), mirrored
+    across X, and expressed in the other joint's rest axes.
+    """
+    world = tf.quat_multiply(tf.quat_multiply(rest_src, q), tf.quat_inverse(rest_src))
+    return tf.quat_normalize(tf.quat_multiply(tf.quat_multiply(tf.quat_inverse(rest_dst), mirror_world(world)),
+                                              rest_dst))
 
 
 def blend_weights(n, a, b, blend_in, blend_out):
@@ -159,8 +205,10 @@ def _smoothstep(x):
     return x * x * (3 - 2 * x)
 
 
-def _target(q, value, frame, frame_range, custom):
-    """The held rotation for one joint's (N, 4) rotations in the chosen space."""
+def _target(q, value, frame, frame_range, custom, posed=None):
+    """The held rotation for one joint's (N, 4) rotations in the chosen space (``posed``: its current pose)."""
+    if value == "pose":
+        return tf.quat_normalize(np.asarray(posed, float))
     if value == "frame":
         return q[frame]
     if value == "rest":
@@ -183,7 +231,8 @@ def _apply(q, target, weight, offset, frame):
     return np.where(weight[:, None] == 0, q, out)
 
 
-def _freeze_world(motion, rotations, ids, value, frame, frame_range, custom, weight, offset, rest_rot):
+def _freeze_world(motion, rotations, ids, value, frame, frame_range, custom, weight, offset, rest_rot,
+                  pose=None, mirror=None):
     """Solve local rotations (written into ``rotations``) so frozen joints hold their skeleton-space orientation."""
     sk = motion.skeleton
     parents = {j: int(sk.parents[j]) for j in ids}
@@ -196,7 +245,13 @@ def _freeze_world(motion, rotations, ids, value, frame, frame_range, custom, wei
 
     g = poses(motion.rotations)
     world = {j: world_rotations_of_poses(g[:, column[j]], rest_rot[j]) for j in ids}
-    targets = {j: _target(world[j], value, frame, frame_range, custom) for j in ids}
+    posed = {}
+    if value == "pose":
+        gp = fk.local2global(sk, pose.rotations[:1], pose.locations[:1], pose.scales[:1], joints=kept)
+        posed = {j: world_rotations_of_poses(gp[:, column[j]], rest_rot[j])[0] for j in ids}
+    targets = {j: _target(world[j], value, frame, frame_range, custom, posed.get(j)) for j in ids}
+    for j, src in (mirror or {}).items():
+        targets[j] = mirror_world(targets[src])
     frozen = set(ids)
     # Parent-first: a frozen joint's new world orientation depends on its (possibly edited) parent.
     for j in ids:
