@@ -19,4 +19,14 @@ if [ ! -f "$VENV/.ready" ]; then
     "$VENV/bin/python" -c "import bpy, numpy; print('setup: bpy', bpy.app.version_string, 'numpy', numpy.__version__)" >&2
     touch "$VENV/.ready"
 fi
+# The optional Dask extra (motion batch --scheduler and its tests): a second marker, so that venvs made
+# before it existed get it too. A failed install only warns (the tests that need it skip, except in CI).
+if [ ! -f "$VENV/.ready-distributed" ]; then
+    echo "setup: installing the optional 'distributed' package into $VENV" >&2
+    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check distributed >&2 \
+        || echo "setup: warning: could not install 'distributed' (batch --scheduler needs it)" >&2
+    if "$VENV/bin/python" -c "import distributed" 2>/dev/null; then
+        touch "$VENV/.ready-distributed"
+    fi
+fi
 echo "$VENV/bin/python"

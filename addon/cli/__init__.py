@@ -52,6 +52,9 @@ def _stdout_to_stderr() -> Iterator[TextIO]:
 def main(argv: list[str] | None = None) -> int:
     """Run one command line (default: ``sys.argv[1:]``); returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["batch"]:             # its own command line: INPUT... --out-dir DIR -- COMMAND ...
+        from . import batch
+        return batch.main(argv[1:])
     try:
         args = parse_args(argv)
     except UsageError as exc:

@@ -73,6 +73,9 @@ def build_parser() -> argparse.ArgumentParser:
     pos.add_argument("--out", required=True, help="output .npz or .csv")
     pos.add_argument("--json", action="store_true", help="print a JSON summary")
 
+    # Listed for --help; ``motion batch ...`` is dispatched before this parser (addon.cli.main).
+    sub.add_parser("batch", add_help=False,
+                   help="run one of these commands over a whole motion library, in parallel (batch --help)")
     for edit in EDITS:
         e = sub.add_parser(edit.name, help=edit.description[0].lower() + edit.description[1:])
         add_input(e)
