@@ -155,3 +155,23 @@ def run_edit(name, ob, **options):
     from addon.blender.edits import edit_named
     edit = edit_named(name)
     return edit(ob, edit.options(**options))
+
+
+def make_y_up(bpy, ob):
+    """Rotate the armature data -90 deg about X and scale it 100x, then give the object the inverse
+    (90 deg about X, scale 0.01): the world pose is unchanged, armature space is Y-up."""
+    from mathutils import Matrix
+    fix = Matrix.Rotation(-math.pi / 2, 4, "X") @ Matrix.Scale(100.0, 4)
+    ob.data.transform(fix)
+    ob.matrix_world = ob.matrix_world @ fix.inverted()
+    scale_root_keys(ob, 100.0)     # pose-bone locations are in (unscaled) bone axes: 100x the units
+    bpy.context.view_layer.update()
+
+
+def scale_root_keys(ob, factor):
+    from addon.blender import compat
+    for fc in compat.channels_for(ob, ob.animation_data.action).fcurves:
+        if fc.data_path.endswith(".location"):
+            for kp in fc.keyframe_points:
+                kp.co[1] *= factor
+            fc.update()

@@ -8,13 +8,15 @@ HEADING read every joint (FK).
 from __future__ import annotations
 
 import bpy
+import numpy as np
 
-from ...core import Skeleton
+from ...core import Skeleton, fk
+from ...core import transforms as tf
 from ...core.edits import splice as core
 from ...core.edits.splice import SpliceOptions
 from ...core.errors import InputError
 from .. import read, write
-from ..armature import owner_armature, require_armature, skeleton_from_armature
+from ..armature import WORLD_UP, armature_axes, owner_armature, require_armature, skeleton_from_armature
 from .base import Edit, EditContext, EditResult, common_data
 
 
@@ -31,15 +33,16 @@ def splice_action(obj: bpy.types.Object, options: SpliceOptions, context: EditCo
     root = options.root_bone or None
     if root is not None and root not in obj.pose.bones:
         raise InputError(f"armature {obj.name!r} has no bone named {root!r}")
-    root = root or core.default_splice_root(lower_src.skeleton)
+    root = root or _default_root_of_clip(obj, lower_src)
     lower_ids, upper_ids = _subtree_ids(lower_src.skeleton, upper_src.skeleton, root, options.space)
     lower = lower_src.read(joints=lower_ids)
     lower_src.release()           # the keys are no longer needed once sampled
     upper = upper_src.read(joints=upper_ids)
     upper_src.release()
     context.mark("read", 0.3)
+    up, forward = armature_axes(obj)          # HEADING turns about the world's up, from the world's forward
     out = core.splice(lower.motion, upper.motion, root=root, weight=options.weight, space=options.space,
-                      timing=options.timing, offset=float(options.offset) / lower.frame_step)
+                      timing=options.timing, offset=float(options.offset) / lower.frame_step, up=up, forward=forward)
     upper.motion = None           # not needed for writing
     context.mark("core", 0.6)
     new = write.rewrite_changed(obj, lower, out, f"{lower.action.name}+{upper.action.name}")
@@ -54,8 +57,20 @@ def splice_action(obj: bpy.types.Object, options: SpliceOptions, context: EditCo
 
 
 def default_root(obj: bpy.types.Object) -> str:
-    """The splice root chosen on ``obj`` when no Root Bone is given (raises InputError if none fits)."""
-    return core.default_splice_root(skeleton_from_armature(obj))
+    """The splice root chosen on ``obj`` when no Root Bone is given, from its current pose in the world
+    (what the panel shows before the click; raises InputError if none fits)."""
+    sk = skeleton_from_armature(obj)
+    world = np.array(obj.matrix_world)
+    heads = np.array([tuple(obj.pose.bones[name].head) for name in sk.names])
+    return core.default_splice_root(sk, WORLD_UP, tf.transform_points(world, heads))
+
+
+def _default_root_of_clip(obj: bpy.types.Object, src: read.ActionSource) -> str:
+    """The splice root from the lower action's first frame, posed in the world (up is the world's)."""
+    first = src.read(src.grid()[:1]).motion
+    g = fk.local2global(first.skeleton, first.rotations, first.locations, first.scales)
+    world = tf.transform_points(np.array(obj.matrix_world), fk.joint_positions(g)[0])
+    return core.default_splice_root(first.skeleton, WORLD_UP, world)
 
 
 def _subtree_ids(sk_lower: Skeleton, sk_upper: Skeleton, root: str,

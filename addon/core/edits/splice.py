@@ -78,8 +78,8 @@ def default_splice_root(skeleton: Skeleton, up: Vector3 = UP, positions: Vector3
     them; default: the rest pose in skeleton space). The pelvis is where the chain to the head
     and the chain to the lowest end effector part. Legs are the pelvis's subtrees that do not
     hold the head and end in the lowest LEG_BAND of the body, at least LEG_BAND of it below the
-    skeleton's root (so hanging hands are not legs). The upper body is every other end
-    effector; its deepest common joint is the root. Refused, naming the candidates, when no leg
+    skeleton's root (so hanging hands are not legs). The upper body is the end effectors of the
+    pelvis's subtree that holds the head; their deepest common joint is the root. Refused, naming the candidates, when no leg
     is found, or a leg's subtree also holds an end effector above the root (an arm hanging
     with a leg), or nothing separates the upper body from the legs.
     """
@@ -93,7 +93,10 @@ def default_splice_root(skeleton: Skeleton, up: Vector3 = UP, positions: Vector3
     head_side = _child_towards(skeleton, pelvis, head)
     legs = [c for c in skeleton.children(pelvis) if c != head_side and _is_leg(skeleton, c, h, body)]
     leg_ends = {e for c in legs for e in skeleton.subtree(c) if e in ends}
-    upper = [e for e in ends if e not in leg_ends]
+    # The upper body is the pelvis's subtree that holds the head (stubs beside the legs, such as
+    # hip bones that end at the pelvis, belong to neither).
+    upper_side = set(skeleton.subtree(head_side)) if head_side is not None else set(ends)
+    upper = [e for e in ends if e not in leg_ends and e in upper_side]
     root = _common_joint(skeleton, upper)
     candidates = ", ".join(skeleton.names[j] for j in [pelvis] + _path_down(skeleton, pelvis, head)[:4])
     if not legs:

@@ -56,3 +56,42 @@ def test_splice_missing_bone_is_an_error(bpy, walk, mocap_dir):
     other = import_bvh(mocap_dir / "131_01.bvh", scale=CMU_METRES)
     with pytest.raises(InputError, match="is missing from the upper motion's armature"):
         run_edit("splice", walk, upper_action=other.animation_data.action.name)
+
+
+@pytest.mark.parametrize("name, root, holds", [
+    ("131_01.bvh", "Chest2", ["Head", "LeftShoulder", "RightShoulder"]),   # fingers below the hips in rest
+    ("14_37.bvh", "chest", ["head", "lShldr", "rShldr"]),                 # Daz names
+    ("reactidle_003_genuine.bvh", "spine.001", ["face", "shoulder.L", "shoulder.R"]),   # hip stubs at the pelvis
+])
+def test_default_root_on_other_studios_skeletons(bpy, mocap_dir, name, root, holds):
+    from addon.blender.files import import_bvh
+    ob = import_bvh(mocap_dir / name, scale=CMU_METRES)
+    result = run_edit("splice", ob, upper_action=ob.animation_data.action.name)
+    assert result.data["root_bone"] == root
+    inside = {root} | {b.name for b in ob.data.bones[root].children_recursive}
+    assert set(holds) <= inside
+    # The two end bones lowest in the world at frame 1 (the feet) are left out.
+    bpy.context.scene.frame_set(1)
+    ends = [pb for pb in ob.pose.bones if not pb.bone.children]
+    feet = sorted(ends, key=lambda pb: (ob.matrix_world @ pb.head).z)[:2]
+    assert not {pb.name for pb in feet} & inside, [pb.name for pb in feet]
+
+
+def test_heading_splice_and_its_root_do_not_depend_on_the_armatures_up(bpy, mocap_dir):
+    """The same walk + wave with the objects' rotation applied (Z-up) or not (Mixamo-style Y-up inside a
+    90-degree X rotation and 0.01 scale): the same root and the same world motion."""
+    from addon.blender.files import import_bvh
+    from tests.builders import make_y_up
+    results = []
+    for y_up in (False, True):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        walk = import_bvh(mocap_dir / "cmu_12_01_walk.bvh", scale=CMU_METRES)
+        wave = import_bvh(mocap_dir / "cmu-13_26.bvh", scale=CMU_METRES, update_scene=False)
+        if y_up:
+            make_y_up(bpy, walk)
+            make_y_up(bpy, wave)
+        result = run_edit("splice", walk, upper_action=wave.animation_data.action.name, space="HEADING")
+        pose = np.array(walk.matrix_world) @ blender_pose_matrices(bpy, walk, np.arange(1, 525, 9))
+        results.append((result.data["root_bone"], pose[..., :3, 3]))
+    assert results[0][0] == results[1][0] == "Spine1"
+    np.testing.assert_allclose(results[1][1], results[0][1], atol=1e-5 * 1.7)

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from tests.builders import blender_pose_matrices, curves_by_path, rotation_angle, run_edit
+from tests.builders import blender_pose_matrices, curves_by_path, make_y_up, rotation_angle, run_edit
 from tests.conftest import CMU_METRES
 
 
@@ -133,26 +133,6 @@ def test_y_up_armature_gives_the_same_world_motion(bpy, mocap_dir):
         result = run_edit("transition", walk, to_action=other.animation_data.action.name, cut=(300.0, 40.0))
         results.append(world_pose(bpy, walk, np.arange(290, result.data["frame_end"], 7))[..., :3, 3])
     np.testing.assert_allclose(results[1], results[0], atol=1e-5 * 1.7)
-
-
-def make_y_up(bpy, ob):
-    """Rotate the armature data -90 deg about X and scale it 100x, then give the object the inverse
-    (90 deg about X, scale 0.01): the world pose is unchanged, armature space is Y-up."""
-    from mathutils import Matrix
-    fix = Matrix.Rotation(-math.pi / 2, 4, "X") @ Matrix.Scale(100.0, 4)
-    ob.data.transform(fix)
-    ob.matrix_world = ob.matrix_world @ fix.inverted()
-    scale_root_keys(ob, 100.0)     # pose-bone locations are in (unscaled) bone axes: 100x the units
-    bpy.context.view_layer.update()
-
-
-def scale_root_keys(ob, factor):
-    from addon.blender import compat
-    for fc in compat.channels_for(ob, ob.animation_data.action).fcurves:
-        if fc.data_path.endswith(".location"):
-            for kp in fc.keyframe_points:
-                kp.co[1] *= factor
-            fc.update()
 
 
 @pytest.mark.parametrize("kwargs, message", [
