@@ -121,6 +121,17 @@ def blender_pose_matrices(bpy, ob, frames):
     return out
 
 
+def blender_basis_matrices(bpy, ob, frames):
+    """(F, J, 4, 4) pose_bone.matrix_basis of every bone as Blender plays each (sub-)frame."""
+    scene = bpy.context.scene
+    out = np.empty((len(frames), len(ob.pose.bones), 4, 4))
+    for i, f in enumerate(frames):
+        whole = int(np.floor(f + 1e-9))
+        scene.frame_set(whole, subframe=float(f - whole))
+        out[i] = [np.array(pb.matrix_basis) for pb in ob.pose.bones]
+    return out
+
+
 def core_order(ob, skeleton):
     """Index array mapping skeleton joint ids to ob.pose.bones order."""
     names = [pb.name for pb in ob.pose.bones]

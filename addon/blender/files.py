@@ -458,19 +458,12 @@ def _import_action(path: Path, action_name: str | None, options: ImportOptions) 
     finally:
         scene.render.fps, scene.render.fps_base, scene.frame_start, scene.frame_end = kept
     new_actions = [a for a in bpy.data.actions if a not in before_actions]
-    if action_name:
-        action = next((a for a in new_actions if a.name == action_name), None)
-        if action is None:
-            remove_temporary(made)
-            raise InputError(f"{path.name} has no action named {action_name!r} "
-                             f"(it has {', '.join(a.name for a in new_actions) or 'none'})")
-        owner = owner_armature(action, made[0], candidates=made)
-    else:
-        animated = [o for o in made if o.animation_data and o.animation_data.action]
-        if len(animated) != 1:
-            remove_temporary(made)
-            raise InputError(f"{path.name}: name the action as {path.name}:ACTION")
-        owner, action = animated[0], animated[0].animation_data.action
+    named = [a for a in new_actions if a.name == action_name]
+    if action_name and not named:
+        remove_temporary(made)
+        raise InputError(f"{path.name} has no action named {action_name!r} "
+                         f"(it has {', '.join(a.name for a in new_actions) or 'none'})")
+    action, owner = _appended_action_and_owner(path, action_name, named, made, list(made))
     return action, owner, fps, list(made)
 
 

@@ -164,6 +164,7 @@ class MotionOperator:
         finally:
             wm.progress_end()
         self.remember(result.data, selected)
+        getattr(context.scene.motion_toolkit, self.edit.name).last_result = result.message
         for w in result.warnings:
             self.report({"WARNING"}, w)
         self.report({"INFO"}, result.message)

@@ -92,6 +92,18 @@ class MotionPanel(MotionPanelBase):
         op = row.operator(self.operator, text=self.edit.button or self.edit.label, icon=self.edit.icon)
         props.copy_settings(settings, op, self.edit.options, view)
         op.from_panel = True
+        if settings.last_result:
+            draw_last_result(body, settings.last_result)
+
+
+def draw_last_result(layout: bpy.types.UILayout, message: str) -> None:
+    """The last run's report under the button, one clause a line (what was chosen, the headline numbers)."""
+    col = layout.column(align=True)
+    col.scale_y = 0.8
+    head, _, tail = message.partition(": ")
+    lines = [head + (":" if tail else "")] + [part.strip() for part in tail.split(";") if part.strip()]
+    for i, line in enumerate(lines):
+        col.label(text=line, icon="INFO" if i == 0 else "BLANK1")
 
 
 class MotionOptionsPanel(MotionPanelBase):

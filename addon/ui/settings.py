@@ -3,16 +3,19 @@ made from the edit's options declaration (the operators have their own propertie
 from __future__ import annotations
 
 import bpy
-from bpy.props import PointerProperty
+from bpy.props import PointerProperty, StringProperty
 
 from ..blender.edits import EDITS, Edit
 from . import props
 
 
 def make_settings(edit: Edit) -> type[bpy.types.PropertyGroup]:
-    """The property group class holding ``edit``'s sidebar settings."""
-    return type(f"MOTION_PG_{edit.name}_settings", (bpy.types.PropertyGroup,), {
-        "__annotations__": props.properties(edit.options, panel=True)})
+    """The property group class holding ``edit``'s sidebar settings, and what its last run reported
+    (the panel shows it under the button: the transition's chosen cut and seam numbers, say)."""
+    annotations = props.properties(edit.options, panel=True)
+    annotations["last_result"] = StringProperty(name="Last Result", options=set(),
+                                                description=f"What the last {edit.label} run did")
+    return type(f"MOTION_PG_{edit.name}_settings", (bpy.types.PropertyGroup,), {"__annotations__": annotations})
 
 
 EDIT_SETTINGS = tuple(make_settings(e) for e in EDITS)

@@ -23,8 +23,8 @@ import math
 import numpy as np
 import pytest
 
-from tests.builders import (INHERIT_SCALE, ROTATION_MODES, animate_randomly, curves_by_path, key_curve, random_tree,
-                            run_edit)
+from tests.builders import (INHERIT_SCALE, ROTATION_MODES, animate_randomly, blender_basis_matrices, curves_by_path,
+                            key_curve, random_tree, run_edit)
 
 SEEDS = list(range(8))
 
@@ -67,17 +67,6 @@ def generated_rig(bpy, seed):
     return ob, action, frames
 
 
-def basis(bpy, ob, frames):
-    """(F, J, 4, 4) matrix_basis of every pose bone at (sub-)frames, as Blender plays them."""
-    scene = bpy.context.scene
-    out = np.empty((len(frames), len(ob.pose.bones), 4, 4))
-    for i, f in enumerate(frames):
-        whole = int(np.floor(f + 1e-9))
-        scene.frame_set(whole, subframe=float(f - whole))
-        out[i] = [np.array(pb.matrix_basis) for pb in ob.pose.bones]
-    return out
-
-
 def close(a, b, tol=2e-4):
     """Basis matrices equal up to float32 keys (relative to their size)."""
     return np.abs(a - b).max() <= tol * max(1.0, np.abs(b).max())
@@ -90,10 +79,10 @@ def test_resample_plays_the_source_at_every_output_time(bpy, seed):
     n_out = round((last - first) / 24 * 30) + 1                   # README: round(duration * fps) + 1 keys
     times = np.arange(n_out) * 24 / 30
     times[-1] = last - first                                      # README: it ends on the source's last pose
-    want = basis(bpy, ob, first + times)
+    want = blender_basis_matrices(bpy, ob, first + times)
     result = run_edit("resample", ob, fps=30.0, set_scene=False)
     assert ob.animation_data.action == result.action != source
-    got = basis(bpy, ob, first + np.arange(n_out))
+    got = blender_basis_matrices(bpy, ob, first + np.arange(n_out))
     assert close(got, want), np.abs(got - want).max()
 
 
@@ -104,7 +93,7 @@ def test_freeze_local_holds_the_bone_and_keeps_every_other_curve(bpy, seed):
     before = curves_by_path(ob, source)
     whole = np.arange(int(frames[0]), int(frames[-1]) + 1)
     result = run_edit("freeze", ob, bones=(bone,), value="rest", space="LOCAL")
-    got = basis(bpy, ob, whole)
+    got = blender_basis_matrices(bpy, ob, whole)
     j = [pb.name for pb in ob.pose.bones].index(bone)
     rot = got[:, j, :3, :3] / np.linalg.norm(got[:, j, :3, :3], axis=-2, keepdims=True)
     assert np.abs(rot - np.eye(3)).max() < 1e-5                  # the rest rotation, every frame
@@ -128,12 +117,12 @@ def test_splice_local_plays_the_upper_subtree_and_the_lower_rest(bpy, seed):
     sub = {root} | {b.name for b in ob.data.bones[root].children_recursive}
     first, last = (int(f) for f in lower.frame_range)       # the output spans the lower action's keys
     whole = np.arange(first, last + 1)
-    lower_pose = basis(bpy, ob, whole)
+    lower_pose = blender_basis_matrices(bpy, ob, whole)
     compat.assign_action(ob, upper)
-    upper_pose = basis(bpy, ob, whole)
+    upper_pose = blender_basis_matrices(bpy, ob, whole)
     compat.assign_action(ob, lower)
     run_edit("splice", ob, upper_action="Upper", root_bone=root, space="LOCAL")
-    got = basis(bpy, ob, whole)
+    got = blender_basis_matrices(bpy, ob, whole)
     names = [pb.name for pb in ob.pose.bones]
     inside = [names.index(n) for n in sub]
     outside = [j for j in range(len(names)) if j not in inside]
@@ -150,13 +139,13 @@ def test_transition_is_a_before_the_cut_and_b_after_the_blend(bpy, seed):
     b.use_fake_user = True
     from addon.blender import compat
     compat.assign_action(ob, b)
-    b_pose = basis(bpy, ob, np.arange(6, int(frames[-1]) + 1))
+    b_pose = blender_basis_matrices(bpy, ob, np.arange(6, int(frames[-1]) + 1))
     compat.assign_action(ob, a)
-    a_pose = basis(bpy, ob, np.arange(1, 13))
+    a_pose = blender_basis_matrices(bpy, ob, np.arange(1, 13))
     result = run_edit("transition", ob, to_action="B", cut=(13.0, 5.0), blend=4.0, align="none")
     assert result.data["frame_start"] == 1.0
-    got = basis(bpy, ob, np.arange(1, 13))
+    got = blender_basis_matrices(bpy, ob, np.arange(1, 13))
     assert close(got, a_pose)
     # Output frame 13 + k shows B at 5 + k: from the blend's end (k >= 4) exactly B.
-    after = basis(bpy, ob, 13 + np.arange(4, int(frames[-1]) - 5 + 1))
+    after = blender_basis_matrices(bpy, ob, 13 + np.arange(4, int(frames[-1]) - 5 + 1))
     assert close(after, b_pose[3:3 + len(after)])

@@ -20,7 +20,7 @@ def test_every_edit_has_a_subcommand_with_every_declared_flag():
     from addon.cli.parser import build_parser
     from addon.core.options import fields
     sub = next(a for a in build_parser()._actions if a.dest == "command")
-    assert [e.name for e in EDITS] == [n for n in sub.choices if n not in ("info", "positions")]
+    assert [e.name for e in EDITS] == [n for n in sub.choices if n not in ("info", "positions", "batch")]
     for edit in EDITS:
         flags = {s for a in sub.choices[edit.name]._actions for s in a.option_strings}
         for f in fields(edit.options):

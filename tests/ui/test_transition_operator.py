@@ -59,3 +59,29 @@ def test_transition_panel_settings(bpy, addon):
     s.use_cut, s.cut_a, s.cut_b, s.method, s.use_blend, s.blend = True, 20, 3, "crossfade", True, 5.0
     assert options_from(TransitionOptions, s, panel=True) == TransitionOptions(
         to_action="Run", cut=(20.0, 3.0), method="crossfade", blend=5.0)
+
+
+def test_the_panel_shows_the_chosen_cut_and_seam_after_a_run(bpy, addon):
+    """The last run's report is kept with the panel's settings (its panel draws it under the button)."""
+    ob, walk, run = rig_with_two_actions(bpy)
+    settings = bpy.context.scene.motion_toolkit.transition
+    assert settings.last_result == ""
+    assert bpy.ops.motion.transition(to_action="Run", use_cut=True, cut_a=30, cut_b=5) == {"FINISHED"}
+    # The default blend: 0.2 s at 24 fps, 4.8 frames, rounded.
+    assert settings.last_result.startswith("Transition Walk to Run at 30/5 (inertialize, 5 frames) as Walk>Run: seam ")
+    assert "foot slide" in settings.last_result
+    from addon.ui.panels import draw_last_result
+
+    class Layout:        # records what draw_last_result draws
+        def __init__(self):
+            self.lines, self.scale_y = [], 1.0
+
+        def column(self, align=False):
+            return self
+
+        def label(self, text, icon="NONE"):
+            self.lines.append(text)
+    layout = Layout()
+    draw_last_result(layout, settings.last_result)
+    assert layout.lines[0].endswith("as Walk>Run:") and layout.lines[1].startswith("seam ")
+    assert layout.lines[-1].startswith("foot slide")

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from tests.conftest import CMU_METRES
-from tests.builders import blender_pose_matrices, curves_by_path, rotation_angle, run_edit, world_heads_and_rotations
+from tests.builders import (blender_basis_matrices, blender_pose_matrices, curves_by_path, rotation_angle, run_edit,
+                            world_heads_and_rotations)
 
 
 @pytest.mark.slow
@@ -63,22 +64,13 @@ def test_resample_writes_what_blender_plays(bpy, target):
     source = animate_randomly(bpy, ob, rng, frames=np.arange(1, 50), modes=modes, interpolation="BEZIER")
     n_out = round(48 / 24 * target) + 1          # 2 s at the new rate, both ends included
     src_frames = 1 + np.arange(n_out) * 24 / target
-    want = basis_matrices(bpy, ob, src_frames)
+    want = blender_basis_matrices(bpy, ob, src_frames)
     result = run_edit("resample", ob, fps=target, set_scene=False)
     assert ob.animation_data.action == result.action != source
     for keys in curves_by_path(ob, result.action).values():
         np.testing.assert_array_equal(keys[:, 0], 1 + np.arange(n_out))
-    got = basis_matrices(bpy, ob, 1 + np.arange(n_out))
+    got = blender_basis_matrices(bpy, ob, 1 + np.arange(n_out))
     # float32 keys: the written values are Blender's float32 curve values.
     np.testing.assert_allclose(got, want, rtol=0, atol=2e-5 * max(1.0, np.abs(want).max()))
 
 
-def basis_matrices(bpy, ob, frames):
-    """(F, J, 4, 4) pose_bone.matrix_basis as Blender plays frame (and sub-frame) f."""
-    scene = bpy.context.scene
-    out = np.empty((len(frames), len(ob.pose.bones), 4, 4))
-    for i, f in enumerate(frames):
-        whole = int(np.floor(f + 1e-9))
-        scene.frame_set(whole, subframe=float(f - whole))
-        out[i] = [np.array(pb.matrix_basis) for pb in ob.pose.bones]
-    return out
