@@ -144,7 +144,7 @@ class MotionOperator:
         try:
             options = props.options_from(self.edit.options, self)
         except InputError as exc:
-            self.report({"ERROR"}, str(exc))
+            self.report({"ERROR"}, sources.capitalised(str(exc)))
             return {"CANCELLED"}
         why = sources.problem(self.edit, options, ob, context.scene, check_selection=False)
         if why is not None:
@@ -156,7 +156,7 @@ class MotionOperator:
         try:
             result = self.edit(ob, options, EditContext(scene=context.scene, progress=wm.progress_update))
         except InputError as exc:
-            self.report({"ERROR"}, str(exc))
+            self.report({"ERROR"}, sources.capitalised(str(exc)))
             return {"CANCELLED"}
         except Exception as exc:  # noqa: BLE001 - an operator must report, not leave a traceback
             self.report({"ERROR"}, f"{self.bl_label} failed: {type(exc).__name__}: {exc}")

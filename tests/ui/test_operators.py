@@ -45,7 +45,7 @@ def test_resample_operator_reports_and_keeps_source(bpy, addon, capfd):
 def test_freeze_operator_on_selected_bones_and_errors(bpy, addon):
     from addon.blender import compat
     ob = make_rig(bpy)
-    with pytest.raises(RuntimeError, match="select the bones to freeze"):
+    with pytest.raises(RuntimeError, match="Select the bones to freeze"):
         bpy.ops.motion.freeze_joints()
     compat.select_pose_bone(ob.pose.bones["LeftArm"])
     assert bpy.ops.motion.freeze_joints(value="rest") == {"FINISHED"}
@@ -54,7 +54,7 @@ def test_freeze_operator_on_selected_bones_and_errors(bpy, addon):
         bpy.ops.motion.freeze_joints(bones="Tail")
     with pytest.raises(RuntimeError, match="outside the action's frames"):
         bpy.ops.motion.freeze_joints(bones="LeftArm", frame=500)
-    with pytest.raises(RuntimeError, match="an offset needs a target"):
+    with pytest.raises(RuntimeError, match="An offset needs a target"):
         bpy.ops.motion.freeze_joints(bones="LeftArm", offset=True)
 
 
@@ -67,9 +67,9 @@ def test_splice_operator(bpy, addon):
     upper.use_fake_user = True
     ob.animation_data.action = lower
     compat_assign(ob, lower)
-    with pytest.raises(RuntimeError, match="choose the upper-body action"):
+    with pytest.raises(RuntimeError, match="Choose the upper-body action"):
         bpy.ops.motion.splice_upper_body()
-    with pytest.raises(RuntimeError, match="no action named 'Nope'"):
+    with pytest.raises(RuntimeError, match="No action named 'Nope'"):
         bpy.ops.motion.splice_upper_body(upper_action="Nope")
     assert bpy.ops.motion.splice_upper_body(upper_action="Wave", weight=0.5, timing="loop") == {"FINISHED"}
     assert ob.animation_data.action.name.startswith("Walk+Wave")

@@ -38,11 +38,11 @@ def test_transition_operator_runs_with_a_manual_cut(bpy, addon, capfd):
 
 def test_transition_operator_errors_are_reports(bpy, addon):
     rig_with_two_actions(bpy)
-    with pytest.raises(RuntimeError, match="choose the clip to transition to"):
+    with pytest.raises(RuntimeError, match="Choose the clip to transition to"):
         bpy.ops.motion.transition()
-    with pytest.raises(RuntimeError, match="no action named 'Nope'"):
+    with pytest.raises(RuntimeError, match="No action named 'Nope'"):
         bpy.ops.motion.transition(to_action="Nope")
-    with pytest.raises(RuntimeError, match="the cut in A"):
+    with pytest.raises(RuntimeError, match="The cut in A"):
         bpy.ops.motion.transition(to_action="Run", use_cut=True, cut_a=500, cut_b=5)
 
 

@@ -26,7 +26,8 @@ MAX_KEYS = 100_000_000          # output frames x F-curves an edit may write (ab
 TARGETS = (Choice("FPS", "Frame Rate", "Same timing at another frame rate"),
            Choice("DURATION", "Duration", "Stretch or squash the action to a duration in seconds"),
            Choice("FACTOR", "Speed", "Play the action faster or slower by a factor"))
-METHOD_CHOICES = (Choice("slerp", "Slerp", "Linear in time, spherical for rotations"),
+METHOD_CHOICES = (Choice("slerp", "Linear", "Blend neighbouring poses in a straight line, rotations along the "
+                                             "shortest arc (slerp), as Blender plays linear keys"),
                   Choice("cubic", "Smooth", "Cubic (Catmull-Rom) through the source poses"))
 METHODS = tuple(c.id for c in METHOD_CHOICES)
 
