@@ -8,6 +8,7 @@ its tooltip. Rarer options are in a collapsed "Options" sub-panel.
 """
 from __future__ import annotations
 
+import textwrap
 from typing import Any
 
 import bpy
@@ -101,9 +102,14 @@ def draw_last_result(layout: bpy.types.UILayout, message: str) -> None:
     col = layout.column(align=True)
     col.scale_y = 0.8
     head, _, tail = message.partition(": ")
-    lines = [head + (":" if tail else "")] + [part.strip() for part in tail.split(";") if part.strip()]
+    clauses = [head + (":" if tail else "")] + [part.strip() for part in tail.split(";") if part.strip()]
+    # Wrapped to the sidebar's usual width: Blender elides a label that does not fit.
+    lines = [line for clause in clauses for line in textwrap.wrap(clause, LAST_RESULT_WIDTH)]
     for i, line in enumerate(lines):
         col.label(text=line, icon="INFO" if i == 0 else "BLANK1")
+
+
+LAST_RESULT_WIDTH = 34     # characters a line in a sidebar of the default width
 
 
 class MotionOptionsPanel(MotionPanelBase):

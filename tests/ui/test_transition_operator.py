@@ -83,5 +83,7 @@ def test_the_panel_shows_the_chosen_cut_and_seam_after_a_run(bpy, addon):
             self.lines.append(text)
     layout = Layout()
     draw_last_result(layout, settings.last_result)
-    assert layout.lines[0].endswith("as Walk>Run:") and layout.lines[1].startswith("seam ")
-    assert layout.lines[-1].startswith("foot slide")
+    assert layout.lines[0] == "Transition Walk to Run at 30/5"           # wrapped to the sidebar's width
+    assert max(len(line) for line in layout.lines) <= 34
+    assert " ".join(layout.lines).startswith(settings.last_result.partition(": ")[0])
+    assert any(line.startswith("seam ") for line in layout.lines) and layout.lines[-1].startswith("foot slide")
