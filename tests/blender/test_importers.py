@@ -42,12 +42,23 @@ def world_heads(bpy, ob, frames):
 
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory):
-    """The character's world motion, and the .fbx and .glb files Blender's exporters write of it."""
+    """The character's world motion, and the .fbx and .glb files Blender's exporters write of it.
+
+    With the bpy 4.2 module the glTF exporter leaves the process to crash when Python exits
+    (a Blender bug: the run segfaults after its last test), so there the files are written by
+    a child process; its files are then checked like any other (every test imports them).
+    """
     import bpy
+    folder = tmp_path_factory.mktemp("exported")
+    if bpy.app.version < (4, 3, 0) and not bpy.app.binary_path:
+        return _export_in_a_child(folder)
+    return export_files(bpy, folder)
+
+
+def export_files(bpy, folder):
     bpy.ops.wm.read_factory_settings(use_empty=True)
     ob = mixamo_like(bpy)
     want = world_heads(bpy, ob, FRAMES)
-    folder = tmp_path_factory.mktemp("exported")
     bpy.ops.object.select_all(action="DESELECT")
     ob.select_set(True)
     bpy.context.view_layer.objects.active = ob
@@ -57,6 +68,22 @@ def exported(tmp_path_factory):
                              bake_anim_use_nla_strips=False)
     bpy.ops.export_scene.gltf(filepath=str(glb), export_format="GLB", use_selection=True, export_animations=True)
     return {"want": want, "fbx": fbx, "glb": glb}
+
+
+def _export_in_a_child(folder):
+    import os
+    import subprocess
+    import sys
+    from tests.conftest import REPO
+    script = ("import sys, numpy as np, bpy; from pathlib import Path; "
+              "from tests.blender.test_importers import export_files; "
+              "out = export_files(bpy, Path(sys.argv[1])); "
+              "np.savez(Path(sys.argv[1]) / 'want.npz', **out['want']); print('exported', flush=True)")
+    proc = subprocess.run([sys.executable, "-c", script, str(folder)], capture_output=True, text=True,
+                          cwd=REPO, env=dict(os.environ, PYTHONPATH=str(REPO)), timeout=300)
+    assert "exported" in proc.stdout, proc.stderr[-2000:]     # written whole before the exit crash
+    want = dict(np.load(folder / "want.npz"))
+    return {"want": want, "fbx": folder / "walk.fbx", "glb": folder / "walk.glb"}
 
 
 def imported(bpy, path):
@@ -148,7 +175,8 @@ def test_the_command_line_takes_fbx_and_gltf_like_bvh(bpy, exported, tmp_path, c
     assert main(["transition", str(exported["fbx"]), "--to", str(exported["glb"]), "--cut", "20:10",
                  "-o", str(out), "--json"]) == 0
     data = json.loads(capfd.readouterr().out.strip().splitlines()[-1])
-    assert data["armature"] == "Armature" and data["to_action"] == "Walk" and data["cut_a"] == 20.0
+    # The glTF importer names the action after the animation, and 4.2 also after the armature it makes.
+    assert data["armature"] == "Armature" and data["to_action"].startswith("Walk") and data["cut_a"] == 20.0
     assert main(["info", str(out), "--json"]) == 0
     info = json.loads(capfd.readouterr().out.strip().splitlines()[-1])
     assert info["armatures"][0]["action"] == data["action"] and len(info["armatures"]) == 1
