@@ -713,59 +713,8 @@ def execute(plan: Plan, log: Callable[[str], None]) -> tuple[dict, int]:
     t0 = time.perf_counter()
     client = connect(plan.scheduler, log) if plan.scheduler else None
     todo = hash_and_check(plan)
-    n, skipped = len(plan.items), sum(1 for i in plan.items if i.status == "up-to-date")
-    unreadable = [i for i in plan.items if i.status == "failed"]
-    runner = f"Dask scheduler {plan.scheduler}" if plan.scheduler else \
-        f"{max(1, min(plan.jobs, len(todo)))} worker(s)"
-    log(f"batch: {n} input(s), {skipped} up to date, {len(todo)} to do with {runner}")
-    done_count = skipped
-    for item in unreadable:
-        done_count += 1
-        log(f"[{done_count}/{n}] {item.rel}: failed: {item.error}")
-    interrupted = False
-    if todo:
-        plan.out_dir.mkdir(parents=True, exist_ok=True)
-        results: "queue.Queue" = queue.Queue()
-        pool = dask = None
-        if client is not None:
-            dask = DaskRun(client, plan, todo, results)
-        else:
-            pool = LocalPool(plan, todo, results, log)
-            pool.start()
-        t_work, finished, complete = time.perf_counter(), 0, False
-        try:
-            while finished < len(todo):
-                try:
-                    got = results.get(timeout=0.5)
-                except queue.Empty:
-                    continue
-                if isinstance(got, BaseException):
-                    raise got
-                item, answer = got
-                item.status, item.seconds, item.error = answer["status"], answer.get("seconds", 0.0), answer.get("error")
-                finished += 1
-                done_count += 1
-                rate = finished / max(time.perf_counter() - t_work, 1e-9)
-                eta = (len(todo) - finished) / rate
-                tail = f": {item.error}" if item.error else ""
-                log(f"[{done_count}/{n}] {item.rel}: {item.status} {item.seconds:.2f} s "
-                    f"({rate:.2f} files/s, ETA {_fmt_eta(eta)}){tail}")
-            complete = True
-        except KeyboardInterrupt:
-            interrupted = True
-            log("batch: interrupted: finished outputs are kept; run the same command again to resume")
-        finally:
-            if pool is not None:
-                if not complete:
-                    pool.stop()
-                for t in pool.threads:
-                    t.join(timeout=30)
-            if dask is not None:
-                dask.close(cancel=not complete)
-            if not complete:        # the items in flight were stopped: no temporary of theirs stays
-                for item in todo:
-                    if not item.status:
-                        remove_leftovers(item.output, item.sidecar)
+    done_count = _announce(plan, todo, log)
+    interrupted = bool(todo) and _run_items(plan, client, todo, done_count, log)
     if client is not None:
         with contextlib.suppress(Exception):
             client.close()
@@ -779,6 +728,77 @@ def execute(plan: Plan, log: Callable[[str], None]) -> tuple[dict, int]:
     if interrupted:
         return report, EXIT_INTERRUPTED
     return report, EXIT_SOME_FAILED if failed else EXIT_OK
+
+
+def _announce(plan: Plan, todo: list[Item], log: Callable[[str], None]) -> int:
+    """Log what will run and the inputs that failed before any work; returns the items counted so far."""
+    n, skipped = len(plan.items), sum(1 for i in plan.items if i.status == "up-to-date")
+    runner = f"Dask scheduler {plan.scheduler}" if plan.scheduler else \
+        f"{max(1, min(plan.jobs, len(todo)))} worker(s)"
+    log(f"batch: {n} input(s), {skipped} up to date, {len(todo)} to do with {runner}")
+    done_count = skipped
+    for item in (i for i in plan.items if i.status == "failed"):
+        done_count += 1
+        log(f"[{done_count}/{n}] {item.rel}: failed: {item.error}")
+    return done_count
+
+
+def _run_items(plan: Plan, client: Any, todo: list[Item], done_count: int, log: Callable[[str], None]) -> bool:
+    """Run ``todo`` on the local workers or the Dask client; True when interrupted (Ctrl+C)."""
+    plan.out_dir.mkdir(parents=True, exist_ok=True)
+    results: "queue.Queue" = queue.Queue()
+    pool = dask = None
+    if client is not None:
+        dask = DaskRun(client, plan, todo, results)
+    else:
+        pool = LocalPool(plan, todo, results, log)
+        pool.start()
+    complete = False
+    try:
+        _collect(results, todo, done_count, len(plan.items), log)
+        complete = True
+        return False
+    except KeyboardInterrupt:
+        log("batch: interrupted: finished outputs are kept; run the same command again to resume")
+        return True
+    finally:
+        _stop(pool, dask, todo, complete)
+
+
+def _collect(results: "queue.Queue", todo: list[Item], done_count: int, n: int, log: Callable[[str], None]) -> None:
+    """Record each answer as it comes, with a progress line (rate and ETA)."""
+    t_work, finished = time.perf_counter(), 0
+    while finished < len(todo):
+        try:
+            got = results.get(timeout=0.5)
+        except queue.Empty:
+            continue
+        if isinstance(got, BaseException):
+            raise got
+        item, answer = got
+        item.status, item.seconds, item.error = answer["status"], answer.get("seconds", 0.0), answer.get("error")
+        finished += 1
+        done_count += 1
+        rate = finished / max(time.perf_counter() - t_work, 1e-9)
+        eta = (len(todo) - finished) / rate
+        tail = f": {item.error}" if item.error else ""
+        log(f"[{done_count}/{n}] {item.rel}: {item.status} {item.seconds:.2f} s "
+            f"({rate:.2f} files/s, ETA {_fmt_eta(eta)}){tail}")
+
+
+def _stop(pool: Any, dask: Any, todo: list[Item], complete: bool) -> None:
+    """Stop the workers; when the run did not complete, no temporary of the items in flight stays."""
+    if pool is not None:
+        if not complete:
+            pool.stop()
+        for t in pool.threads:
+            t.join(timeout=30)
+    if dask is not None:
+        dask.close(cancel=not complete)
+    if not complete:
+        for item in todo:
+            if not item.status:
+                remove_leftovers(item.output, item.sidecar)
 
 
 def _terminate(signum: int, frame: Any) -> None:

@@ -63,19 +63,7 @@ class MotionPanel(MotionPanelBase):
             body.label(text=unusable, icon="INFO")
             body.enabled = False
         main, _ = split_fields(self.edit)
-        first = True
-        for f in main:
-            if f.spec.kind != "action" or not f.spec.in_panel:
-                continue
-            if view.sources is not None:
-                body.prop(view.sources, sources.source_prop(self.edit, f), text=f.spec.label)
-                if first and view.get(f) is None:
-                    ad = ob.animation_data
-                    row = body.row()
-                    row.alignment = "RIGHT"
-                    row.label(text=f"Using {ad.action.name}" if ad and ad.action else "No action assigned",
-                              icon="ACTION")
-            first = False
+        self.draw_sources(body, main, view, ob)
         draw_fields(body, settings, [f for f in main if f.spec.kind != "action"], current, panel=True,
                     hints=field_hints(self.edit, current, ob if unusable is None else None))
         if self.edit.name == "freeze" and unusable is None:
@@ -95,6 +83,22 @@ class MotionPanel(MotionPanelBase):
         op.from_panel = True
         if settings.last_result:
             draw_last_result(body, settings.last_result)
+
+    def draw_sources(self, body: bpy.types.UILayout, main: list, view: Any, ob: bpy.types.Object) -> None:
+        """The action pickers (remembered per armature); under the first, what an empty one means."""
+        first = True
+        for f in main:
+            if f.spec.kind != "action" or not f.spec.in_panel:
+                continue
+            if view.sources is not None:
+                body.prop(view.sources, sources.source_prop(self.edit, f), text=f.spec.label)
+                if first and view.get(f) is None:
+                    ad = ob.animation_data
+                    row = body.row()
+                    row.alignment = "RIGHT"
+                    row.label(text=f"Using {ad.action.name}" if ad and ad.action else "No action assigned",
+                              icon="ACTION")
+            first = False
 
 
 def draw_last_result(layout: bpy.types.UILayout, message: str) -> None:

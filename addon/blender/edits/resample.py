@@ -45,22 +45,7 @@ def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: Ed
     frames = float(np.round(frame_start)) + np.arange(timing.n)
     name = _resampled_name(src.action.name, fps if fps != src.fps else None,
                            options.target_duration(), options.target_factor())
-    if options.method == "slerp" and not options.lowpass:
-        values = src.evaluate(frame_start + timing.source_times * src.fps)
-        src.release()
-        context.mark("core", 0.6)
-        new = write.write_channels(obj, name, frames, values)
-    else:
-        motion, animated = src.sample(grid, clip_fps)
-        src.release()
-        context.mark("read")
-        # The grid's whole frames may run past a last key on a sub-frame (held there, as played):
-        # the output plans on the keys' span, so the motion is resampled to exactly that many frames.
-        out = core.resample(motion, method=options.method, lowpass=options.lowpass, timing=timing)
-        del motion
-        context.mark("core", 0.6)
-        channels = {b: props for b, props in animated.items() if props}
-        new = write.write_action(obj, out, name, frames, channels, src.modes)
+    new = _write_resampled(obj, src, grid, clip_fps, frame_start, frames, timing, name, options, context)
     _copy_markers(src.action, new, lambda f: core.retime_frame(f, frame_start, src.fps, timing.fps,
                                                                timing.retime_speed))
     if options.set_scene:
@@ -72,6 +57,28 @@ def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: Ed
     data = common_data(obj, new, [src.action], frames, timing.fps)
     data["source_fps"] = clip_fps
     return EditResult(new, message, data, list(src.warnings))
+
+
+def _write_resampled(obj: bpy.types.Object, src: read.ActionSource, grid: np.ndarray, clip_fps: float,
+                     frame_start: float, frames: np.ndarray, timing: core.Plan, name: str,
+                     options: ResampleOptions, context: EditContext) -> bpy.types.Action:
+    """The new action: with the default method each curve's values as Blender plays them at the
+    planned times (no rotation converted); 'cubic' or the low-pass filter resample in the core."""
+    if options.method == "slerp" and not options.lowpass:
+        values = src.evaluate(frame_start + timing.source_times * src.fps)
+        src.release()
+        context.mark("core", 0.6)
+        return write.write_channels(obj, name, frames, values)
+    motion, animated = src.sample(grid, clip_fps)
+    src.release()
+    context.mark("read")
+    # The grid's whole frames may run past a last key on a sub-frame (held there, as played):
+    # the output plans on the keys' span, so the motion is resampled to exactly that many frames.
+    out = core.resample(motion, method=options.method, lowpass=options.lowpass, timing=timing)
+    del motion
+    context.mark("core", 0.6)
+    channels = {b: props for b, props in animated.items() if props}
+    return write.write_action(obj, out, name, frames, channels, src.modes)
 
 
 def _resampled_name(src: str, fps: float | None, duration: float | None, factor: float | None) -> str:

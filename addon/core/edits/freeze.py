@@ -33,6 +33,8 @@ from ..errors import InputError
 from ..motion import Motion
 from ..options import Choice, Cli, Options, option, parse_frame_range, parse_names, parse_numbers
 from ..orientation import basis_for_world, mean_rotation, world_rotations_of_poses
+from ..skeleton import Skeleton
+from ..transforms import QuatWXYZ
 
 VALUE_CHOICES = (Choice("frame", "Frame", "The pose at a frame"),
                  Choice("rest", "Rest Pose", "The rest pose"),
@@ -109,9 +111,9 @@ class FreezeOptions(Options):
             raise InputError("a custom freeze value needs a rotation")
 
 
-def freeze(motion: Motion, joints, value: str = "frame", frame: int = 0, rotation_wxyz=None, space: str = "LOCAL",
-           frame_range: tuple | None = None, blend_in: int = 0, blend_out: int = 0, offset: bool = False,
-           pose: Motion | None = None, mirror: dict | None = None) -> Motion:
+def freeze(motion: Motion, joints, value: str = "frame", frame: int = 0, rotation_wxyz: QuatWXYZ | None = None,
+           space: str = "LOCAL", frame_range: tuple | None = None, blend_in: int = 0, blend_out: int = 0,
+           offset: bool = False, pose: Motion | None = None, mirror: dict | None = None) -> Motion:
     """A new Motion whose ``joints`` hold a rotation (or carry an offset) in ``space``.
 
     ``frame`` is the reference frame (motion frame index) for ``value='frame'`` and for
@@ -121,31 +123,12 @@ def freeze(motion: Motion, joints, value: str = "frame", frame: int = 0, rotatio
     target mirrored across X (they are frozen too; see the module docstring).
     """
     space = space.upper()
-    if value not in VALUES:
-        raise InputError(f"freeze value must be one of {', '.join(VALUES)}, got {value!r}")
-    if space not in SPACES:
-        raise InputError(f"freeze space must be LOCAL or WORLD, got {space!r}")
     sk = motion.skeleton
     mirror = {_joint_id(sk, d): _joint_id(sk, s) for d, s in (mirror or {}).items()}
     ids = sorted({sk.index(j) for j in joints} | set(mirror))
-    if not ids:
-        raise InputError("choose at least one joint to freeze")
-    if value == "pose" and (pose is None or pose.n_frames < 1 or pose.skeleton.names != sk.names):
-        raise InputError("the current-pose freeze value needs the pose (a one-frame motion of the same skeleton)")
     n = motion.n_frames
     a, b = (0, n - 1) if frame_range is None else (int(frame_range[0]), int(frame_range[1]))
-    if not 0 <= a <= b <= n - 1:
-        raise InputError(f"frame range {a}..{b} is outside the motion's frames 0..{n - 1}")
-    if not 0 <= int(frame) <= n - 1:
-        raise InputError(f"reference frame {frame} is outside the motion's frames 0..{n - 1}")
-    rotation = None
-    if value == "custom":
-        if rotation_wxyz is None:
-            raise InputError("a custom freeze value needs a rotation")
-        rotation = tf.quat_normalize(np.asarray(rotation_wxyz, float).reshape(4))
-    if offset and value == "frame":
-        raise InputError("an offset needs a target other than the reference frame itself "
-                         "(rest, mean or a custom rotation)")
+    rotation = _check_arguments(sk, n, ids, value, space, int(frame), (a, b), rotation_wxyz, offset, pose)
     weight = blend_weights(n, a, b, int(blend_in), int(blend_out))
     rotations = np.array(motion.rotations)          # only rotations change: the rest is shared
     rest_rot = tf.rotation_to_quat(sk.rest_global[:, :3, :3])
@@ -160,6 +143,32 @@ def freeze(motion: Motion, joints, value: str = "frame", frame: int = 0, rotatio
         _freeze_world(motion, rotations, ids, value, int(frame), (a, b), rotation, weight, offset, rest_rot,
                       pose, mirror)
     return motion.with_rotations(rotations)
+
+
+def _check_arguments(sk: Skeleton, n: int, ids: list, value: str, space: str, frame: int, frame_range: tuple,
+                     rotation_wxyz, offset: bool, pose: Motion | None) -> QuatWXYZ | None:
+    """Refuse arguments freeze cannot use (InputError); returns the custom rotation, normalised."""
+    if value not in VALUES:
+        raise InputError(f"freeze value must be one of {', '.join(VALUES)}, got {value!r}")
+    if space not in SPACES:
+        raise InputError(f"freeze space must be LOCAL or WORLD, got {space!r}")
+    if not ids:
+        raise InputError("choose at least one joint to freeze")
+    if value == "pose" and (pose is None or pose.n_frames < 1 or pose.skeleton.names != sk.names):
+        raise InputError("the current-pose freeze value needs the pose (a one-frame motion of the same skeleton)")
+    a, b = frame_range
+    if not 0 <= a <= b <= n - 1:
+        raise InputError(f"frame range {a}..{b} is outside the motion's frames 0..{n - 1}")
+    if not 0 <= frame <= n - 1:
+        raise InputError(f"reference frame {frame} is outside the motion's frames 0..{n - 1}")
+    if offset and value == "frame":
+        raise InputError("an offset needs a target other than the reference frame itself "
+                         "(rest, mean or a custom rotation)")
+    if value != "custom":
+        return None
+    if rotation_wxyz is None:
+        raise InputError("a custom freeze value needs a rotation")
+    return tf.quat_normalize(np.asarray(rotation_wxyz, float).reshape(4))
 
 
 def _joint_id(sk, j) -> int:
