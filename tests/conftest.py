@@ -51,9 +51,32 @@ def bpy():
 def addon(bpy):
     """The add-on registered on a factory-fresh file, unregistered afterwards."""
     import addon as motion_addon
+    _SESSION["registered"] = True
     motion_addon.register()
     yield motion_addon
     motion_addon.unregister()
+
+
+# The bpy 4.2 *module* (PyPI) crashes when Python shuts down in a process that ever registered a
+# PointerProperty with a Python poll or update callback, even after unregistering it (exit 139
+# once every test has passed; a four-line reproducer: register a PropertyGroup with
+# PointerProperty(type=Action, poll=f) on Scene, unregister it, exit). 4.3+, 4.5, 5.0 and the
+# Blender binaries do not. In such a run the test process leaves with pytest's own exit status
+# after the summary, without the interpreter's shutdown.
+_SESSION = {"registered": False, "status": 0}
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _SESSION["status"] = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    if (_SESSION["registered"] and _bpy is not None and _bpy.app.version < (4, 3, 0)
+            and not _bpy.app.binary_path):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_SESSION["status"])
 
 
 @pytest.fixture
