@@ -89,7 +89,7 @@ def run_edit(edit: Edit, args: argparse.Namespace) -> Result:
     with files.FileActions(args.bvh_scale, import_options(args)) as resolve:
         result = edit(ob, options, EditContext(resolve=resolve))
     files.save_atomically(args.output)
-    lines = [f"warning: {w}" for w in result.warnings] + [result.message, f"Saved {args.output}"]
+    lines = [f"warning: {w}" for w in result.warnings] + [result.report, f"Saved {args.output}"]
     data = dict(result.data, output=str(args.output), warnings=result.warnings, command=edit.name,
                 options=options.to_json())
     return Result("\n".join(lines), data)

@@ -164,10 +164,10 @@ class MotionOperator:
         finally:
             wm.progress_end()
         self.remember(result.data, selected)
-        getattr(context.scene.motion_toolkit, self.edit.name).last_result = result.message
+        getattr(context.scene.motion_toolkit, self.edit.name).last_result = result.report
         for w in result.warnings:
             self.report({"WARNING"}, w)
-        self.report({"INFO"}, result.message)
+        self.report({"INFO"}, result.report)
         return {"FINISHED"}
 
     def remember(self, data: dict, selected: list[str]) -> None:

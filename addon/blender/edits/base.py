@@ -27,6 +27,15 @@ class EditResult:
     data: dict                      # the --json keys
     warnings: list[str] = field(default_factory=list)
 
+    @property
+    def report(self) -> str:
+        """The message with the quality headline when the edit measured one (blender.quality)."""
+        q = self.data.get("quality") or {}
+        if "source" not in q.get("foot_slide_cm_s", {}):
+            return self.message          # the transition's message carries its own numbers
+        from ..quality import headline
+        return f"{self.message}; {headline(q)}"
+
 
 def action_in_file(name: str) -> ActionRef:
     """The default way to resolve an action option: an action of the open file."""

@@ -16,7 +16,7 @@ from ...core import transforms as tf
 from ...core.edits import freeze as core
 from ...core.edits.freeze import FreezeOptions
 from ...core.errors import InputError
-from .. import compat, read, write
+from .. import compat, quality, read, write
 from ..armature import require_armature
 from ..read import ActionRead
 from .base import Edit, EditContext, EditResult, common_data
@@ -48,6 +48,8 @@ def freeze_action(obj: bpy.types.Object, options: FreezeOptions, context: EditCo
         for j in list(needed):
             needed.update(sk.ancestors(j))
     action_read = src.read(joints=needed or None)
+    win = _quality_window(action_read, options)
+    before = src.read(action_read.frames[win]).motion          # every joint, on the quality window
     src.release()
     context.mark("read", 0.3)
     pose = current_pose(obj, action_read.motion) if options.value == "pose" else None
@@ -63,7 +65,18 @@ def freeze_action(obj: bpy.types.Object, options: FreezeOptions, context: EditCo
                f"({options.space}, {what}{mirrored}) as {new.name}")
     data = common_data(obj, new, [action_read.action], action_read.frames, action_read.motion.fps)
     data["bones"] = frozen
+    data["quality"] = quality.measure(obj, before, quality.with_channels(before, out.take(win)), new)
     return EditResult(new, message, data, action_read.warnings)
+
+
+def _quality_window(action_read: read.ActionRead, options: FreezeOptions) -> np.ndarray:
+    """Motion frame indices the quality numbers look at: the middle of the frozen range."""
+    n, step = action_read.motion.n_frames, action_read.frame_step
+    first, last = 0, n - 1
+    if options.frame_range is not None:
+        first = int(np.clip(round((options.frame_range[0] - action_read.frame_start) / step), 0, n - 1))
+        last = int(np.clip(round((options.frame_range[1] - action_read.frame_start) / step), first, n - 1))
+    return quality.window(n, action_read.motion.fps, first, last)
 
 
 def mirror_pairs(obj: bpy.types.Object, bones: Sequence[str]) -> dict[str, str]:

@@ -16,7 +16,7 @@ import numpy as np
 
 from ...core.edits import resample as core
 from ...core.edits.resample import ResampleOptions
-from .. import read, write
+from .. import quality, read, write
 from .base import Edit, EditContext, EditResult, common_data
 
 
@@ -43,6 +43,7 @@ def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: Ed
     if options.set_scene:
         scene_rate(timing.fps)      # the scene can be set to the result's rate (checked before writing)
     frames = float(np.round(frame_start)) + np.arange(timing.n)
+    before = src.read(grid[quality.window(len(grid), clip_fps)]).motion     # the quality window, every joint
     name = _resampled_name(src.action.name, fps if fps != src.fps else None,
                            options.target_duration(), options.target_factor())
     new = _write_resampled(obj, src, grid, clip_fps, frame_start, frames, timing, name, options, context)
@@ -56,7 +57,17 @@ def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: Ed
                f"{timing.n} frames at {timing.fps:.4g} fps ({new.name})")
     data = common_data(obj, new, [src.action], frames, timing.fps)
     data["source_fps"] = clip_fps
+    data["quality"] = _quality(obj, before, new, frames, timing.fps, context.scene)
     return EditResult(new, message, data, list(src.warnings))
+
+
+def _quality(obj: bpy.types.Object, before, new: bpy.types.Action, frames: np.ndarray, fps: float,
+             scene: bpy.types.Scene) -> dict:
+    """Foot slide in the middle of the source and of the result (read back as written), sign flips."""
+    out = read.open_action(obj, new, scene, fps)
+    after = out.read(frames[quality.window(len(frames), fps)]).motion
+    out.release()
+    return quality.measure(obj, before, after, new)
 
 
 def _write_resampled(obj: bpy.types.Object, src: read.ActionSource, grid: np.ndarray, clip_fps: float,

@@ -15,7 +15,7 @@ from ...core import transforms as tf
 from ...core.edits import splice as core
 from ...core.edits.splice import SpliceOptions
 from ...core.errors import InputError
-from .. import read, write
+from .. import quality, read, write
 from ..armature import WORLD_UP, armature_axes, owner_armature, require_armature, skeleton_from_armature
 from .base import Edit, EditContext, EditResult, common_data
 
@@ -36,6 +36,8 @@ def splice_action(obj: bpy.types.Object, options: SpliceOptions, context: EditCo
     root = root or _default_root_of_clip(obj, lower_src)
     lower_ids, upper_ids = _subtree_ids(lower_src.skeleton, upper_src.skeleton, root, options.space)
     lower = lower_src.read(joints=lower_ids)
+    win = quality.window(lower.motion.n_frames, lower.motion.fps)
+    before = lower_src.read(lower.frames[win]).motion          # every joint, on the quality window
     lower_src.release()           # the keys are no longer needed once sampled
     upper = upper_src.read(joints=upper_ids)
     upper_src.release()
@@ -52,7 +54,8 @@ def splice_action(obj: bpy.types.Object, options: SpliceOptions, context: EditCo
     message = (f"Spliced {upper.action.name} (from {root} up, {options.space}, weight {options.weight:g}) onto "
                f"{lower.action.name} as {new.name}")
     data = common_data(obj, new, [lower.action, upper.action], lower.frames, lower.motion.fps)
-    data.update(root_bone=root, lower_action=lower.action.name, upper_action=upper.action.name)
+    data.update(root_bone=root, lower_action=lower.action.name, upper_action=upper.action.name,
+                quality=quality.measure(obj, before, quality.with_channels(before, out.take(win)), new))
     return EditResult(new, message, data, lower.warnings + upper.warnings)
 
 

@@ -18,7 +18,8 @@ from ...core.edits.transition import Cut, TransitionOptions
 from ...core.errors import InputError
 from ...core.motion import Motion
 from ...core.skeleton import Skeleton
-from .. import compat, read, write
+from .. import quality as quality_io
+from .. import read, write
 from ..channels import rotation_prop
 from ..armature import WORLD_UP, armature_axes, owner_armature, require_armature
 from .base import Edit, EditContext, EditResult, common_data
@@ -204,20 +205,7 @@ def _quality(obj: bpy.types.Object, a: Motion, b: Motion, out: Motion, cut: Cut,
                                 "result": quality.foot_slide(po, feet, a.fps, up, height)},
             "feet": [a.skeleton.names[j] for j in feet],
             "window_frames": [int(cut.a - ka), int(cut.a + after)],
-            "sign_flips": written_quaternion_flips(obj, action)}
-
-
-def written_quaternion_flips(obj: bpy.types.Object, action: bpy.types.Action) -> int:
-    """Sign flips between consecutive keys of the action's quaternion curves."""
-    by_bone: dict = {}
-    for fc in compat.channels_for(obj, action).fcurves:
-        if fc.data_path.endswith(".rotation_quaternion"):
-            by_bone.setdefault(fc.data_path, {})[fc.array_index] = read.read_keys(fc)[:, 1]
-    flips = 0
-    for comps in by_bone.values():
-        if len(comps) == 4:
-            flips += quality.sign_flips(np.stack([comps[i] for i in range(4)], -1)[:, None])
-    return flips
+            "sign_flips": quality_io.written_quaternion_flips(obj, action)}
 
 
 def _result(obj: bpy.types.Object, new: bpy.types.Action, clip_a: _Clip, clip_b: _Clip, cut: Cut,
