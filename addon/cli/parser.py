@@ -96,7 +96,7 @@ def add_input(p: argparse.ArgumentParser) -> None:
                    help="let the FBX importer re-orient bones (off: the file's bone axes are kept)")
 
 
-def import_options(args: argparse.Namespace):
+def import_options(args: argparse.Namespace) -> Any:
     """The ImportOptions the IN flags describe (checked when a file is imported)."""
     from ..blender.importers import ImportOptions
     primary, _, secondary = str(args.fbx_bone_axes).upper().partition(",")

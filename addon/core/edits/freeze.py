@@ -23,6 +23,7 @@ to 0 over ``blend_in`` frames before and ``blend_out`` frames after (smoothstep)
 """
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -111,7 +112,7 @@ class FreezeOptions(Options):
             raise InputError("a custom freeze value needs a rotation")
 
 
-def freeze(motion: Motion, joints, value: str = "frame", frame: int = 0, rotation_wxyz: QuatWXYZ | None = None,
+def freeze(motion: Motion, joints: Iterable, value: str = "frame", frame: int = 0, rotation_wxyz: QuatWXYZ | None = None,
            space: str = "LOCAL", frame_range: tuple | None = None, blend_in: int = 0, blend_out: int = 0,
            offset: bool = False, pose: Motion | None = None, mirror: dict | None = None) -> Motion:
     """A new Motion whose ``joints`` hold a rotation (or carry an offset) in ``space``.
@@ -175,13 +176,13 @@ def _joint_id(sk, j) -> int:
     return int(j) if isinstance(j, (int, np.integer)) else sk.index(j)
 
 
-def mirror_world(q):
+def mirror_world(q: QuatWXYZ) -> QuatWXYZ:
     """A skeleton-space rotation (w, x, y, z) mirrored across the X = 0 plane: M R M, M = diag(-1, 1, 1)."""
     q = np.asarray(q, float)
     return q * np.array([1.0, 1.0, -1.0, -1.0])
 
 
-def mirror_local(q, rest_src, rest_dst):
+def mirror_local(q: QuatWXYZ, rest_src: QuatWXYZ, rest_dst: QuatWXYZ) -> QuatWXYZ:
     """A basis rotation of the joint with rest rotation ``rest_src``, mirrored onto the joint with ``rest_dst``.
 
     The basis is taken to skeleton space with the parent at rest (``B q B^-1``), mirrored
@@ -192,7 +193,7 @@ def mirror_local(q, rest_src, rest_dst):
                                               rest_dst))
 
 
-def blend_weights(n, a, b, blend_in, blend_out):
+def blend_weights(n: int, a: int, b: int, blend_in: int, blend_out: int) -> np.ndarray:
     """Per-frame weight: 1 on [a, b], smoothstep ramps of blend_in / blend_out frames outside."""
     if blend_in < 0 or blend_out < 0:
         raise InputError("blend frames must be zero or more")
@@ -249,7 +250,7 @@ def _freeze_world(motion, rotations, ids, value, frame, frame_range, custom, wei
     kept = sorted(set(ids) | {p for p in parents.values() if p >= 0})
     column = {j: k for k, j in enumerate(kept)}
 
-    def poses(rot):
+    def poses(rot: QuatWXYZ) -> np.ndarray:
         return fk.local2global(sk, rot, motion.locations, motion.scales, joints=kept)
 
     g = poses(motion.rotations)

@@ -201,7 +201,8 @@ def resample(source: Motion, fps: float | None = None, duration: float | None = 
     return Motion(source.skeleton, fps_out, rot, loc, scale)
 
 
-def retime_frame(frame, frame_start: float, source_fps: float, target_fps: float, speed: float):
+def retime_frame(frame: float | np.ndarray, frame_start: float, source_fps: float, target_fps: float,
+                 speed: float) -> float | np.ndarray:
     """Where source frame ``frame`` lands in the output (same start frame)."""
     t = (np.asarray(frame, float) - frame_start) / source_fps
     return frame_start + t / speed * target_fps
@@ -218,7 +219,7 @@ def _lowpassed(motion, ratio):
     kernel = np.exp(-0.5 * (np.arange(-radius, radius + 1) / sigma) ** 2)
     kernel /= kernel.sum()
 
-    def smooth(a):
+    def smooth(a: np.ndarray) -> np.ndarray:
         padded = np.concatenate([np.repeat(a[:1], radius, 0), a, np.repeat(a[-1:], radius, 0)], 0)
         out = np.zeros_like(a)
         for i, w in enumerate(kernel):  # loop over taps (a handful), vectorised over frames
@@ -240,7 +241,7 @@ def _cubic_sample(motion, times):
     u2, u3 = u * u, u * u * u
     w = [(-u3 + 2 * u2 - u) / 2, (3 * u3 - 5 * u2 + 2) / 2, (-3 * u3 + 4 * u2 + u) / 2, (u3 - u2) / 2]
 
-    def spline(a):
+    def spline(a: np.ndarray) -> np.ndarray:
         return sum(wi[:, None, None] * a[i] for wi, i in zip(w, idx))
 
     rot = spline(_continuous(motion.rotations))
