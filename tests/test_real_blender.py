@@ -360,7 +360,13 @@ def test_motion_cli_in_blender_43_matches_bpy_50(box, samples, edit):
     ok(p43), ok(p50)
     j43 = json_line(p43)
     j50 = json.loads(p50.stdout)  # the bpy module: stdout is exactly the JSON
-    assert {k: v for k, v in j43.items() if k != "output"} == {k: v for k, v in j50.items() if k != "output"}
+    same = lambda j: {k: v for k, v in j.items() if k not in ("output", "quality")}   # noqa: E731
+    assert same(j43) == same(j50)
+    # The quality numbers are sums of many float64 terms: numpy 2.2 and 1.26 agree to rounding.
+    q43, q50 = j43["quality"], j50["quality"]
+    assert q43["feet"] == q50["feet"] and q43["sign_flips"] == q50["sign_flips"]
+    for k in ("source", "result"):
+        assert q43["foot_slide_cm_s"][k] == pytest.approx(q50["foot_slide_cm_s"][k], rel=1e-9, abs=1e-9)
     assert header(out43).startswith(HEADER_4X + b"403") and header(out50).startswith(HEADER_50)
     d43, d50 = dump(box, "5.0.1", out43, out50)
     assert d43["saved_by"][:2] == [4, 3] and d50["saved_by"][:2] == [5, 0]
