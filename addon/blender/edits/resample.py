@@ -15,6 +15,7 @@ import bpy
 import numpy as np
 
 from ...core.edits import resample as core
+from ...core.motion import Motion
 from ...core.edits.resample import ResampleOptions
 from .. import quality, read, write
 from .base import Edit, EditContext, EditResult, common_data
@@ -43,10 +44,15 @@ def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: Ed
     if options.set_scene:
         scene_rate(timing.fps)      # the scene can be set to the result's rate (checked before writing)
     frames = float(np.round(frame_start)) + np.arange(timing.n)
-    before = src.read(grid[quality.window(len(grid), clip_fps)]).motion     # the quality window, every joint
+    # The quality window, every joint: the source in the middle of its grid, and the result there,
+    # which (default method) is the source played at the planned times, as the new keys are.
+    before = src.read(grid[quality.window(len(grid), clip_fps)]).motion
+    out_window = quality.window(timing.n, timing.fps)
+    played = src.read(frame_start + timing.source_times[out_window] * src.fps).motion
     name = _resampled_name(src.action.name, fps if fps != src.fps else None,
                            options.target_duration(), options.target_factor())
-    new = _write_resampled(obj, src, grid, clip_fps, frame_start, frames, timing, name, options, context)
+    new, resampled = _write_resampled(obj, src, grid, clip_fps, frame_start, frames, timing, name, options, context)
+    after = played if resampled is None else resampled.take(out_window)
     _copy_markers(src.action, new, lambda f: core.retime_frame(f, frame_start, src.fps, timing.fps,
                                                                timing.retime_speed))
     if options.set_scene:
@@ -57,29 +63,22 @@ def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: Ed
                f"{timing.n} frames at {timing.fps:.4g} fps ({new.name})")
     data = common_data(obj, new, [src.action], frames, timing.fps)
     data["source_fps"] = clip_fps
-    data["quality"] = _quality(obj, before, new, frames, timing.fps, context.scene)
+    data["quality"] = quality.measure(obj, before, Motion(after.skeleton, timing.fps, after.rotations,
+                                                          after.locations, after.scales), new)
     return EditResult(new, message, data, list(src.warnings))
-
-
-def _quality(obj: bpy.types.Object, before, new: bpy.types.Action, frames: np.ndarray, fps: float,
-             scene: bpy.types.Scene) -> dict:
-    """Foot slide in the middle of the source and of the result (read back as written), sign flips."""
-    out = read.open_action(obj, new, scene, fps)
-    after = out.read(frames[quality.window(len(frames), fps)]).motion
-    out.release()
-    return quality.measure(obj, before, after, new)
 
 
 def _write_resampled(obj: bpy.types.Object, src: read.ActionSource, grid: np.ndarray, clip_fps: float,
                      frame_start: float, frames: np.ndarray, timing: core.Plan, name: str,
-                     options: ResampleOptions, context: EditContext) -> bpy.types.Action:
-    """The new action: with the default method each curve's values as Blender plays them at the
-    planned times (no rotation converted); 'cubic' or the low-pass filter resample in the core."""
+                     options: ResampleOptions, context: EditContext) -> tuple:
+    """(the new action, the resampled Motion or None): with the default method each curve's values as
+    Blender plays them at the planned times (no rotation converted, no Motion made); 'cubic' or the
+    low-pass filter resample a Motion in the core."""
     if options.method == "slerp" and not options.lowpass:
         values = src.evaluate(frame_start + timing.source_times * src.fps)
         src.release()
         context.mark("core", 0.6)
-        return write.write_channels(obj, name, frames, values)
+        return write.write_channels(obj, name, frames, values), None
     motion, animated = src.sample(grid, clip_fps)
     src.release()
     context.mark("read")
@@ -89,7 +88,7 @@ def _write_resampled(obj: bpy.types.Object, src: read.ActionSource, grid: np.nda
     del motion
     context.mark("core", 0.6)
     channels = {b: props for b, props in animated.items() if props}
-    return write.write_action(obj, out, name, frames, channels, src.modes)
+    return write.write_action(obj, out, name, frames, channels, src.modes), out
 
 
 def _resampled_name(src: str, fps: float | None, duration: float | None, factor: float | None) -> str:
