@@ -546,6 +546,24 @@ def _pose_values(pose_bones: Sequence[bpy.types.PoseBone], prop: str, n_frames: 
     return out
 
 
+def motion_from_values(obj: bpy.types.Object, skeleton: Skeleton, values: dict, rows: np.ndarray,
+                       modes: dict, fps: float) -> Motion:
+    """A Motion of the channel values ``values`` ({bone: {data property: (N, k)}}, as written) at
+    ``rows``; channels without values hold the pose bone's own, as in playback."""
+    n = len(rows)
+    rot = np.empty((n, skeleton.n_joints, 4))
+    loc = np.empty((n, skeleton.n_joints, 3))
+    scale = np.empty((n, skeleton.n_joints, 3))
+    for j, name in enumerate(skeleton.names):
+        pb, mode, given = obj.pose.bones[name], modes[name], values.get(name, {})
+        rprop = rotation_prop(mode)
+        r = given[rprop][rows] if rprop in given else np.broadcast_to(np.array(getattr(pb, rprop)), (n, CHANNEL_SIZES[rprop]))
+        rot[:, j] = _to_quat(np.asarray(r, np.float64), mode, name)
+        loc[:, j] = given["location"][rows] if "location" in given else np.array(pb.location)
+        scale[:, j] = given["scale"][rows] if "scale" in given else np.array(pb.scale)
+    return Motion(skeleton, fps, rot, loc, scale)
+
+
 def _to_quat(values: np.ndarray, mode: str, bone: str) -> QuatWXYZ:
     if mode == "QUATERNION":
         norm = np.linalg.norm(values, axis=-1, keepdims=True)

@@ -44,15 +44,15 @@ def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: Ed
     if options.set_scene:
         scene_rate(timing.fps)      # the scene can be set to the result's rate (checked before writing)
     frames = float(np.round(frame_start)) + np.arange(timing.n)
-    # The quality window, every joint: the source in the middle of its grid, and the result there,
-    # which (default method) is the source played at the planned times, as the new keys are.
+    # The quality window, every joint: the source in the middle of its grid, and the result there
+    # (the values written, or the core's resampled motion).
     before = src.read(grid[quality.window(len(grid), clip_fps)]).motion
     out_window = quality.window(timing.n, timing.fps)
-    played = src.read(frame_start + timing.source_times[out_window] * src.fps).motion
     name = _resampled_name(src.action.name, fps if fps != src.fps else None,
                            options.target_duration(), options.target_factor())
-    new, resampled = _write_resampled(obj, src, grid, clip_fps, frame_start, frames, timing, name, options, context)
-    after = played if resampled is None else resampled.take(out_window)
+    new, written = _write_resampled(obj, src, grid, clip_fps, frame_start, frames, timing, name, options, context)
+    after = written.take(out_window) if isinstance(written, Motion) else \
+        read.motion_from_values(obj, src.skeleton, written, out_window, src.modes, timing.fps)
     _copy_markers(src.action, new, lambda f: core.retime_frame(f, frame_start, src.fps, timing.fps,
                                                                timing.retime_speed))
     if options.set_scene:
@@ -71,14 +71,14 @@ def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: Ed
 def _write_resampled(obj: bpy.types.Object, src: read.ActionSource, grid: np.ndarray, clip_fps: float,
                      frame_start: float, frames: np.ndarray, timing: core.Plan, name: str,
                      options: ResampleOptions, context: EditContext) -> tuple:
-    """(the new action, the resampled Motion or None): with the default method each curve's values as
-    Blender plays them at the planned times (no rotation converted, no Motion made); 'cubic' or the
-    low-pass filter resample a Motion in the core."""
+    """(the new action, what was written: the channel values or the resampled Motion): with the default
+    method each curve's values as Blender plays them at the planned times (no rotation converted, no
+    Motion made); 'cubic' or the low-pass filter resample a Motion in the core."""
     if options.method == "slerp" and not options.lowpass:
         values = src.evaluate(frame_start + timing.source_times * src.fps)
         src.release()
         context.mark("core", 0.6)
-        return write.write_channels(obj, name, frames, values), None
+        return write.write_channels(obj, name, frames, values), values
     motion, animated = src.sample(grid, clip_fps)
     src.release()
     context.mark("read")
