@@ -10,11 +10,11 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from ..core import fk, quality
-from ..core import transforms as tf
+from ..core import quality
 from ..core.motion import Motion
 from . import compat
 from .armature import WORLD_UP
+from .positions import motion_world_positions
 from .read import read_keys
 
 QUALITY_SECONDS = 2.0
@@ -39,14 +39,9 @@ def with_channels(full: Motion, part: Motion) -> Motion:
     return Motion(full.skeleton, full.fps, *channels)
 
 
-def world_positions(obj: bpy.types.Object, motion: Motion) -> np.ndarray:
-    g = fk.local2global(motion.skeleton, motion.rotations, motion.locations, motion.scales)
-    return tf.transform_points(np.array(obj.matrix_world), fk.joint_positions(g))
-
-
 def measure(obj: bpy.types.Object, before: Motion, after: Motion, action: bpy.types.Action) -> dict:
     """Foot slide of the source and the result over their windows (cm/s), the feet, and sign flips."""
-    pa, pb = world_positions(obj, before), world_positions(obj, after)
+    pa, pb = motion_world_positions(obj, before), motion_world_positions(obj, after)
     feet = quality.find_feet(before.skeleton, pa, WORLD_UP)
     height = quality.body_height(pa, WORLD_UP)
     return {"feet": [before.skeleton.names[j] for j in feet],

@@ -10,12 +10,13 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from ...core import Skeleton, fk
+from ...core import Skeleton
 from ...core import transforms as tf
 from ...core.edits import splice as core
 from ...core.edits.splice import SpliceOptions
 from ...core.errors import InputError
 from .. import quality, read, write
+from ..positions import motion_world_positions
 from ..armature import WORLD_UP, armature_axes, owner_armature, require_armature, skeleton_from_armature
 from .base import Edit, EditContext, EditResult, common_data
 
@@ -71,9 +72,7 @@ def default_root(obj: bpy.types.Object) -> str:
 def _default_root_of_clip(obj: bpy.types.Object, src: read.ActionSource) -> str:
     """The splice root from the lower action's first frame, posed in the world (up is the world's)."""
     first = src.read(src.grid()[:1]).motion
-    g = fk.local2global(first.skeleton, first.rotations, first.locations, first.scales)
-    world = tf.transform_points(np.array(obj.matrix_world), fk.joint_positions(g)[0])
-    return core.default_splice_root(first.skeleton, WORLD_UP, world)
+    return core.default_splice_root(first.skeleton, WORLD_UP, motion_world_positions(obj, first)[0])
 
 
 def _subtree_ids(sk_lower: Skeleton, sk_upper: Skeleton, root: str,

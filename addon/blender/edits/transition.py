@@ -12,7 +12,6 @@ import bpy
 import numpy as np
 
 from ...core import fk, quality
-from ...core import transforms as tf
 from ...core.edits import transition as core
 from ...core.edits.transition import Cut, TransitionOptions
 from ...core.errors import InputError
@@ -21,6 +20,7 @@ from ...core.skeleton import Skeleton
 from .. import quality as quality_io
 from .. import read, write
 from ..channels import rotation_prop
+from ..positions import motion_world_positions
 from ..armature import WORLD_UP, armature_axes, owner_armature, require_armature
 from .base import Edit, EditContext, EditResult, common_data
 
@@ -187,13 +187,12 @@ def _quality(obj: bpy.types.Object, a: Motion, b: Motion, out: Motion, cut: Cut,
     QUALITY_SECONDS after the end of the blend, A and B on their own and the result, so the
     numbers say what the transition did and cost the same however long the clips are.
     """
-    world = np.array(obj.matrix_world)
     margin = int(round(QUALITY_SECONDS * a.fps))
     ka, kb = min(margin, cut.a), min(margin, cut.b)
     after = blend + margin
 
     def around(m: Motion, k: int, before: int) -> np.ndarray:
-        return tf.transform_points(world, _positions(m, slice(k - before, k + after + 1)))
+        return motion_world_positions(obj, m.take(np.arange(k - before, min(k + after + 1, m.n_frames))))
     pa, pb, po = around(a, cut.a, ka), around(b, cut.b, kb), around(out, cut.a, ka)
     up = WORLD_UP
     feet = quality.find_feet(a.skeleton, pa, up)
