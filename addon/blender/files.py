@@ -16,7 +16,7 @@ from typing import IO, Any, TypeAlias
 import bpy
 
 from ..core.errors import InputError
-from . import importers, read
+from . import bvh, importers, read
 from .armature import not_an_armature, owner_armature
 from .importers import ImportOptions
 from .read import ActionRef
@@ -100,12 +100,18 @@ def _zstd_head(fh: IO[bytes], size: int) -> bytes:
 
 def import_bvh(path: str | os.PathLike, scale: float = 1.0, rotate_mode: str = "NATIVE",
                update_scene: bool = True) -> bpy.types.Object:
-    """Import with Blender's BVH importer; returns the armature.
+    """Import as Blender's BVH importer does; returns the armature.
 
     ``update_scene`` sets the scene's fps and frame range from the file (one key per
-    BVH frame either way).
+    BVH frame either way). Most files take ``bvh.import_motion`` (Blender's importer with its
+    per-frame loop in numpy); the others go through ``import_anim.bvh`` itself.
     """
     check_bvh_scale(scale)
+    with blender_output_ended():
+        fast = bvh.import_motion(path, scale, rotate_mode, update_scene)
+    if fast is not None:
+        bpy.context.view_layer.update()
+        return fast
     before = set(bpy.data.objects)
     try:
         with blender_output_ended():
