@@ -321,6 +321,37 @@ def test_install_file_enables_extension_and_command_motion(box, ext_zip, samples
     assert "Nope" in line and not (box.out / "never.blend").exists()
 
 
+def test_command_motion_batch_runs_blender_workers(box, ext_zip, mocap_dir):
+    """``blender --command motion batch``: the workers are Blender 4.3.2 binaries running the
+    installed extension's worker script; a corrupt take fails alone (exit 3) and each result
+    equals the single-file command's in the same binary. (Not the bpy 5.0.1 module's: Blender's
+    BVH importer changed between them, 02_01's spine bones come out with other rests.)"""
+    install(box, ext_zip)
+    library = box.root / "library"
+    (library / "session").mkdir(parents=True)
+    for name in ("cmu_12_01_walk.bvh", "02_01.bvh"):
+        shutil.copy(mocap_dir / name, library / "session" / name)
+    (library / "corrupt.bvh").write_text("HIERARCHY\nROOT Hips\n{ nonsense\n")
+    out = box.out / "batch"
+    proc = box.blender("--command", "motion", "batch", library, "--out-dir", out, "--jobs", "2", "--json", "-v",
+                       "--", "resample", "--fps", "30", timeout=300)
+    assert proc.returncode == 3, proc.stdout[-2000:] + proc.stderr[-3000:]
+    report = json.loads(proc.stdout)
+    assert report["counts"] == {"done": 2, "up-to-date": 0, "failed": 1}, report["counts"]
+    failed = [i for i in report["items"] if i["status"] == "failed"]
+    assert failed[0]["input"].endswith("corrupt.bvh") and "cannot import corrupt.bvh" in failed[0]["error"]
+    assert "(Blender 4.3.2)" in proc.stderr      # the workers' hello: the binary, not a bpy module
+    made = sorted(p.relative_to(out) for p in out.rglob("*.blend"))
+    assert made == [Path("session/02_01.blend"), Path("session/cmu_12_01_walk.blend")]
+    assert all(header(out / p).startswith(HEADER_4X + b"403") for p in made)
+    for p in made:
+        single = box.out / p.name
+        ok(box.blender("--command", "motion", "resample", library / p.with_suffix(".bvh"), "--fps", "30",
+                       "-o", single))
+        a, b = dump(box, "5.0.1", out / p, single)
+        assert_same_actions(a, b, atol=0)
+
+
 def test_factory_startup_does_not_load_the_extension(box, ext_zip):
     install(box, ext_zip)
     proc = ok(box.blender("--background", "--factory-startup", "--python-exit-code", "1",
