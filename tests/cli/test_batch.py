@@ -21,7 +21,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.blend_file import PROCESS_FIELDS, differing_fields, is_pointer
 from tests.conftest import REPO, _bpy, in_ci
+
+# Blender 5.0 writes the same block addresses in every process; 4.x writes memory addresses.
+STABLE_ADDRESSES = _bpy is not None and _bpy.app.version >= (5, 0, 0)
 
 pytestmark = [pytest.mark.skipif(_bpy is None, reason="the batch workers need the bpy module (run scripts/setup.sh)"),
               pytest.mark.bpy_module, pytest.mark.slow]
@@ -221,9 +225,10 @@ def blend_content(path):
 
 def test_two_orders_give_identical_outputs(library, resampled, tmp_path):
     """One worker takes the files in reverse order (an @LIST): every output is the same as the 2-worker
-    folder-order run's. Blender writes run-time memory addresses and per-session IDs in .blend files (GLOB
-    and a few ID fields differ even between two runs of one file in fresh processes), so .blend files are
-    compared by content (info --json and every F-curve's keys, bit for bit); .csv outputs byte for byte."""
+    folder-order run's: the same blocks, byte for byte, except the fields Blender fills from the running
+    process (``blend_file.PROCESS_FIELDS``: session UIDs, screen-edge pointers, uninitialised bytes), which
+    differ even between two runs of one file in fresh processes; and the same content (info --json and
+    every F-curve's keys, bit for bit)."""
     out, report, _ = resampled
     listing = library / "reversed.txt"
     rels = [str(Path(i["output"]).relative_to(out).with_suffix("")) for i in report["items"]]
@@ -244,6 +249,12 @@ def test_two_orders_give_identical_outputs(library, resampled, tmp_path):
             a, b = blend_content(item["output"]), blend_content(second[rel]["output"])
             assert a[0] == b[0], rel
             assert a[1] == b[1], rel
+            differing = differing_fields(item["output"], second[rel]["output"], addresses=STABLE_ADDRESSES)
+            # 4.x also writes memory addresses in every pointer, and the unused bytes at the end of
+            # raw allocations (an F-curve's data path string rounded up to 4 bytes) as they are.
+            unexpected = [f for f in differing if not PROCESS_FIELDS.search(f)
+                          and (STABLE_ADDRESSES or not (is_pointer(f) or f == "<raw>"))]
+            assert unexpected == [], (rel, differing)
     _bpy.ops.wm.read_factory_settings(use_empty=True)
 
 
