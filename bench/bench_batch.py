@@ -1,6 +1,6 @@
 """Batch throughput: ``motion batch`` against a shell loop of single-file CLI runs.
 
-    python bench/bench_batch.py [--takes 100] [--min-seconds 10] [--max-seconds 60] [--jobs 2] [--keep DIR]
+    python bench/bench_batch.py [--takes 100] [--min-seconds 10] [--max-seconds 60] [--jobs 2] [--dask] [--keep DIR]
 
 Makes ``--takes`` BVH takes from ../shared/mocap/cmu_12_01_walk.bvh (its motion rows after the T-pose
 frame, tiled and trimmed to lengths spread evenly from --min-seconds to --max-seconds at 120 fps), then
@@ -9,17 +9,22 @@ resamples every take from 120 to 30 fps four ways and prints what each costs, me
 * in process: one Python with bpy, ``commands.run`` per take (the edit itself: import, resample, save);
 * a shell loop: ``for f in ...; do python -m addon.cli resample $f --fps 30 -o ...; done``;
 * ``batch --jobs 1`` (per-file time against the in-process time: the start-up amortised) and
-  ``batch --jobs N``: files per second against the shell loop.
+  ``batch --jobs N``: files per second against the shell loop;
+* with ``--dask``, ``batch --scheduler``: a Dask scheduler and N single-thread Dask workers on
+  127.0.0.1, started here (``distributed`` installed), the cluster's start-up not counted.
 
 No assertion: the numbers are printed (and written as JSON with ``--json FILE``).
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import shlex
 import shutil
+import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -84,12 +89,64 @@ def batch(folder: Path, out: Path, jobs: int) -> tuple[float, dict]:
     return time.perf_counter() - t0, json.loads(proc.stdout)
 
 
+@contextlib.contextmanager
+def dask_cluster(workers: int, logs: Path):
+    """A scheduler and ``workers`` Dask workers (one thread each) on 127.0.0.1; yields the address."""
+    import distributed
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    logs.mkdir(parents=True, exist_ok=True)
+    procs = []
+
+    def start(name: str, *cmd: str) -> None:
+        log = open(logs / f"{name}.log", "w")
+        procs.append(subprocess.Popen([sys.executable, "-m", *cmd], stdout=log, stderr=subprocess.STDOUT,
+                                      env=env(), cwd=REPO, start_new_session=True))
+    try:
+        start("scheduler", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", str(port),
+              "--no-dashboard")
+        for i in range(workers):
+            start(f"worker{i}", "distributed.cli.dask_worker", address, "--nthreads", "1", "--host", "127.0.0.1",
+                  "--no-dashboard", "--no-nanny")
+        deadline = time.monotonic() + 90
+        while True:
+            with contextlib.suppress(OSError, TimeoutError):
+                with distributed.Client(address, timeout="2s", set_as_default=False) as client:
+                    if len(client.scheduler_info()["workers"]) == workers:
+                        break
+            if time.monotonic() > deadline:
+                raise RuntimeError("the Dask cluster did not start (logs in %s)" % logs)
+            time.sleep(0.5)
+        yield address
+    finally:
+        for proc in reversed(procs):        # workers first, then the scheduler
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGTERM)
+        for proc in procs:
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+
+
+def dask_batch(folder: Path, out: Path, address: str) -> tuple[float, dict]:
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-c", LAUNCH, str(folder), "--out-dir", str(out), "--scheduler", address,
+                           "--json", "--", "resample", "--fps", "30"], capture_output=True, text=True, cwd=REPO,
+                          env=env(), check=True)
+    return time.perf_counter() - t0, json.loads(proc.stdout)
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--takes", type=int, default=100)
     p.add_argument("--min-seconds", type=float, default=10)
     p.add_argument("--max-seconds", type=float, default=60)
     p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--dask", action="store_true", help="also run the batch on a local Dask cluster of --jobs workers")
     p.add_argument("--keep", type=Path, help="keep the takes and outputs in this folder")
     p.add_argument("--json", type=Path, help="write the numbers here")
     args = p.parse_args()
@@ -121,6 +178,13 @@ def main() -> int:
                   "loop_s": loop, "batch1_s": b1, f"batch{args.jobs}_s": bn,
                   "throughput_vs_loop": loop / bn, "batch1_per_file_vs_in_process": b1 / n / per_file,
                   "worker_item_s_mean": worker_mean}
+        if args.dask:
+            with dask_cluster(args.jobs, root / "dask-logs") as address:
+                bd, repd = dask_batch(takes_dir, root / "dask", address)
+            assert repd["counts"]["done"] == n, repd["counts"]
+            print(f"batch --scheduler ({args.jobs} Dask workers): {bd:.1f} s, {n / bd:.2f} files/s "
+                  f"({loop / bd:.2f}x the shell loop)", flush=True)
+            result.update(dask_s=bd, dask_vs_loop=loop / bd)
         print(f"throughput, batch --jobs {args.jobs} / shell loop: {loop / bn:.2f}x")
         print(f"per-file time, batch --jobs 1 (wall / takes) / in process: {b1 / n / per_file:.2f}x "
               f"(the worker's own time per item: {worker_mean / per_file:.2f}x)")

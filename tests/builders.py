@@ -155,6 +155,25 @@ def rotation_angle(a, b):
     return np.arctan2(np.linalg.norm(skew, axis=-1) / 2, (np.trace(r, axis1=-2, axis2=-1) - 1) / 2)
 
 
+def polar(m):
+    """The rotation nearest to each (..., 3, 3) matrix (U V^T of its SVD): a bone's orientation in a pose
+    matrix that carries scale, or a rest matrix a little off orthonormal."""
+    u, _, vt = np.linalg.svd(np.asarray(m, np.float64))
+    return u @ vt
+
+
+def blender_orientations(bpy, ob, bones, frames):
+    """{bone: (F, 3, 3)} the polar rotation of pose_bone.matrix as Blender plays each (sub-)frame."""
+    scene = bpy.context.scene
+    out = {b: np.empty((len(frames), 3, 3)) for b in bones}
+    for i, f in enumerate(frames):
+        whole = int(np.floor(f + 1e-9))
+        scene.frame_set(whole, subframe=float(f - whole))
+        for b in bones:
+            out[b][i] = polar(np.array(ob.pose.bones[b].matrix)[:3, :3])
+    return out
+
+
 def curves_by_path(ob, action):
     from addon.blender import compat
     from addon.blender.read import read_keys

@@ -742,7 +742,8 @@ def test_gui_sidebar_resample_button_click(box, ext_zip, samples, tmp_path):
 # the sidebar in Object, Pose and Edit Mode (and with the Options sub-panels open), then F3
 # "Splice Upper Body" -> dialog (Upper picked in the panel, Weight 0.5 from the panel) ->
 # Return; then the Motion Toolkit menu -> "Resample..." -> dialog (the panel says Speed x2)
-# -> Return; the operators' properties are logged to status.json.
+# -> Return; then the same dialog -> Return and Escape at once (the edit is cancelled between
+# its steps); the operators' properties are logged to status.json.
 GUI_DIALOG_STEPS = r"""
 SHOTS = []
 
@@ -878,11 +879,30 @@ def step():
             S["resample_action"] = name
             S["resample_op"] = last_op("MOTION_OT_resample")
             log("resampled", name, S["resample_op"])
-            goto("options_open")
+            goto("esc_menu")
         elif waited > 6.0:
             screenshot("resample_failed.png")
             finish(False, "the resample dialog did not run the edit")
             return None
+    elif phase == "esc_menu" and waited > 1.0:
+        hover_viewport()
+        S["actions_before_esc"] = sorted(a.name for a in bpy.data.actions)
+        with override():
+            bpy.ops.wm.call_menu(name="MOTION_MT_edit")
+        goto("esc_menu_open")
+    elif phase == "esc_menu_open" and waited > 1.0:
+        press("Return")
+        goto("esc_dialog")
+    elif phase == "esc_dialog" and waited > 1.5:
+        log("keys", "Return Escape")       # OK, then Esc while the edit runs its steps
+        subprocess.Popen(["xdotool", "key", "--clearmodifiers", "Return", "Escape"])
+        goto("esc_check")
+    elif phase == "esc_check" and waited > 3.0:
+        S["after_esc"] = {"action": ob.animation_data.action.name,
+                          "actions": sorted(a.name for a in bpy.data.actions),
+                          "last_result": bpy.context.scene.motion_toolkit.resample.last_result}
+        log("after Esc", S["after_esc"])
+        goto("options_open")
     elif phase == "options_open" and waited > 1.0:
         sidebar_shot("panels_after_edits")
         S["shots"] = SHOTS
@@ -927,6 +947,10 @@ def test_gui_menu_and_f3_open_dialogs_prefilled_from_the_sidebar(box, ext_zip, s
     # The menu's Resample...: the panel's Speed x2, not 30 fps.
     assert status["resample_op"]["target"] == "FACTOR" and status["resample_op"]["factor"] == 2.0
     assert status["resample_action"] == "Walk+Wave_x2"
+    # The same dialog again, then Esc right after OK: the edit stopped between its steps, nothing changed.
+    after = status["after_esc"]
+    assert after["action"] == "Walk+Wave_x2" and after["actions"] == status["actions_before_esc"], after
+    assert after["last_result"] == "Resample Motion cancelled: nothing was changed", after
     for name in DIALOG_SHOTS:
         assert (ARTIFACTS / f"gui_dialog_{name}").is_file(), name
 

@@ -114,7 +114,8 @@ def new_fcurve(container: Container, data_path: str, index: int, group: str) -> 
     if "action_group" in params:
         return fcurves.new(data_path, index=index, action_group=group)
     fc = fcurves.new(data_path, index=index)
-    fc.group = container.groups.get(group) or container.groups.new(group)
+    if group:       # "" is no group, as for the other versions' ``new``
+        fc.group = container.groups.get(group) or container.groups.new(group)
     return fc
 
 

@@ -6,6 +6,7 @@ from collections import Counter
 import bpy
 
 from . import compat, files
+from .armature import origin
 from .channels import bone_name_from_path
 
 
@@ -26,10 +27,11 @@ def describe_armature(ob: bpy.types.Object) -> dict:
     """An armature object's bones, action, slot and rotation modes as plain data."""
     ad = ob.animation_data
     return {
-        "name": ob.name,
+        "name": ob.name_full,       # "Hero [lib.blend]" for a linked one: what --armature takes
+        "origin": origin(ob),       # "linked from //lib.blend", "library override from ...", or None
         "bones": [b.name for b in ob.data.bones],
         "parents": [b.parent.name if b.parent else None for b in ob.data.bones],
-        "action": ad.action.name if ad and ad.action else None,
+        "action": ad.action.name_full if ad and ad.action else None,
         "slot": compat.slot_identifier(ob),
         "rotation_modes": dict(Counter(pb.rotation_mode for pb in ob.pose.bones)),
     }
@@ -47,7 +49,7 @@ def describe_action(action: bpy.types.Action) -> dict:
         else:
             channels["object " + fc.data_path] += 1
     lo, hi = action.frame_range
-    return {"name": action.name, "frame_range": [float(lo), float(hi)], "fcurves": len(curves),
-            "bones": len(bones), "keys": sum(len(fc.keyframe_points) for fc in curves),
+    return {"name": action.name_full, "origin": origin(action), "frame_range": [float(lo), float(hi)],
+            "fcurves": len(curves), "bones": len(bones), "keys": sum(len(fc.keyframe_points) for fc in curves),
             "channels": dict(channels), "slots": compat.slot_names(action), "users": action.users,
             "fake_user": action.use_fake_user}

@@ -16,8 +16,8 @@ from typing import IO, Any, TypeAlias
 import bpy
 
 from ..core.errors import InputError
-from . import bvh, importers, read
-from .armature import not_an_armature, owner_armature
+from . import armature, bvh, importers, read
+from .armature import owner_armature
 from .importers import ImportOptions
 from .read import ActionRef
 
@@ -40,7 +40,7 @@ def open_input(path: str | os.PathLike, bvh_scale: float = 1.0,
     if suffix == ".blend":
         _check_readable_version(path)
         try:
-            with blender_output_ended():
+            with blender_output_ended(), pose_as_saved():
                 bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False, use_scripts=False)
         except RuntimeError as exc:
             raise InputError(f"cannot open {path}: {_first_line(exc)}") from None
@@ -57,6 +57,35 @@ def open_input(path: str | os.PathLike, bvh_scale: float = 1.0,
     else:
         raise InputError(f"{path.name}: expected a .blend, .bvh, .fbx, .glb or .gltf file")
     return armatures()
+
+
+_POSE_CHANNELS = ("location", "rotation_quaternion", "rotation_euler", "rotation_axis_angle", "scale")
+
+
+@contextlib.contextmanager
+def pose_as_saved() -> Iterator[None]:
+    """Around opening a .blend: the armatures' pose bones keep the values the file stores (the
+    pose as saved, e.g. one the user posed and did not key: freeze's Current Pose). Blender
+    evaluates the animation right after loading, over the keyed channels; a load_post handler
+    (which runs before that) reads them, and they are put back once the file is open."""
+    saved: dict[tuple[str, str], dict[str, tuple]] = {}
+
+    @bpy.app.handlers.persistent        # a plain handler is dropped when the file loads
+    def read_pose(*_args: Any) -> None:
+        for ob in bpy.data.objects:
+            if ob.type == "ARMATURE" and ob.pose is not None and ob.library is None:
+                for pb in ob.pose.bones:
+                    saved[ob.name, pb.name] = {p: tuple(getattr(pb, p)) for p in _POSE_CHANNELS}
+
+    bpy.app.handlers.load_post.append(read_pose)
+    try:
+        yield
+    finally:
+        bpy.app.handlers.load_post.remove(read_pose)
+    for (ob_name, bone), values in saved.items():
+        pb = bpy.data.objects[ob_name].pose.bones[bone]
+        for prop, value in values.items():
+            setattr(pb, prop, value)
 
 
 @contextlib.contextmanager
@@ -139,21 +168,8 @@ def armatures() -> list[bpy.types.Object]:
 
 
 def pick_armature(name: str | None = None) -> bpy.types.Object:
-    """The armature object ``name``, or the file's only armature (else an InputError)."""
-    arms = armatures()
-    if name is not None:
-        ob = bpy.data.objects.get(name)
-        if ob is None:
-            raise InputError(f"no object named {name!r}")
-        if ob.type != "ARMATURE":
-            raise not_an_armature(ob)
-        return ob
-    if not arms:
-        raise InputError("the file has no armature")
-    if len(arms) > 1:
-        raise InputError(f"the file has {len(arms)} armatures ({', '.join(o.name for o in arms)}): "
-                         "choose one with --armature")
-    return arms[0]
+    """The armature object ``name``, or the file's only armature (else an InputError; ``armature.pick_armature``)."""
+    return armature.pick_armature(name, armatures())
 
 
 class OutputError(InputError, OSError, RuntimeError):

@@ -11,7 +11,7 @@ motion frames back to Blender frames.
 """
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Collection, Iterable, Sequence
 from dataclasses import dataclass, field
 
 import bpy
@@ -24,7 +24,7 @@ from ..core.transforms import QuatWXYZ, Vector3
 from ..core.errors import InputError
 from . import compat
 from .compat import Container
-from .armature import require_armature, skeleton_from_armature
+from .armature import no_action_message, require_armature, skeleton_from_armature
 from .channels import CHANNEL_SIZES, CONSTANT, LINEAR, ChannelValues, bone_name_from_path, rotation_prop
 
 _GRID_TOL = 1e-4  # frames: keys closer than this to a grid point are on it
@@ -116,8 +116,9 @@ class ActionSource:
         rot, loc, scale, animated = _channels_on_grid(self.obj, skeleton, self.curves, grid, self.modes)
         return Motion(skeleton, motion_fps, rot, loc, scale), animated
 
-    def evaluate(self, frames: np.ndarray) -> ChannelValues:
-        """{bone: {data property: (N, k) values}}: every animated channel as played at ``frames``.
+    def evaluate(self, frames: np.ndarray, bones: Collection[str] | None = None) -> ChannelValues:
+        """{bone: {data property: (N, k) values}}: every animated channel as played at ``frames``
+        (of ``bones`` only, when given).
 
         The values are the channels' own (Euler angles, quaternion or axis-angle
         components as stored): no rotation is converted. Components without a curve
@@ -126,7 +127,7 @@ class ActionSource:
         by_bone = _curves_by_bone(self.curves, self.skeleton)
         samplers, out = [], {}
         for name in self.skeleton.names:
-            if name not in by_bone:
+            if name not in by_bone or (bones is not None and name not in bones):
                 continue
             arrays = {"location": None, rotation_prop(self.modes[name]): None, "scale": None}
             done = _sample_bone(self.obj.pose.bones[name], by_bone[name], frames, samplers, arrays)
@@ -134,10 +135,11 @@ class ActionSource:
                 out[name] = {p: a for p, a in arrays.items() if p in done}
         return out
 
-    def release(self) -> None:
-        """Drop the keys read (the source cannot sample any more)."""
+    def release(self, keep: Collection[str] = ()) -> None:
+        """Drop the keys read, but those of the bones ``keep`` (the source can then sample only those)."""
         for c in self.curves:
-            c.co = None
+            if c.bone not in keep:
+                c.co = None
 
     def read(self, grid: np.ndarray | None = None, joints: Iterable[int] | None = None) -> ActionRead:
         """The action sampled on ``grid`` (default: ``self.grid()``), for ``joints`` (default: all)."""
@@ -165,6 +167,8 @@ def find_action(name: str | None) -> bpy.types.Action | None:
     if not name:
         return None
     action = bpy.data.actions.get(name)
+    if action is None:      # a linked action by its full name, "Walk [lib.blend]" (a local one may be "Walk")
+        action = next((a for a in bpy.data.actions if a.name_full == name), None)
     if action is None:
         raise InputError(f"no action named {name!r}")
     return action
@@ -193,16 +197,17 @@ def open_action(obj: bpy.types.Object, action: bpy.types.Action | None = None, s
     if action is None:
         ad = obj.animation_data
         action = ad.action if ad else None
-        if action is None:
-            raise InputError(f"armature {obj.name!r} has no action: assign one or choose one")
+        if action is None:      # NLA strips alone are not read: says so when the motion is there
+            raise InputError(no_action_message(obj))
     container = compat.channels_for(obj, action)
-    empty = InputError(f"action {action.name!r} is empty: it has no F-curves (no keys) to read")
-    if container is None:
-        if compat.slot_for(obj, action) is not None and not compat.all_fcurves(action):
-            raise empty     # its slot for the armature holds nothing yet
+    if container is None and compat.slot_for(obj, action) is None:
         raise InputError(f"action {action.name!r} has no slot for armature {obj.name!r}")
     if not compat.all_fcurves(action):
-        raise empty
+        raise InputError(f"action {action.name!r} is empty: it has no F-curves (no keys) to read")
+    if container is None or not len(container.fcurves):
+        # A slot for the armature that holds nothing yet (other slots have the curves): no keys, not no slot.
+        raise InputError(f"action {action.name!r} has no F-curves (no keys) for armature {obj.name!r}: "
+                         f"its slot {compat.slot_for(obj, action).identifier!r} holds none")
     fps = effective_fps(scene) if fps is None else float(fps)
     if not np.isfinite(fps) or fps <= 0:
         raise InputError(f"frame rate must be positive, got {fps:g}")
@@ -281,8 +286,8 @@ def _select_bone_curves(obj: bpy.types.Object, action: bpy.types.Action, contain
     if muted:
         warnings.append(f"{muted} muted F-curve(s) in {action.name!r} ignored, as in playback")
     if object_level:
-        warnings.append(f"action {action.name!r} also animates the object itself ({', '.join(sorted(object_level))}); "
-                        "only bone channels are read and written")
+        warnings.append(f"action {action.name!r} also animates the object itself ({', '.join(sorted(object_level))}): "
+                        "only the bone channels are read as the pose")
     if not curves:
         raise InputError(f"action {action.name!r} animates none of the bones of {obj.name!r}")
     return curves
@@ -292,17 +297,7 @@ def _read_curve_keys(curves: list[_Curve], action: bpy.types.Action) -> None:
     """Fill every curve's ``co`` (a NaN or infinite key is an InputError) and mark them ``shared``
     when all are keyed on exactly the same frames."""
     for c in curves:
-        c.co = _read_co(c.fcurve)
-        if not np.isfinite(c.co).all():
-            k = int(np.flatnonzero(~np.isfinite(c.co).all(axis=1))[0])
-            raise InputError(f"action {action.name!r}: F-curve {c.fcurve.data_path}[{c.index}] has a NaN or "
-                             f"infinite key (key {k})")
-        back = np.flatnonzero(np.diff(c.co[:, 0]) < 0)
-        if len(back):   # Blender sorts keys when they are edited; a script may leave them out of order
-            k = int(back[0]) + 1
-            raise InputError(f"action {action.name!r}: F-curve {c.fcurve.data_path}[{c.index}] has keys out of "
-                             f"order (key {k} at frame {c.co[k, 0]:g} comes after frame {c.co[k - 1, 0]:g}): "
-                             "move a key in the Graph Editor (or call FCurve.update()) to sort them")
+        c.co = checked_keys(c.fcurve, action)
     if not any(len(c.co) for c in curves):
         raise InputError(f"action {action.name!r} has no keys on the bones of the armature (only F-curve "
                          "modifiers): bake the action first")
@@ -310,6 +305,23 @@ def _read_curve_keys(curves: list[_Curve], action: bpy.types.Action) -> None:
     if all(len(c.co) == len(first) and np.array_equal(c.co[:, 0], first) for c in curves):
         for c in curves:
             c.shared = True
+
+
+def checked_keys(fcurve: bpy.types.FCurve, action: bpy.types.Action) -> np.ndarray:
+    """(K, 2) float32 keys of ``fcurve`` of ``action``; a NaN or infinite key, or keys out of order, is an
+    InputError (Blender's evaluation assumes sorted finite keys)."""
+    co = _read_co(fcurve)
+    if not np.isfinite(co).all():
+        k = int(np.flatnonzero(~np.isfinite(co).all(axis=1))[0])
+        raise InputError(f"action {action.name!r}: F-curve {fcurve.data_path}[{fcurve.array_index}] has a NaN or "
+                         f"infinite key (key {k})")
+    back = np.flatnonzero(np.diff(co[:, 0]) < 0)
+    if len(back):   # Blender sorts keys when they are edited; a script may leave them out of order
+        k = int(back[0]) + 1
+        raise InputError(f"action {action.name!r}: F-curve {fcurve.data_path}[{fcurve.array_index}] has keys out of "
+                         f"order (key {k} at frame {co[k, 0]:g} comes after frame {co[k - 1, 0]:g}): "
+                         "move a key in the Graph Editor (or call FCurve.update()) to sort them")
+    return co
 
 
 def _unreproduced_effects(obj: bpy.types.Object) -> list[str]:
@@ -347,11 +359,10 @@ def _sample_grid(curves: list[_Curve], frame_range: tuple[float, float] | None,
         if steps.max() - steps.min() < _GRID_TOL and steps[0] <= 1.0 + _GRID_TOL:
             # Every curve keyed on one uniform grid no coarser than the scene's frames.
             return first[0] + np.arange(len(first)) * (first[-1] - first[0]) / (len(first) - 1)
-    if action.use_frame_range:
-        lo, hi = action.frame_range
-    else:
-        lo = min(float(c.co[0, 0]) for c in curves if len(c.co))
-        hi = max(float(c.co[-1, 0]) for c in curves if len(c.co))
+    # The keys are the data, a manual frame range (``use_frame_range``) is playback: the grid spans
+    # the keys whatever that range says, so an edit never drops the keys outside it.
+    lo = min(float(c.co[0, 0]) for c in curves if len(c.co))
+    hi = max(float(c.co[-1, 0]) for c in curves if len(c.co))
     lo, hi = np.floor(lo + _GRID_TOL), np.ceil(hi - _GRID_TOL)
     return lo + np.arange(int(hi - lo) + 1)
 
@@ -458,6 +469,13 @@ def _curve_on_grid(c: _Curve, grid: np.ndarray, samplers: list[_LinearSampler] |
     # Bezier, easing, modifiers, extrapolation: let Blender evaluate what it plays.
     evaluate = fc.evaluate
     return np.fromiter((evaluate(f) for f in grid.tolist()), np.float64, len(grid))
+
+
+def sample_fcurve(fcurve: bpy.types.FCurve, keys: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """(N,) float64 values of any F-curve as Blender plays it at ``frames`` (``keys``: its ``checked_keys``):
+    numpy for LINEAR/CONSTANT keys, ``FCurve.evaluate`` for the rest (Bezier, easing, modifiers,
+    extrapolation), as the bone channels are sampled."""
+    return _curve_on_grid(_Curve(fcurve, "", "", fcurve.array_index, keys), np.asarray(frames, np.float64))
 
 
 def _sampler_for(samplers: list[_LinearSampler] | None, curve: _Curve, grid: np.ndarray) -> _LinearSampler | None:

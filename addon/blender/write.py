@@ -20,6 +20,7 @@ from ..core import Motion, Skeleton
 from ..core import transforms as tf
 from ..core.transforms import QuatWXYZ
 from . import compat
+from .armature import require_editable
 from .channels import LINEAR, ROTATION_PROPS, ChannelValues, bone_name_from_path, rotation_prop
 from .compat import Container
 from .read import ActionRead
@@ -180,8 +181,9 @@ def protect_current_action(obj: bpy.types.Object) -> None:
     (Walk_frozen, then resampled) goes away when nothing uses it.
     """
     ad = obj.animation_data
+    # A linked action stays in its library file: it is not the open file's to protect (or change).
     if ad is not None and ad.action is not None and ad.action.users <= 1 and not ad.action.use_fake_user \
-            and not is_result(ad.action):
+            and not is_result(ad.action) and ad.action.library is None:
         ad.action.use_fake_user = True
 
 
@@ -189,8 +191,10 @@ def protect_current_action(obj: bpy.types.Object) -> None:
 def undo_on_failure(obj: bpy.types.Object) -> Iterator[None]:
     """If the block raises, delete the actions it made and give ``obj`` back its action.
 
-    So a failed edit never leaves a half-written action assigned.
+    So a failed edit never leaves a half-written action assigned. An object whose new action would
+    not stick (linked, NLA tweak mode: ``armature.edit_problem``) is refused before anything is made.
     """
+    require_editable(obj)
     ad = obj.animation_data
     previous = ad.action if ad else None
     slot_id = compat.slot_identifier(obj)
@@ -278,6 +282,20 @@ def remove_channel_curves(container: Container, bone: str, props: Collection[str
             doomed.append(fc)
     for fc in doomed:
         container.fcurves.remove(fc)
+
+
+def rewrite_channels(obj: bpy.types.Object, source: bpy.types.Action, name: str, frames: npt.ArrayLike,
+                     values: ChannelValues) -> bpy.types.Action:
+    """Copy ``source`` and replace the curves of ``values`` ({bone: {data property: (N, k) key
+    values}}) with LINEAR keys at ``frames``; every other curve stays bit-identical, and so do the
+    action's own settings (its manual frame range among them). On failure nothing is left."""
+    with undo_on_failure(obj):
+        action, container = copy_action_for(obj, source, name)
+        writer = KeyWriter(frames)
+        for bone, arrays in values.items():
+            remove_channel_curves(container, bone, set(arrays))
+            write_joint_channels(container, obj.pose.bones[bone], arrays, frames, writer)
+        return action
 
 
 def rewrite_changed(obj: bpy.types.Object, read: ActionRead, out: Motion, name: str) -> bpy.types.Action:

@@ -42,12 +42,17 @@ def cmd_info(args: argparse.Namespace) -> Result:
     lines = [f"{data['file']}: scene {sc['name']!r} at {sc['effective_fps']:.6g} fps, "
              f"frames {sc['frame_start']}..{sc['frame_end']}"]
     for a in data["armatures"]:
-        lines.append(f"armature {a['name']!r}: {len(a['bones'])} bones, action {a['action']!r}, "
+        lines.append(f"armature {a['name']!r}{_origin(a)}: {len(a['bones'])} bones, action {a['action']!r}, "
                      f"rotation modes {a['rotation_modes']}")
     for a in data["actions"]:
-        lines.append(f"action {a['name']!r}: frames {a['frame_range'][0]:g}..{a['frame_range'][1]:g}, "
+        lines.append(f"action {a['name']!r}{_origin(a)}: frames {a['frame_range'][0]:g}..{a['frame_range'][1]:g}, "
                      f"{a['fcurves']} F-curves on {a['bones']} bones, {a['keys']} keys, channels {a['channels']}")
     return Result("\n".join(lines), data)
+
+
+def _origin(described: dict) -> str:
+    """" (linked from //lib.blend)" for a linked or overridden ID of ``info``, else ""."""
+    return f" ({described['origin']})" if described.get("origin") else ""
 
 
 def cmd_positions(args: argparse.Namespace) -> Result:

@@ -160,7 +160,8 @@ def add_options(p: argparse.ArgumentParser, options_type: type[Options]) -> None
             by_id = {c.id: c for c in f.spec.choices}
             for cid in cli.choice_flags:
                 target.add_argument(f"--{cid}", dest=_dest(f), action="store_const", const=cid,
-                                    help=f"{f.spec.label.lower()}: {by_id[cid].description.lower()}")
+                                    help=cli.choice_help.get(cid)
+                                    or f"{f.spec.label.lower()}: {by_id[cid].description.lower()}")
             continue
         for i, (flag, metavar, help_text, _parse) in enumerate(_spellings(f)):
             kw: dict = {"dest": _dest(f, i), "help": help_text}

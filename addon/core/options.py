@@ -57,7 +57,8 @@ class Cli:
     the flag) required. ``sets``: other fields set when this flag is given (e.g.
     ``--fps`` sets ``target='FPS'``). ``invert``: a store-false switch
     (``--keep-scene-fps`` for ``set_scene``). ``choice_flags``: for a choice, one
-    switch per choice id listed (``--rest``, ``--mean``) instead of one option.
+    switch per choice id listed (``--rest``, ``--mean``) instead of one option, its help
+    ``choice_help[id]`` (default: the choice's description).
     """
     flags: tuple = ()
     metavar: str | None = None
@@ -68,6 +69,7 @@ class Cli:
     sets: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     invert: bool = False
     choice_flags: tuple = ()
+    choice_help: Mapping[str, str] = dataclasses.field(default_factory=dict)
     extra: tuple = ()   # further (flag, metavar, help, parse) spellings of the same field
 
 
@@ -187,6 +189,8 @@ def _check_field(f: Field, value: Any) -> None:
     elif spec.kind in ("frame_range", "frame_pair"):
         for v in value:
             _check_number(f, v)
+        if spec.kind == "frame_range" and float(value[1]) < float(value[0]):
+            raise InputError(f"{_label(f)} {float(value[0]):g}..{float(value[1]):g}: the end is before the start")
     elif spec.kind == "rotation":
         if len(value) != 4 or not all(math.isfinite(float(v)) for v in value):
             raise InputError(f"{_label(f)} must be 4 finite numbers (w, x, y, z), got {value!r}")

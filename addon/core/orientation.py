@@ -4,6 +4,11 @@ A joint's world orientation is measured from its rest orientation, in skeleton a
 ``W_j = R(G_j) @ R(B_j)^-1`` with G the posed and B the rest transform (both in
 skeleton space), so the rest pose has W = identity. Quaternions are w-first.
 
+``R`` is the polar rotation (``transforms.polar_rotation``), not the columns normalised:
+rest matrices from importers are off by up to 1e-5, and only the polar rotation satisfies
+``R(M @ Q) = R(M) @ Q`` for a rotation Q exactly, which is what solving a basis for a
+wanted orientation (``basis_for_world``) relies on.
+
 Up and forward default to Blender's character convention (+Z up, facing -Y) in
 skeleton space.
 """
@@ -25,7 +30,7 @@ UP: Vector3 = np.array([0.0, 0.0, 1.0])
 
 def world_rotations_of_poses(poses: Matrix4, rest_rot_wxyz: QuatWXYZ) -> QuatWXYZ:
     """W_j = R(G_j) @ R(B_j)^-1 as quaternions: (..., 4, 4) poses and (..., 4) rests to (..., 4)."""
-    return tf.quat_multiply(tf.rotation_to_quat(poses[..., :3, :3]), tf.quat_conjugate(rest_rot_wxyz))
+    return tf.quat_multiply(tf.polar_to_quat(poses[..., :3, :3]), tf.quat_conjugate(rest_rot_wxyz))
 
 
 def world_rotations(motion: Motion, joints: Iterable[int] | None = None) -> QuatWXYZ:
@@ -33,7 +38,12 @@ def world_rotations(motion: Motion, joints: Iterable[int] | None = None) -> Quat
     sk = motion.skeleton
     ids = list(range(sk.n_joints)) if joints is None else list(joints)
     g = fk.local2global(sk, motion.rotations, motion.locations, motion.scales, joints=ids)
-    return world_rotations_of_poses(g, tf.matrix_to_quat(sk.rest_global[ids, :3, :3]))
+    return world_rotations_of_poses(g, rest_rotations(sk)[ids])
+
+
+def rest_rotations(sk: Skeleton) -> QuatWXYZ:
+    """(J, 4) the joints' rest orientations in skeleton space, R(B_j) (polar rotations)."""
+    return tf.polar_to_quat(sk.rest_global[:, :3, :3])
 
 
 def basis_for_world(sk: Skeleton, j: int, parent_pose: Matrix4 | None, want_world_wxyz: QuatWXYZ,
@@ -41,10 +51,12 @@ def basis_for_world(sk: Skeleton, j: int, parent_pose: Matrix4 | None, want_worl
     """Basis rotations of joint j that give it skeleton-space rotations ``want_world_wxyz`` (F, 4).
 
     Its pose rotation is R(rotscale) R(basis) and W = pose rotation R(B)^-1, hence
-    R(basis) = R(rotscale)^-1 W R(B); ``parent_pose`` (F, 4, 4) is None for a root.
+    R(basis) = R(rotscale)^-1 W R(B); ``parent_pose`` (F, 4, 4) is None for a root. Exact when
+    the rotscale is a rotation times a uniform scale, up to how far it is from one (a rest matrix
+    off by 1e-5 costs nothing: R is the polar rotation); a sheared one has no orientation to hold.
     """
     rotscale = fk.rotscale_from_parent(sk, j, parent_pose)
-    q_rs = tf.rotation_to_quat(rotscale[..., :3, :3])
+    q_rs = tf.polar_to_quat(rotscale[..., :3, :3])
     q = tf.quat_multiply(tf.quat_multiply(tf.quat_conjugate(q_rs), want_world_wxyz), rest_rot_wxyz)
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 

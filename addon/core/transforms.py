@@ -250,6 +250,48 @@ def rotation_to_quat(m: Matrix3) -> QuatWXYZ:
     return matrix_to_quat(m / np.where(n == 0, 1.0, n))
 
 
+def polar_rotation(m: Matrix3) -> Matrix3:
+    """The rotation ``U`` of the polar decomposition ``M = U P`` (P symmetric positive definite) of
+    (..., 3, 3) matrices with a positive determinant: the rotation nearest to M.
+
+    Unlike normalising columns it is exact for matrices that are not quite orthogonal (Blender's
+    importers leave rest matrices off by 1e-6 to 1e-5), and ``polar(M R) = polar(M) R`` for any
+    rotation R, which is what solving for a held orientation relies on. Newton's iteration
+    ``U <- (U + U^-T) / 2`` from M (uniformly scaled) converges quadratically (two or three
+    steps for such matrices).
+    """
+    m = _check(m, (3, 3), "matrix")
+    return _blockwise(_polar_kernel, np.empty(m.shape), m)
+
+
+def polar_to_quat(m: Matrix3) -> QuatWXYZ:
+    """Unit quaternions (w >= 0) of the polar rotation of (..., 3, 3) matrices (``polar_rotation``)."""
+    return matrix_to_quat(polar_rotation(m))
+
+
+_POLAR_STEPS = 30       # Newton steps at most (a sheared matrix takes about ten, a near rotation three)
+
+
+@_kernel(2)
+def _polar_kernel(out: Matrix3, m: Matrix3) -> None:
+    # Rows of ``c`` are the columns of the iterate (U^-1's rows are the cross products of U's
+    # columns over its determinant), so each step is a few element-wise products. A uniform
+    # scale does not change the polar rotation: the start is M over its RMS column length.
+    n = np.sqrt(np.einsum("...ij,...ij->...", m, m) / 3.0)[..., None, None]
+    c = np.swapaxes(m, -1, -2) / np.where(n == 0, 1.0, n)
+    for _ in range(_POLAR_STEPS):
+        a, b, d = c[..., 0, :], c[..., 1, :], c[..., 2, :]
+        bd, da, ab = np.cross(b, d), np.cross(d, a), np.cross(a, b)
+        det = np.einsum("...i,...i->...", a, bd)[..., None, None]
+        inv_t = np.stack([bd, da, ab], axis=-2) / np.where(det == 0, 1.0, det)
+        new = 0.5 * (c + inv_t)
+        done = np.abs(new - c).max(initial=0.0) <= 1e-15
+        c = new
+        if done:
+            break
+    out[...] = np.swapaxes(c, -1, -2)
+
+
 def matrix_to_quat(m: Matrix3) -> QuatWXYZ:
     """(..., 3, 3) rotation matrices to unit quaternions with w >= 0.
 

@@ -7,7 +7,11 @@ the options that apply, and ``execute`` runs the same code path as the CLI.
 * From a menu or F3 (``invoke``) the operator opens a dialog prefilled from the
   sidebar's settings and the armature's picked actions, with the values that follow
   the clip (range, frame, duration) where neither set them; the sidebar's button runs
-  it directly (``EXEC_DEFAULT``) with the settings it passes.
+  it directly with the settings it passes.
+* Run from the sidebar or a dialog, the edit goes in steps (``Edit.steps``), one per
+  event-loop turn, with progress in the status bar and a wait cursor; Esc between steps
+  stops it before anything is written. Scripts, the redo panel and background runs get
+  the whole edit in one call.
 * The poll only needs an armature in Object or Pose mode: the operator cannot see its
   properties there, so an action picked in the panel or dialog counts, and a missing
   action or an edit that would change nothing is refused in ``execute`` with a report.
@@ -23,10 +27,14 @@ import bpy
 from bpy.props import BoolProperty
 
 from ..blender import write
+from ..blender.armature import edit_problem
 from ..blender.edits import EDITS, Edit, EditContext
 from ..core.errors import InputError
 from ..core.options import Field, Options, applies, fields
 from . import props, sources
+
+# The wait between an interactive edit's steps (one per event-loop turn: Esc is read between them).
+STEP_SECONDS = 0.01
 
 # Rarer options: drawn in a collapsed "Options" sub-panel (sidebar) or section (dialogs, redo).
 ADVANCED = {
@@ -68,7 +76,8 @@ def context_problem(context: bpy.types.Context) -> str | None:
         return "Select an armature (the active object is not one)"
     if context.mode not in ("OBJECT", "POSE"):
         return "Switch to Object or Pose mode"
-    return None
+    why = edit_problem(ob)      # linked from a library, or in NLA tweak mode: the result would not stick
+    return sources.capitalised(why) if why is not None else None
 
 
 def ordered_fields(options_type: type[Options]) -> tuple[Field, ...]:
@@ -120,7 +129,11 @@ class MotionOperator:
         return text if why is None else f"{text}\n\nDisabled: {why}"
 
     def invoke(self, context: bpy.types.Context, event: Any) -> set[str]:
-        """From a menu or F3: a dialog prefilled from the sidebar and the clip."""
+        """From the sidebar's button: the edit with the settings it passes, in steps (Esc stops it).
+        From a menu or F3: a dialog prefilled from the sidebar and the clip, then the same."""
+        self._interactive = True        # execute runs the edit in steps (the dialog's OK keeps this instance)
+        if self.from_panel:
+            return self.execute(context)
         self.prefill(context)
         return context.window_manager.invoke_props_dialog(self, width=340,
                                                           confirm_text=self.edit.button or self.edit.label)
@@ -140,6 +153,8 @@ class MotionOperator:
             self.bones = ",".join(sources.selected_bone_names(ob))
 
     def execute(self, context: bpy.types.Context) -> set[str]:
+        """Check, then run the edit: in steps with a window (from ``invoke``), else at once (scripts,
+        redo, background)."""
         ob = context.object
         try:
             options = props.options_from(self.edit.options, self)
@@ -150,25 +165,68 @@ class MotionOperator:
         if why is not None:
             self.report({"ERROR"}, why)
             return {"CANCELLED"}
-        selected = sources.selected_bone_names(ob) if hasattr(self, "bones") and not self.bones else []
+        self._selected = sources.selected_bone_names(ob) if hasattr(self, "bones") and not self.bones else []
         wm = context.window_manager
         wm.progress_begin(0.0, 1.0)
+        self._steps = self.edit.steps(ob, options, EditContext(scene=context.scene, progress=wm.progress_update))
+        if getattr(self, "_interactive", False) and context.window is not None and not self.options.is_repeat:
+            context.window.cursor_modal_set("WAIT")
+            self._timer = wm.event_timer_add(STEP_SECONDS, window=context.window)
+            wm.modal_handler_add(self)
+            return {"RUNNING_MODAL"}
+        while True:
+            done = self.step(context)
+            if done is not None:
+                return done
+
+    def modal(self, context: bpy.types.Context, event: Any) -> set[str]:
+        """One step of the edit per timer event; Esc stops it before it writes anything. Other input
+        waits (the edit reads the scene as it was when it started)."""
+        if event.type == "ESC" and event.value == "PRESS":
+            self._steps.close()         # raises GeneratorExit where the edit waits: nothing written yet
+            self.finish(context)
+            message = f"{self.bl_label} cancelled: nothing was changed"
+            getattr(context.scene.motion_toolkit, self.edit.name).last_result = message    # shown under the button
+            self.report({"WARNING"}, message)
+            return {"CANCELLED"}
+        if event.type != "TIMER":       # any window timer's tick: one step (Event has no .timer before 4.4)
+            return {"RUNNING_MODAL"}
+        done = self.step(context)
+        return {"RUNNING_MODAL"} if done is None else done
+
+    def step(self, context: bpy.types.Context) -> set[str] | None:
+        """Run the edit's next step; the operator's end state when it ended (done, refused, failed)."""
         try:
-            result = self.edit(ob, options, EditContext(scene=context.scene, progress=wm.progress_update))
+            next(self._steps)
+            return None
+        except StopIteration as stop:
+            result = stop.value
         except InputError as exc:
+            self.finish(context)
             self.report({"ERROR"}, sources.capitalised(str(exc)))
             return {"CANCELLED"}
         except Exception as exc:  # noqa: BLE001 - an operator must report, not leave a traceback
+            self.finish(context)
             self.report({"ERROR"}, f"{self.bl_label} failed: {type(exc).__name__}: {exc}")
             return {"CANCELLED"}
-        finally:
-            wm.progress_end()
-        self.remember(result.data, selected)
+        self.finish(context)
+        self.remember(result.data, self._selected)
         getattr(context.scene.motion_toolkit, self.edit.name).last_result = result.report
         for w in result.warnings:
             self.report({"WARNING"}, w)
         self.report({"INFO"}, result.report)
         return {"FINISHED"}
+
+    def finish(self, context: bpy.types.Context) -> None:
+        """End the progress display, the wait cursor and the timer."""
+        wm = context.window_manager
+        wm.progress_end()
+        timer = getattr(self, "_timer", None)
+        if timer is not None:
+            wm.event_timer_remove(timer)
+            self._timer = None
+            if context.window is not None:
+                context.window.cursor_modal_restore()
 
     def remember(self, data: dict, selected: list[str]) -> None:
         """Show in the redo panel what the edit used: the selected bones and the source action."""

@@ -77,7 +77,7 @@ class MotionPanel(MotionPanelBase):
             body.label(text=why, icon="ERROR")
         row = body.row()
         row.enabled = why is None
-        row.operator_context = "EXEC_DEFAULT"     # the sidebar runs the edit with its settings, no dialog
+        # INVOKE (the default): the operator sees from_panel, runs with these settings (no dialog) in steps
         op = row.operator(self.operator, text=self.edit.button or self.edit.label, icon=self.edit.icon)
         props.copy_settings(settings, op, self.edit.options, view)
         op.from_panel = True

@@ -10,19 +10,22 @@ Range on or a choice that shows a frame or a duration fills it from the clip.
 """
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import bpy
+import numpy as np
 from bpy.props import (BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty,
                        PointerProperty, StringProperty)
 
 from ..core import transforms as tf
 from ..core.errors import InputError
-from ..core.options import Field, Options, applies, fields
+from ..core.options import MAX_TYPED_NUMBER, Field, Options, applies, fields
 
 EULER_ORDER_ITEMS = [(o, o, f"Euler {o}") for o in tf.EULER_ORDERS]
 ROTATION_ORDER_ITEMS = EULER_ORDER_ITEMS + [("QUATERNION", "Quaternion", "A quaternion (W, X, Y, Z)")]
 _UI_MIN_ABOVE_ZERO = 0.001   # the smallest value a field that must be positive takes in the UI
+_FLOAT_MAX = float(np.finfo(np.float32).max)   # where Blender clamps a float property (so +-inf is stored there)
 _NOT_ANIMATABLE = set()
 
 
@@ -110,12 +113,21 @@ def _common(f: Field) -> dict:
     return {"name": f.spec.label, "description": f.spec.description, "options": _NOT_ANIMATABLE}
 
 
-def _number_limits(f: Field) -> dict:
+def _number_limits(f: Field, panel: bool) -> dict:
+    """The property's limits: hard in the sidebar (a setting never holds a value out of range), soft for
+    operators (bpy.ops passes a script's value as given, and ``validate`` refuses one out of range with
+    the CLI's message instead of Blender clamping it silently: fps=-30 is not run at 1e-06 fps)."""
     s = f.spec
     kw = {}
-    if s.min is not None:
-        kw["min"] = s.min + _UI_MIN_ABOVE_ZERO if s.min_exclusive else s.min
-    for key in ("max", "soft_min", "soft_max", "precision"):
+    low = None if s.min is None else (s.min + _UI_MIN_ABOVE_ZERO if s.min_exclusive else s.min)
+    for key, value, inward in (("min", low, math.inf), ("max", s.max, -math.inf)):
+        if value is not None:
+            # Blender stores the limit as a float32: rounded inward, a clamped value is still valid.
+            limit = np.float32(value)
+            if (limit < value) if inward > 0 else (limit > value):
+                limit = np.nextafter(limit, np.float32(inward))
+            kw[key if panel else f"soft_{key}"] = float(limit)
+    for key in ("soft_min", "soft_max", "precision"):
         if getattr(s, key) is not None:
             kw[key] = getattr(s, key)
     return kw
@@ -124,7 +136,7 @@ def _number_limits(f: Field) -> dict:
 def _field_props(f: Field, panel: bool) -> dict:
     """{property name: bpy.props definition} for one field (``prop_names``)."""
     if _optional_number(f) or f.spec.kind in ("frame_range", "frame_pair", "rotation"):
-        return _compound_props(f)
+        return _compound_props(f, panel)
     return {f.name: _single_prop(f, panel)}
 
 
@@ -134,9 +146,9 @@ def _single_prop(f: Field, panel: bool) -> Any:
     if kind == "bool":
         return BoolProperty(default=f.default, **common)
     if kind == "int":
-        return IntProperty(default=f.default, **common, **_number_limits(f))
+        return IntProperty(default=f.default, **common, **_number_limits(f, panel))
     if kind in ("float", "frames"):
-        kw = _number_limits(f)
+        kw = _number_limits(f, panel)
         if f.spec.unit == "SECONDS":
             kw["unit"] = "TIME_ABSOLUTE"
         if f.spec.unit == "FACTOR" and f.spec.max is not None:
@@ -152,14 +164,14 @@ def _single_prop(f: Field, panel: bool) -> Any:
     return StringProperty(default=str(f.default or ""), **common)   # action, bone, bones, str
 
 
-def _compound_props(f: Field) -> dict:
+def _compound_props(f: Field, panel: bool) -> dict:
     """The properties of a field held by several: an optional number, a frame range or pair, a rotation."""
     kind, common = f.spec.kind, _common(f)
     if _optional_number(f):
         use, value = prop_names(f)
         return {use: BoolProperty(name=f"Set {f.spec.label}", default=False, options=_NOT_ANIMATABLE,
                                   description=f"Set the {f.spec.label.lower()} (off: the edit chooses)"),
-                value: FloatProperty(default=0.0, **common, **_number_limits(f))}
+                value: FloatProperty(default=0.0, **common, **_number_limits(f, panel))}
     if kind == "frame_range":
         use, start, end = prop_names(f)
         return {use: BoolProperty(default=False, **common),
@@ -202,6 +214,13 @@ def options_from(options_type: type[Options], owner: Any, panel: bool = False, s
     return options.validate() if validate else options
 
 
+def _unclamped(value: float) -> float:
+    """A float property's value, with Blender's largest float read back as the infinity it stands for
+    (a float property clamps +-inf there), so ``validate`` refuses it as not finite."""
+    value = float(value)
+    return math.copysign(math.inf, value) if abs(value) >= _FLOAT_MAX else value
+
+
 def _field_value(f: Field, owner: Any) -> Any:
     kind = f.spec.kind
     if kind in ("frame_range", "frame_pair"):
@@ -209,10 +228,12 @@ def _field_value(f: Field, owner: Any) -> Any:
         return (float(getattr(owner, first)), float(getattr(owner, second))) if getattr(owner, use) else None
     if _optional_number(f):
         use, value = prop_names(f)
-        return float(getattr(owner, value)) if getattr(owner, use) else None
+        return _unclamped(getattr(owner, value)) if getattr(owner, use) else None
     if kind == "rotation":
         return _rotation(f, owner)
     value = getattr(owner, f.name)
+    if kind in ("float", "frames"):
+        return _unclamped(value)
     if kind == "frame":
         return float(value)
     if kind == "bones":
@@ -225,12 +246,19 @@ def _field_value(f: Field, owner: Any) -> Any:
 def _rotation(f: Field, owner: Any) -> tuple[float, float, float, float]:
     """The rotation the properties describe, as a unit quaternion (w, x, y, z)."""
     order, euler, quaternion = prop_names(f)
-    if getattr(owner, order) != "QUATERNION":
-        return tuple(float(v) for v in tf.euler_to_quat(list(getattr(owner, euler)), getattr(owner, order)))
-    q = list(getattr(owner, quaternion))
-    if not any(q):
+    is_quat = getattr(owner, order) == "QUATERNION"
+    values = [_unclamped(v) for v in getattr(owner, quaternion if is_quat else euler)]
+    what = "the custom quaternion" if is_quat else f"the custom rotation (Euler {getattr(owner, order)})"
+    if not all(math.isfinite(v) for v in values):
+        raise InputError(f"{what} must be {len(values)} finite numbers, got ({', '.join(f'{v:g}' for v in values)})")
+    if max(abs(v) for v in values) > MAX_TYPED_NUMBER:
+        raise InputError(f"{what}: each number must be at most {MAX_TYPED_NUMBER:g} in size, got "
+                         f"({', '.join(f'{v:g}' for v in values)})")
+    if not is_quat:
+        return tuple(float(v) for v in tf.euler_to_quat(values, getattr(owner, order)))
+    if not any(values):
         raise InputError("the custom quaternion must not be all zeros")
-    return tuple(float(v) for v in tf.quat_normalize(q))
+    return tuple(float(v) for v in tf.quat_normalize(values))
 
 
 def copy_settings(settings: Any, op: Any, options_type: type[Options], sources: Any = None,

@@ -18,6 +18,7 @@ import bpy
 from bpy.props import PointerProperty
 
 from ..blender import compat, read
+from ..blender.armature import nla_actions, no_action_message
 from ..blender.channels import bone_name_from_path
 from ..blender.edits import EDITS, Edit
 from ..core.edits import resample as core_resample
@@ -201,6 +202,8 @@ def problem(edit: Edit, options: Options, ob: bpy.types.Object, scene: bpy.types
     ad = ob.animation_data
     for f in action_fields(edit.options):
         if not getattr(options, f.name) and not (ad and ad.action):
+            if nla_actions(ob):     # its motion is in NLA strips: say so, and what to do
+                return capitalised(no_action_message(ob))
             return f"Armature {ob.name!r} has no action to edit: assign one or pick one"
     if check_selection and edit.name == "freeze" and not getattr(options, "bones", ()) \
             and not selected_bone_names(ob):

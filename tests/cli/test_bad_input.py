@@ -207,10 +207,47 @@ def make_fixtures(folder, mocap):
             ad.action_slot = action.slots.new(id_type="OBJECT", name=ob.name)
     rig_file("empty_action.blend", empty_action)
 
+    def uneven_scale(ob):       # freeze item 14: the root scaled unevenly shears L,R
+        action = keyed(ob)
+        fc = compat.new_fcurve(compat.channels_for(ob, action), 'pose.bones["Root"].scale', 1, "Root")
+        fc.keyframe_points.add(3)
+        fc.keyframe_points.foreach_set("co", [1.0, 1.0, 5.0, 2.0, 10.0, 1.5])
+        fc.update()
+    rig_file("uneven_scale.blend", uneven_scale)
+
+    def one_frame(ob):
+        action, bag = compat.new_action_for(ob, "Pose")
+        for path, bone in (('pose.bones["Root"].location', "Root"), ('pose.bones["L,R"].rotation_quaternion', "L,R")):
+            fc = compat.new_fcurve(bag, path, 0, bone)
+            fc.keyframe_points.add(1)
+            fc.keyframe_points.foreach_set("co", [5.0, 1.0])
+            fc.update()
+    rig_file("one_frame.blend", one_frame)
+
+    def keys_in_another_slot(ob):
+        action = bpy.data.actions.new("Elsewhere")
+        ad = ob.animation_data_create()
+        ad.action = action
+        ad.action_slot = action.slots.new(id_type="OBJECT", name=ob.name)
+        other = action.slots.new(id_type="OBJECT", name="Other")
+        strip = action.layers.new("Layer").strips.new(type="KEYFRAME")
+        fc = strip.channelbag(other, ensure=True).fcurves.new('pose.bones["Root"].location', index=0)
+        fc.keyframe_points.insert(1.0, 0.0)
+    if compat.HAS_SLOTS:
+        rig_file("other_slot.blend", keys_in_another_slot)
+
     def two_rigs(ob):
         keyed(ob)
         bpy.context.view_layer.update()
     rig_file("rig.blend", two_rigs)
+
+    # Items 3 and 8: a rig linked from a library (shot_linked), its override (shot_override), NLA.
+    from tests.blender.test_linked_and_nla import make_library, make_nla_file, make_shot
+    lib = make_library(bpy, folder)
+    for kind in ("linked", "override"):
+        make_shot(bpy, folder, lib, kind)
+    make_nla_file(bpy, folder, tweak=False)     # nla_only.blend: the motion only in a strip
+    make_nla_file(bpy, folder, tweak=True)      # nla_tweak.blend: that strip in tweak mode
 
 
 # ------------------------------------------------------------------------------------------- the table
@@ -363,6 +400,13 @@ def cases_for(d, mocap):
     add([*f, f_bone, "--frame", "x", "-o", out], "--frame expects a number")
     add([*f, f_bone, "--frame", "3", "--offset", "-o", out], "an offset needs a target other than the frame")
     add([*f, f_bone, "--rest", "--space", "sky", "-o", out], "invalid choice: 'sky'")
+    # freeze: fractional ranges, uneven scale under WORLD (issue 9 #14, #16).
+    add([*f, f_bone, "--rest", "--range", "3.2:3.8", "-o", out],
+        "frame range 3.2..3.8 holds no frame (the frames on either side are 3 and 4)")
+    add([*f, f_bone, "--frame", "0.5", "-o", out], "frame 0.5 is outside the action's frames 1..120")
+    add([*f, f_bone, "--rest", "--range", "0.5:3", "-o", out], "range start 0.5 is outside the action's frames")
+    add(["freeze", d / "uneven_scale.blend", "--bone", "L,R", "--rest", "--space", "world", "-o", out],
+        "cannot hold 'L,R' in WORLD space: its ancestor 'Root' is scaled unevenly (scale 1, 2, 1 at frame 5)")
 
     # splice (items 1, 10, 22).
     s = ["splice", hum]
@@ -380,6 +424,15 @@ def cases_for(d, mocap):
     add([*s, "--upper", f"{hum}:Nope", "-o", out], "no action named 'Nope'")
     add([*s, "--upper", "Wave", "--root-bone", "Tail", "-o", out], "Tail")
     add([*s, "--upper", "Wave", "--time", "later", "-o", out], "invalid choice: 'later'")
+    add(["splice", d / "one_frame.blend", "--upper", "Pose", "--time", "fit", "-o", out],
+        "fit timing (--time fit) needs a lower action longer than one frame; 'Pose' has one key at frame 5")
+    add([*s, "--upper", "Wave", "--time", "fit", "--offset", "5000", "-o", out],
+        "the offset (5000 frames) leaves no time for the upper motion: 'Walk' lasts")
+    if _version() >= (4, 4, 0):
+        for cmd, opts in edits.items():
+            opts = ["--bones", "Root", "--rest"] if cmd == "freeze" else opts
+            add([cmd, d / "other_slot.blend", *opts, "-o", out],
+                "action 'Elsewhere' has no F-curves (no keys) for armature 'Rig': its slot 'OBRig' holds none")
     add([*s, "--upper", mocap / "131_01.bvh", "--root-bone", "Spine1", "-o", out],
         "bone 'Spine1' is missing from the upper motion's armature", [mocap / "131_01.bvh"])
 
@@ -406,6 +459,22 @@ def cases_for(d, mocap):
     add([*p, npz, "--armature", "Nope"], "no object named 'Nope'")
     add(["positions", walk], "required: --out")
     add(["bogus"], "invalid choice")
+
+    # Items 3 and 8: results that would not stick (linked rig, NLA tweak mode), motion only in NLA strips.
+    for cmd, opts in hum_edits.items():
+        add([cmd, d / "shot_linked.blend", *opts, "-o", out],
+            "armature 'Hero' is linked from //lib.blend: make it local (Object > Relations > Make Local) or add a "
+            "library override (Object > Library Override > Make) first")
+        add([cmd, d / "shot_override.blend", "--armature", "Hero [lib.blend]", *opts, "-o", out],
+            "armature 'Hero' is linked from //lib.blend: make it local")
+        add([cmd, d / "nla_tweak.blend", *opts, "-o", out],
+            "armature 'Hero' is in NLA tweak mode (editing strip 'Walk' of track 'Moves'): exit tweak mode first "
+            "(Tab in the NLA editor)")
+        add([cmd, d / "nla_only.blend", *opts, "-o", out],
+            "armature 'Hero' has no active action: its motion is in NLA strips (Walk); choose one of their actions")
+    add(["positions", d / "nla_only.blend", "--out", npz], "has no active action: its motion is in NLA strips (Walk)")
+    add(["resample", d / "shot_override.blend", "--armature", "Hero [nope.blend]", "--fps", "30", "-o", out],
+        "no object named 'Hero [nope.blend]'")
     return c
 
 

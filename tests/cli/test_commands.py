@@ -163,3 +163,39 @@ def test_transition_json_and_errors(tmp_path, mocap_dir):
         line = error_line(motion("transition", walk, *args, "-o", bad, check=False))
         assert message in line, (args, line)
     assert not bad.exists()
+
+
+def test_freeze_pose_holds_the_pose_the_file_stores(tmp_path, bpy):
+    """``--pose``: the current pose is the pose bones' values as the .blend stores them, here an arm
+    posed at frame 5 and saved without a key (opening the file plays the keys over it), in LOCAL and
+    WORLD space; checked on the output with Blender's evaluation."""
+    from addon.blender import compat
+    from tests.builders import blender_orientations, edit_armature, humanoid_bones, key_curve, polar, rotation_angle
+    ob = edit_armature(bpy, "Hum", humanoid_bones())
+    _, bag = compat.new_action_for(ob, "Walk")
+    for bone, values in (("Spine", [(0, 0, 0), (0.3, 0.2, -0.4)]), ("LeftArm", [(0, 0, 0), (1.0, 0.5, 0.2)])):
+        pb = ob.pose.bones[bone]
+        pb.rotation_mode = "XYZ"
+        for i in range(3):
+            key_curve(bpy, bag, ob, pb.path_from_id("rotation_euler"), i, bone, [1, 20], [v[i] for v in values])
+    bpy.context.scene.frame_set(5)
+    ob.pose.bones["LeftArm"].rotation_euler = (0.4, -0.2, 0.9)        # posed, not keyed
+    bpy.context.view_layer.update()
+    posed_basis = np.array(ob.pose.bones["LeftArm"].matrix_basis)
+    posed_world = polar(np.array(ob.pose.bones["LeftArm"].matrix)[:3, :3])
+    src = tmp_path / "posed.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(src))
+    for space in ("local", "world"):
+        out = tmp_path / f"{space}.blend"
+        proc = motion("freeze", src, "--bones", "LeftArm", "--pose", "--space", space, "-o", out)
+        assert f"({space.upper()}, the current pose)" in proc.stdout
+        bpy.ops.wm.open_mainfile(filepath=str(out))
+        ob = bpy.data.objects["Hum"]
+        frames = [1, 5, 13, 20]
+        if space == "local":
+            for f in frames:
+                bpy.context.scene.frame_set(f)
+                np.testing.assert_allclose(np.array(ob.pose.bones["LeftArm"].matrix_basis), posed_basis, atol=1e-6)
+        else:
+            got = blender_orientations(bpy, ob, ["LeftArm"], frames)["LeftArm"]
+            assert rotation_angle(got, posed_world).max() < 1e-6

@@ -130,6 +130,33 @@ def test_rotation_to_quat_ignores_column_scale():
     np.testing.assert_allclose(tf.rotation_to_quat(m), [S2, 0, 0, S2], atol=1e-15)
 
 
+def test_polar_rotation_by_hand():
+    # A rotation times a symmetric positive definite stretch is already M = U P: U is the rotation,
+    # exactly, where normalising the columns is off by about the stretch (2e-5 here, as an imported
+    # rest matrix can be).
+    stretch = np.array([[1.0, 2e-5, -1e-5], [2e-5, 1.0 + 3e-5, 1.5e-5], [-1e-5, 1.5e-5, 1.0 - 1e-5]])
+    r = rx(deg(30)) @ rz(deg(50))
+    np.testing.assert_allclose(tf.polar_rotation(r @ stretch), r, atol=1e-15)
+    np.testing.assert_allclose(tf.polar_to_quat(rz(deg(90)) @ stretch), [S2, 0, 0, S2], atol=1e-15)
+    assert tf.quat_angle(tf.rotation_to_quat(r @ stretch), tf.matrix_to_quat(r)) > 1e-5
+    # A uniform scale, a strong stretch and a batch: still the rotation factor, exactly.
+    big = np.array([[3.0, 1.0, 0.0], [1.0, 2.0, 0.5], [0.0, 0.5, 1.0]])          # SPD (its minors are positive)
+    batch = np.stack([rx(deg(30)) @ big * 7.0, ry(deg(-50)) @ stretch * 0.01])
+    np.testing.assert_allclose(tf.polar_rotation(batch), [rx(deg(30)), ry(deg(-50))], atol=1e-13)
+
+
+def test_polar_rotation_turns_with_a_rotation_after_it():
+    # polar(M R) = polar(M) R for a rotation R, whatever M (what holding an orientation relies on).
+    m = np.array([[1.2, 0.3, -0.1], [0.05, 0.9, 0.2], [0.1, -0.2, 1.1]])
+    r = tf.quat_to_matrix(random_quats((20,), seed=21))
+    np.testing.assert_allclose(tf.polar_rotation(m @ r), tf.polar_rotation(m) @ r, atol=1e-13)
+    u = tf.polar_rotation(m)
+    np.testing.assert_allclose(u.T @ u, np.eye(3), atol=1e-14)
+    p = u.T @ m
+    np.testing.assert_allclose(p, p.T, atol=1e-14)                                 # P symmetric
+    assert np.all(np.linalg.eigvalsh(p) > 0)                                      # and positive definite
+
+
 def test_quat_multiply_by_hand_and_against_matrices():
     i, j, k = [0.0, 1, 0, 0], [0.0, 0, 1, 0], [0.0, 0, 0, 1]
     np.testing.assert_array_equal(tf.quat_multiply(i, j), k)                       # ij = k

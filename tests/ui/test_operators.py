@@ -121,6 +121,22 @@ def test_freeze_operator_custom_euler_and_quaternion(bpy, addon):
         bpy.ops.motion.freeze_joints(bones="Head", value="custom", rotation_order="QUATERNION", rotation_quaternion=(0, 0, 0, 0))
 
 
+@pytest.mark.parametrize("value", ["rest", "mean", "custom", "pose"])
+def test_freeze_operator_on_an_action_without_frame_1(bpy, addon, value):
+    """Keys on 50..80 only: Rest, Mean, Custom and Current Pose run; the hidden Frame field keeps its
+    default (1), which only Hold = Frame and Offset use (issue 9 #18)."""
+    ob = edit_armature(bpy, "Hum", humanoid_bones())
+    animate_randomly(bpy, ob, np.random.default_rng(3), frames=np.arange(50, 81), scale_sigma=0.0,
+                     action_name="Late", with_location=False)
+    bpy.context.view_layer.objects.active = ob
+    ob.select_set(True)
+    assert bpy.ops.motion.freeze_joints(bones="LeftArm", value=value) == {"FINISHED"}
+    new = ob.animation_data.action
+    assert new.name.startswith("Late_frozen") and new.frame_range[:] == (50.0, 80.0)
+    with pytest.raises(RuntimeError, match=r"Frame 1 is outside the action's frames 50\.\.80"):
+        bpy.ops.motion.freeze_joints(bones="LeftArm", value="frame")
+
+
 @pytest.mark.parametrize("edit", ["resample", "freeze"])
 def test_a_failed_write_leaves_the_source_assigned_and_no_new_action(bpy, addon, monkeypatch, edit):
     from addon.blender import write

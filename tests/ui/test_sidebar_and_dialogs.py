@@ -101,10 +101,13 @@ def test_a_do_nothing_resample_is_refused(bpy, addon):
 
 
 def test_sidebar_button_runs_without_a_dialog_and_menu_entries_invoke(bpy, addon):
-    from addon.ui import operators, panels
-    assert hasattr(operators.MotionOperator, "invoke")
-    src = open(panels.__file__).read()
-    assert 'operator_context = "EXEC_DEFAULT"' in src
+    """The sidebar's button invokes the operator with from_panel: it runs the edit with the settings
+    it passes (no dialog; without a window, in one call); the menu's entries invoke a dialog."""
+    from addon.ui import operators
+    ob = rig(bpy)
+    walk = ob.animation_data.action
+    assert bpy.ops.motion.resample("INVOKE_DEFAULT", from_panel=True, fps=12.0) == {"FINISHED"}
+    assert ob.animation_data.action != walk and ob.animation_data.action.name.endswith("12fps")
     assert operators.MOTION_MT_edit.bl_label == "Motion Toolkit"
 
 

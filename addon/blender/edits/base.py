@@ -1,21 +1,30 @@
 """What every edit on Blender data shares: its registry entry, its context and its result.
 
 An edit is one ``Edit``: its options dataclass (``addon.core.edits.<name>``) and a
-``run(obj, options, context) -> EditResult`` that reads the action, calls the core
-edit and writes a new action. The CLI, the operators and the panels are made from
-these entries (``addon.blender.edits.EDITS``); nothing else names an edit.
+``run(obj, options, context)`` that reads the action, calls the core edit and writes a
+new action. The CLI, the operators and the panels are made from these entries
+(``addon.blender.edits.EDITS``); nothing else names an edit.
+
+``run`` returns the ``EditResult``, or is a generator that yields its progress (0..1)
+between phases and returns the result: ``Edit.steps`` hands those steps to the sidebar's
+operator, which runs one per event-loop turn so Esc can stop the edit between them. A
+generator yields only before it writes anything (reading and the core's work), so closing
+it there leaves the file as it was.
 """
 from __future__ import annotations
 
+import inspect
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass, field
+from typing import TypeAlias
 
 import bpy
 import numpy as np
 
 from ...core.options import Options
 from .. import write
+from ..armature import require_editable
 from ..read import ActionRef, find_action
 
 
@@ -63,14 +72,20 @@ class EditContext:
         self.scene = self.scene or bpy.context.scene
         self._t = time.perf_counter()
 
-    def mark(self, phase: str, progress: float | None = None) -> None:
-        """Add the seconds since the last mark to ``timings[phase]``; report ``progress``."""
+    def mark(self, phase: str, progress: float | None = None) -> float | None:
+        """Add the seconds since the last mark to ``timings[phase]``; report ``progress`` (returned,
+        so an edit's generator can ``yield context.mark(...)``)."""
         now = time.perf_counter()
         if self.timings is not None:
             self.timings[phase] = self.timings.get(phase, 0.0) + (now - self._t)
         self._t = now
         if progress is not None:
             self.progress(progress)
+        return progress
+
+
+# An edit run in steps: yields its progress between phases, returns its result.
+Steps: TypeAlias = Generator["float | None", None, "EditResult"]
 
 
 @dataclass(frozen=True)
@@ -78,7 +93,7 @@ class Edit:
     """One edit: its options, what runs it, and how front ends present it."""
     name: str                       # CLI command and JSON "command"
     options: type[Options]          # an Options dataclass
-    run: Callable[[bpy.types.Object, Options, EditContext], EditResult]
+    run: Callable[[bpy.types.Object, Options, EditContext], "EditResult | Steps"]
     label: str                      # operator and panel title
     description: str                # operator tooltip, CLI help
     operator: str                   # bl_idname suffix: bpy.ops.motion.<operator>
@@ -87,12 +102,19 @@ class Edit:
     needs_action: bool = True       # poll: the armature must have an action (or one be chosen)
 
     def __call__(self, obj: bpy.types.Object, options: Options, context: EditContext | None = None) -> EditResult:
-        """Run the edit on ``obj`` with ``options`` validated first.
+        """Run the edit on ``obj`` with ``options`` validated first, to the end (``steps``)."""
+        return run_to_end(self.steps(obj, options, context))
+
+    def steps(self, obj: bpy.types.Object, options: Options, context: EditContext | None = None) -> Steps:
+        """The edit as steps: validates, then runs ``run`` one phase per ``next``.
 
         The new action is marked as this edit's result (``write.mark_result``) and a
         suffix repeated from its source is dropped (Walk_frozen, not Walk_frozen_frozen).
         """
-        result = self.run(obj, options.validate(), context or EditContext())
+        options = options.validate()
+        require_editable(obj)       # linked or in NLA tweak mode: refused before anything changes
+        out = self.run(obj, options, context or EditContext())
+        result = (yield from out) if inspect.isgenerator(out) else out
         sources = [a for a in (bpy.data.actions.get(n) for n in result.data.get("source_actions", ())) if a]
         source = sources[0] if sources else None
         if source is not None:
@@ -104,6 +126,15 @@ class Edit:
                 result.data["action"] = result.action.name
         write.mark_result(result.action, self.name, source)
         return result
+
+
+def run_to_end(steps: Steps) -> EditResult:
+    """Run an edit's steps to the end; its result."""
+    while True:
+        try:
+            next(steps)
+        except StopIteration as stop:
+            return stop.value
 
 
 def common_data(obj: bpy.types.Object, action: bpy.types.Action, sources: Sequence[bpy.types.Action],

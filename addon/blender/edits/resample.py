@@ -6,6 +6,11 @@ evaluated there (so 120 to 29.97 fps or 240 fps reads between keys exactly as
 playback does) and its values are written as they are, in each channel's own
 numbers (no rotation is converted). 'cubic' and the low-pass filter resample the
 source's own frames in the core instead.
+
+The action's other F-curves of the armature's slot (custom properties, B-Bone
+properties, the object's own channels: ``other_curves``) are resampled too, with
+every method: each one's value as Blender plays it at the same planned source times,
+so a retime retimes them like the bones.
 """
 from __future__ import annotations
 
@@ -17,8 +22,8 @@ import numpy as np
 from ...core.edits import resample as core
 from ...core.motion import Motion
 from ...core.edits.resample import ResampleOptions
-from .. import quality, read, write
-from .base import Edit, EditContext, EditResult, common_data
+from .. import compat, other_curves, quality, read, write
+from .base import Edit, EditContext, EditResult, Steps, common_data
 
 
 def scene_rate(fps: float) -> tuple[int, float]:
@@ -27,8 +32,8 @@ def scene_rate(fps: float) -> tuple[int, float]:
     return core.scene_rate(fps)
 
 
-def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: EditContext) -> EditResult:
-    """Resample the options' action into a new action assigned to ``obj``."""
+def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: EditContext) -> Steps:
+    """Resample the options' action into a new action assigned to ``obj`` (steps: read, core, write)."""
     scene = context.scene
     src = read.open_action(obj, context.resolve(options.action).action, scene)   # every key read once, checked
     grid = src.grid()
@@ -36,11 +41,13 @@ def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: Ed
     # The source spans its keys, first to last (a last key on a sub-frame ends it there): the keys are
     # the data. Its frames play at the scene's rate.
     frame_start, frame_end = src.key_range()
-    context.mark("read", 0.3)
+    others = other_curves.other_fcurves(obj, src.action)
+    other_keys = [read.checked_keys(fc, src.action) for fc in others]
+    yield context.mark("read", 0.3)
     # Without a target rate the output plays at the scene's rate (sub-frame keys become whole frames).
     fps = src.fps if options.target_fps() is None else core.standard_rate(options.target_fps())
     timing = core.plan((frame_end - frame_start) / src.fps, src.fps, fps, options.target_duration(),
-                       options.target_factor(), first_frame=frame_start, curves=len(src.curves))
+                       options.target_factor(), first_frame=frame_start, curves=len(src.curves) + len(others))
     if options.set_scene:
         scene_rate(timing.fps)      # the scene can be set to the result's rate (checked before writing)
     frames = float(np.round(frame_start)) + np.arange(timing.n)
@@ -50,7 +57,18 @@ def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: Ed
     out_window = quality.window(timing.n, timing.fps)
     name = _resampled_name(src.action.name, fps if fps != src.fps else None,
                            options.target_duration(), options.target_factor())
-    new, written = _write_resampled(obj, src, grid, clip_fps, frame_start, frames, timing, name, options, context)
+    source_frames = frame_start + timing.source_times * src.fps        # where each output frame reads the source
+    values, channels = _resampled(src, grid, clip_fps, frame_start, timing, options)
+    yield context.mark("core", 0.6)
+    with write.undo_on_failure(obj):        # the bones' curves and the others, or nothing
+        if channels is None:
+            new, written = write.write_channels(obj, name, frames, values), values
+        else:
+            new, written = write.write_action(obj, values, name, frames, channels, src.modes), values
+        other_curves.resample(others, other_keys, source_frames, compat.channels_for(obj, new), frames)
+    warnings = list(src.warnings) + other_curves.resample_warnings(src.action, others, other_keys, frame_start,
+                                                                   frame_end)
+    del other_keys
     after = written.take(out_window) if isinstance(written, Motion) else \
         read.motion_from_values(obj, src.skeleton, written, out_window, src.modes, timing.fps)
     _copy_markers(src.action, new, lambda f: core.retime_frame(f, frame_start, src.fps, timing.fps,
@@ -61,34 +79,31 @@ def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: Ed
     context.mark("write", 1.0)
     message = (f"Resampled {src.action.name}: {len(grid)} frames at {clip_fps:.4g} fps to "
                f"{timing.n} frames at {timing.fps:.4g} fps ({new.name})")
+    if others:
+        message += f", with {other_curves.count(len(others))} (properties besides the bones' transforms)"
     data = common_data(obj, new, [src.action], frames, timing.fps)
     data["source_fps"] = clip_fps
+    data["extra_curves"] = len(others)
     data["quality"] = quality.measure(obj, before, Motion(after.skeleton, timing.fps, after.rotations,
                                                           after.locations, after.scales), new)
-    return EditResult(new, message, data, list(src.warnings))
+    return EditResult(new, message, data, warnings)
 
 
-def _write_resampled(obj: bpy.types.Object, src: read.ActionSource, grid: np.ndarray, clip_fps: float,
-                     frame_start: float, frames: np.ndarray, timing: core.Plan, name: str,
-                     options: ResampleOptions, context: EditContext) -> tuple:
-    """(the new action, what was written: the channel values or the resampled Motion): with the default
-    method each curve's values as Blender plays them at the planned times (no rotation converted, no
-    Motion made); 'cubic' or the low-pass filter resample a Motion in the core."""
+def _resampled(src: read.ActionSource, grid: np.ndarray, clip_fps: float, frame_start: float, timing: core.Plan,
+               options: ResampleOptions) -> tuple:
+    """What to write, (values, None) or (Motion, channels): with the default method each curve's values as
+    Blender plays them at the planned times (no rotation converted, no Motion made); 'cubic' or the
+    low-pass filter resample a Motion in the core (channels: the animated ones, to write)."""
     if options.method == "slerp" and not options.lowpass:
         values = src.evaluate(frame_start + timing.source_times * src.fps)
         src.release()
-        context.mark("core", 0.6)
-        return write.write_channels(obj, name, frames, values), values
+        return values, None
     motion, animated = src.sample(grid, clip_fps)
     src.release()
-    context.mark("read")
     # The grid's whole frames may run past a last key on a sub-frame (held there, as played):
     # the output plans on the keys' span, so the motion is resampled to exactly that many frames.
     out = core.resample(motion, method=options.method, lowpass=options.lowpass, timing=timing)
-    del motion
-    context.mark("core", 0.6)
-    channels = {b: props for b, props in animated.items() if props}
-    return write.write_action(obj, out, name, frames, channels, src.modes), out
+    return out, {b: props for b, props in animated.items() if props}
 
 
 def _resampled_name(src: str, fps: float | None, duration: float | None, factor: float | None) -> str:

@@ -4,6 +4,11 @@ The upper action may belong to another armature with the same bone names (its
 rest pose defines its rotations). In LOCAL space only the splice root's subtree is
 sampled from either action (the other joints keep their channels); WORLD and
 HEADING read every joint (FK).
+
+The result is the lower action's copy, so every curve besides the bones' transforms
+(custom and B-Bone properties, the object's channels) is the lower action's,
+bit-identical. The upper action's such curves of the spliced bones are not carried:
+a warning names those that differ from the lower's.
 """
 from __future__ import annotations
 
@@ -15,18 +20,20 @@ from ...core import transforms as tf
 from ...core.edits import splice as core
 from ...core.edits.splice import SpliceOptions
 from ...core.errors import InputError
-from .. import quality, read, write
+from .. import other_curves, quality, read, write
 from ..positions import motion_world_positions
 from ..armature import WORLD_UP, armature_axes, owner_armature, require_armature, skeleton_from_armature
-from .base import Edit, EditContext, EditResult, common_data
+from .base import Edit, EditContext, EditResult, Steps, common_data
 
 
-def splice_action(obj: bpy.types.Object, options: SpliceOptions, context: EditContext) -> EditResult:
+def splice_action(obj: bpy.types.Object, options: SpliceOptions, context: EditContext) -> Steps:
     """Splice the upper action onto a copy of the lower one, assigned to ``obj``."""
     require_armature(obj)
     scene = context.scene
     lower_ref = context.resolve(options.lower_action)
     lower_src = read.open_action(obj, lower_ref.action, scene)
+    if options.timing == "fit":
+        _check_fit(lower_src, float(options.offset))
     upper_ref = context.resolve(options.upper_action)
     upper_obj = upper_ref.owner or owner_armature(upper_ref.action, obj)
     require_armature(upper_obj)
@@ -42,12 +49,12 @@ def splice_action(obj: bpy.types.Object, options: SpliceOptions, context: EditCo
     lower_src.release()           # the keys are no longer needed once sampled
     upper = upper_src.read(joints=upper_ids)
     upper_src.release()
-    context.mark("read", 0.3)
+    yield context.mark("read", 0.3)
     up, forward = armature_axes(obj)          # HEADING turns about the world's up, from the world's forward
     out = core.splice(lower.motion, upper.motion, root=root, weight=options.weight, space=options.space,
                       timing=options.timing, offset=float(options.offset) / lower.frame_step, up=up, forward=forward)
     upper.motion = None           # not needed for writing
-    context.mark("core", 0.6)
+    yield context.mark("core", 0.6)
     new = write.rewrite_changed(obj, lower, out, f"{lower.action.name}+{upper.action.name}")
     if not upper.action.use_fake_user and upper.action.users == 0:
         upper.action.use_fake_user = True
@@ -57,7 +64,43 @@ def splice_action(obj: bpy.types.Object, options: SpliceOptions, context: EditCo
     data = common_data(obj, new, [lower.action, upper.action], lower.frames, lower.motion.fps)
     data.update(root_bone=root, lower_action=lower.action.name, upper_action=upper.action.name,
                 quality=quality.measure(obj, before, quality.with_channels(before, out.take(win)), new))
-    return EditResult(new, message, data, lower.warnings + upper.warnings)
+    subtree = {lower_src.skeleton.names[j] for j in lower_src.skeleton.subtree(root)}
+    dropped = _upper_curves_not_carried(obj, lower.action, upper_obj, upper.action, subtree)
+    return EditResult(new, message, data, lower.warnings + upper.warnings + dropped)
+
+
+def _check_fit(lower: read.ActionSource, offset: float) -> None:
+    """Fit stretches the upper motion over the lower one's frames after the offset: there must be some."""
+    grid = lower.grid()
+    name, first, span = lower.action.name, float(grid[0]), float(grid[-1] - grid[0])
+    if len(grid) < 2:
+        keys = sum(len(c.co) for c in lower.curves)
+        what = "one key" if keys <= len(lower.curves) else "its keys"
+        raise InputError(f"fit timing (--time fit) needs a lower action longer than one frame; "
+                         f"{name!r} has {what} at frame {first:g}")
+    if offset >= span:
+        raise InputError(f"the offset ({offset:g} frames) leaves no time for the upper motion: {name!r} lasts "
+                         f"{span:g} frames ({first:g}..{float(grid[-1]):g})")
+
+
+def _upper_curves_not_carried(obj: bpy.types.Object, lower: bpy.types.Action, upper_obj: bpy.types.Object,
+                              upper: bpy.types.Action, subtree: set[str]) -> list[str]:
+    """A warning naming the upper action's curves of the spliced bones besides their transforms (custom and
+    B-Bone properties) that the result, the lower action's copy, does not have as they are."""
+    if upper == lower:
+        return []
+    kept = {(fc.data_path, fc.array_index): fc for fc in other_curves.other_fcurves(obj, lower)}
+    missing = []
+    for fc in other_curves.other_fcurves(upper_obj, upper):
+        if other_curves.bone_of(fc.data_path) not in subtree:
+            continue
+        same = kept.get((fc.data_path, fc.array_index))
+        if same is None or not np.array_equal(read.read_keys(same), read.read_keys(fc)):
+            missing.append(fc)
+    if not missing:
+        return []
+    return [f"the splice keeps the lower action's other F-curves, not {other_curves.count(len(missing))} of the "
+            f"spliced bones in {upper.name!r}: {other_curves.describe(missing)}"]
 
 
 def default_root(obj: bpy.types.Object) -> str:

@@ -5,6 +5,9 @@ same bone names (another file, another import): it is played by this armature's 
 pose as splice does (``core.retarget``). B is sampled by time at A's rate. Up and
 forward come from the world: the world's +Z and -Y taken into the armature's space
 through its object matrix, so a Y-up (FBX) armature aligns on the ground like a Z-up one.
+
+The result holds the bones' transforms only: the clips' other F-curves (custom and
+B-Bone properties, the object's channels) are not carried, and a warning names them.
 """
 from __future__ import annotations
 
@@ -18,11 +21,11 @@ from ...core.errors import InputError
 from ...core.motion import Motion
 from ...core.skeleton import Skeleton
 from .. import quality as quality_io
-from .. import read, write
+from .. import other_curves, read, write
 from ..channels import rotation_prop
 from ..positions import motion_world_positions
 from ..armature import WORLD_UP, armature_axes, owner_armature, require_armature
-from .base import Edit, EditContext, EditResult, common_data
+from .base import Edit, EditContext, EditResult, Steps, common_data
 
 MILLIMETRE = 0.001                            # metres: the smallest per-frame motion the cut search counts
 QUALITY_SECONDS = 1.0                         # the quality numbers look this far before and after the blend
@@ -34,6 +37,7 @@ class _Clip:
     def __init__(self, obj: bpy.types.Object, action: bpy.types.Action | None, scene: bpy.types.Scene,
                  fps: float | None = None, keep_keys: bool = False):
         src = read.open_action(obj, action, scene, fps)
+        self.owner = obj
         self.grid = src.grid()
         self.scene_fps = src.fps
         self.motion, self.animated = src.sample(self.grid, src.grid_fps(self.grid))
@@ -50,7 +54,7 @@ class _Clip:
         return (float(frame) - float(self.grid[0])) / self.scene_fps
 
 
-def transition_action(obj: bpy.types.Object, options: TransitionOptions, context: EditContext) -> EditResult:
+def transition_action(obj: bpy.types.Object, options: TransitionOptions, context: EditContext) -> Steps:
     require_armature(obj)
     scene = context.scene
     clip_a = _Clip(obj, context.resolve(options.from_action).action, scene, keep_keys=True)
@@ -58,7 +62,7 @@ def transition_action(obj: bpy.types.Object, options: TransitionOptions, context
     owner_b = ref_b.owner or owner_armature(ref_b.action, obj)
     require_armature(owner_b)
     clip_b = _Clip(owner_b, ref_b.action, scene, ref_b.fps)
-    context.mark("read", 0.2)
+    yield context.mark("read", 0.2)
     a = clip_a.motion
     b_all = core.AtRateOn(clip_b.motion, a.fps, a.skeleton)
     step_a = float(clip_a.grid[1] - clip_a.grid[0]) if len(clip_a.grid) > 1 else 1.0
@@ -72,7 +76,7 @@ def transition_action(obj: bpy.types.Object, options: TransitionOptions, context
     if options.align == "ground":
         b = core.move_roots(b, core.ground_alignment(a, local.a, b, local.b, up, forward))
     out = core.transition(a, b, local, blend, options.method)
-    context.mark("core", 0.6)
+    yield context.mark("core", 0.6)
     frames = clip_a.grid[0] + np.arange(out.n_frames) * step_a
     channels = _channels(a.skeleton, clip_a.animated, clip_b.animated)
     name = f"{clip_a.action.name}>{clip_b.action.name}"
@@ -219,7 +223,19 @@ def _result(obj: bpy.types.Object, new: bpy.types.Action, clip_a: _Clip, clip_b:
     data = common_data(obj, new, [clip_a.action, clip_b.action], frames, clip_a.motion.fps)
     data.update(from_action=clip_a.action.name, to_action=clip_b.action.name, cut_a=cut_a, cut_b=cut_b,
                 blend_frames=blend_frames, method=options.method, align=options.align, quality=report)
-    return EditResult(new, message, data, clip_a.warnings + clip_b.warnings)
+    return EditResult(new, message, data, clip_a.warnings + clip_b.warnings + _not_carried(clip_a, clip_b))
+
+
+def _not_carried(clip_a: _Clip, clip_b: _Clip) -> list[str]:
+    """Warnings naming each clip's F-curves besides the bones' transforms: the result does not hold them."""
+    clips = [clip_a] if clip_b.action == clip_a.action else [clip_a, clip_b]
+    out = []
+    for clip in clips:
+        others = other_curves.other_fcurves(clip.owner, clip.action)
+        if others:
+            out.append(f"the transition writes the bones' transforms only, not {other_curves.count(len(others))} "
+                       f"of {clip.action.name!r}: {other_curves.describe(others)}")
+    return out
 
 
 EDIT = Edit(name="transition", options=TransitionOptions, run=transition_action, label="Transition",

@@ -29,7 +29,7 @@ from .. import transforms as tf
 from ..errors import InputError
 from ..motion import Motion, constant_channel, is_constant
 from ..options import Choice, Cli, Options, option
-from ..orientation import FORWARD, UP, basis_for_world, heading_quat, world_rotations
+from ..orientation import FORWARD, UP, basis_for_world, heading_quat, rest_rotations, world_rotations
 from ..skeleton import Skeleton
 from ..transforms import Vector3
 
@@ -236,7 +236,7 @@ def _root_in_space(lower, upper, t, timing, rid_l, rid_u, fallback, space, up, f
     p = sk_l.parents[rid_l]
     parent_pose = None if p < 0 else fk.local2global(sk_l, lower.rotations, lower.locations, lower.scales,
                                                      joints=[p])[:, 0]
-    q = basis_for_world(sk_l, rid_l, parent_pose, w_up_t, tf.rotation_to_quat(sk_l.rest_global[rid_l, :3, :3]))
+    q = basis_for_world(sk_l, rid_l, parent_pose, w_up_t, rest_rotations(sk_l)[rid_l])
     return np.where((np.sum(q * fallback, -1) < 0)[:, None], -q, q)
 
 

@@ -74,3 +74,47 @@ def test_resample_writes_what_blender_plays(bpy, target):
     np.testing.assert_allclose(got, want, rtol=0, atol=2e-5 * max(1.0, np.abs(want).max()))
 
 
+
+
+@pytest.mark.parametrize("sparse", [True, False])
+@pytest.mark.parametrize("method, fps", [("slerp", 30), ("cubic", 12)])
+def test_resample_spans_the_keys_not_a_manual_frame_range(bpy, sparse, method, fps):
+    """An action with a manual frame range (10..20) and keys on 1..30, sparse Bezier or dense LINEAR:
+    the keys are the data, so the result spans them (1..30 at 24 fps is 1..37 at 30) and plays the
+    source at every output time, before, inside and after the manual range (with 'cubic' at 12 fps
+    every output time is a source frame, which the cubic passes through)."""
+    from tests.builders import animate_randomly, random_tree
+    rng = np.random.default_rng(21)
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = 24, 1.0
+    ob = random_tree(bpy, 4, rng)
+    keys = np.array([1, 7, 15, 30]) if sparse else np.arange(1, 31)
+    source = animate_randomly(bpy, ob, rng, frames=keys, interpolation="BEZIER" if sparse else "LINEAR")
+    source.use_frame_range = True
+    source.frame_start, source.frame_end = 10, 20
+    n_out = round(29 / 24 * fps) + 1
+    times = 1 + np.arange(n_out) * 24 / fps
+    times[-1] = 30.0                                   # README: it ends on the source's last pose
+    want = blender_basis_matrices(bpy, ob, times)
+    result = run_edit("resample", ob, fps=float(fps), method=method, set_scene=False)
+    assert (result.data["frame_start"], result.data["frame_end"]) == (1.0, float(n_out))
+    got = blender_basis_matrices(bpy, ob, 1 + np.arange(n_out))
+    np.testing.assert_allclose(got, want, rtol=0, atol=2e-5 * max(1.0, np.abs(want).max()))
+    assert source.use_frame_range and source.frame_range[:] == (10.0, 20.0)       # the source is untouched
+
+
+@pytest.mark.xfail(strict=True, reason="the resample adapter (addon/blender/edits/resample.py) does not carry the "
+                                       "source's manual frame range over to the result yet: see the note in the "
+                                       "freeze work's hand-over (retime it with core.retime_frame)")
+def test_resample_keeps_a_manual_frame_range_retimed(bpy):
+    from tests.builders import animate_randomly, random_tree
+    rng = np.random.default_rng(22)
+    bpy.context.scene.render.fps, bpy.context.scene.render.fps_base = 24, 1.0
+    ob = random_tree(bpy, 3, rng)
+    source = animate_randomly(bpy, ob, rng, frames=np.arange(1, 31))
+    source.use_frame_range = True
+    source.frame_start, source.frame_end = 10, 20
+    result = run_edit("resample", ob, fps=30, set_scene=False)
+    assert result.action.use_frame_range
+    # 10 and 20 at 24 fps are 1 + 9 * 1.25 and 1 + 19 * 1.25 at 30 fps, on whole frames.
+    assert result.action.frame_range[:] == pytest.approx((12.25, 24.75), abs=0.5)

@@ -20,7 +20,7 @@ Oracles:
 import numpy as np
 import pytest
 
-from addon.core import Motion
+from addon.core import Motion, fk
 from addon.core import transforms as tf
 from addon.core.edits import freeze as fz
 from addon.core.errors import InputError
@@ -242,3 +242,103 @@ def test_freeze_errors():
         fz.freeze(src, ["Head"], value="frame", offset=True)
     with pytest.raises(InputError, match="blend frames"):
         fz.freeze(src, ["Head"], blend_in=-2)
+
+
+# --------------------------------------------------------------------------- times between frames (issue 9)
+
+def test_covered_range_holds_the_frames_inside_it():
+    t = np.arange(21.0)
+    assert fz.covered_range(t, (3.5, 8.5)) == (4.0, 8.0)
+    assert fz.covered_range(t, (3.0, 8.0)) == (3.0, 8.0)
+    assert fz.covered_range(t, None) == (0.0, 20.0)
+    assert fz.covered_range(1 + 0.5 * np.arange(9), (3.2, 3.8)) == (3.5, 3.5)       # keys on half frames
+    with pytest.raises(InputError, match=r"frame range 3.2..3.8 holds no frame \(the frames on either side are 3 "
+                                         r"and 4\): a range freezes the frames inside it"):
+        fz.covered_range(t, (3.2, 3.8))
+    with pytest.raises(InputError, match=r"frame range -1..5 is outside the motion's frames 0..20"):
+        fz.covered_range(t, (-1, 5))
+
+
+def test_weights_between_frames_by_hand():
+    # Range 4..8, blend-in 2: x = (t - 2) / 2, smoothstep 3x^2 - 2x^3 at x = 0.25, 0.5, 0.75.
+    w = fz.weights_at(np.array([2.0, 2.5, 3.0, 3.5, 4.0, 6.25, 8.0, 8.5]), 4.0, 8.0, 2.0, 0.0)
+    np.testing.assert_allclose(w, [0, 0.15625, 0.5, 0.84375, 1, 1, 1, 0], atol=1e-15)
+    np.testing.assert_array_equal(fz.blend_weights(6, 2, 3, 0, 0), fz.weights_at(np.arange(6.0), 2, 3, 0, 0))
+
+
+def _rig_at(times, beta):
+    """The rig at any times: A is Rz(alpha(t)) with alpha linear in t (ALPHA's 4.5 degrees per frame)."""
+    alpha = deg(90) * np.asarray(times, float) / (N - 1)
+    return Motion(two_joints(rest_b=rx(deg(90))), 30.0, np.stack([qz(alpha), qy(beta)], 1)), alpha
+
+
+def test_hold_applies_between_frames_by_hand():
+    # Held from the frames (W_B of frame 5 = Rz(c)), applied at times between them, where A is at
+    # alpha(t): B's basis is Ry(c - alpha(t)) there too.
+    src = rig()
+    c = ALPHA[5] + BETA[5]
+    held = fz.hold(src, ["B"], value="frame", frame=5, space="WORLD")
+    mid, alpha = _rig_at([2.5, 7.25, 19.9], np.array([0.3, -0.2, 0.1]))
+    out = fz.apply_hold(mid, held, np.ones(3))
+    np.testing.assert_allclose(out.rotations[:, 1], qy(c - alpha), atol=1e-12)
+    np.testing.assert_array_equal(out.rotations[:, 0], mid.rotations[:, 0])
+
+
+def test_reference_pose_between_frames_by_hand():
+    # The pose at t = 2.5 (given as a one-frame motion: what Blender plays there): LOCAL holds B's
+    # basis Ry(0.4); WORLD holds W_B = Rz(alpha(2.5) + 0.4), so B's basis is Ry(alpha(2.5) + 0.4 - alpha_k).
+    src = rig()
+    at, alpha = _rig_at([2.5], np.array([0.4]))
+    out = fz.freeze(src, ["B"], value="frame", reference=at)
+    np.testing.assert_allclose(out.rotations[:, 1], np.broadcast_to(qy(0.4), (N, 4)), atol=1e-15)
+    out = fz.freeze(src, ["B"], value="frame", reference=at, space="WORLD")
+    np.testing.assert_allclose(out.rotations[:, 1], qy(alpha[0] + 0.4 - ALPHA), atol=1e-12)
+
+
+def test_frames_are_times_and_the_reference_is_checked_only_when_used():
+    # Samples at Blender frames 50..70: the range and the reference frame are frames, and Rest
+    # never looks at the reference frame (an operator leaves it at 1).
+    src = rig()
+    times = 50.0 + np.arange(N)
+    out = fz.freeze(src, ["A"], value="rest", frame=1, frame_range=(55.5, 60.5), times=times)
+    np.testing.assert_array_equal(out.rotations[6:11, 0], np.tile([1.0, 0, 0, 0], (5, 1)))      # frames 56..60
+    np.testing.assert_array_equal(out.rotations[[5, 11], 0], src.rotations[[5, 11], 0])
+    out = fz.freeze(src, ["A"], value="frame", frame=60, times=times)
+    np.testing.assert_array_equal(out.rotations[:, 0], np.broadcast_to(src.rotations[10, 0], (N, 4)))
+    with pytest.raises(InputError, match="reference frame 1 is outside the motion's frames 50..70"):
+        fz.freeze(src, ["A"], value="frame", frame=1, times=times)
+    with pytest.raises(InputError, match="reference frame 55.5 is not one of the motion's frames"):
+        fz.freeze(src, ["A"], value="frame", frame=55.5, times=times)
+
+
+def test_world_freeze_under_uniform_scale_by_hand_and_uneven_scale_refused():
+    # A uniform scale on A changes no rotation: B's basis is still Ry(c - alpha_k). An uneven one shears B.
+    src = rig()
+    c = ALPHA[5] + BETA[5]
+    scales = np.ones((N, 2, 3))
+    scales[:, 0] = np.linspace(0.5, 3.0, N)[:, None]
+    uniform = Motion(src.skeleton, 30.0, src.rotations, scales=scales)
+    out = fz.freeze(uniform, ["B"], value="frame", frame=5, space="WORLD")
+    np.testing.assert_allclose(out.rotations[:, 1], qy(c - ALPHA), atol=1e-12)
+    scales[3, 0] = (1.0, 2.0, 1.0)
+    uneven = Motion(src.skeleton, 30.0, src.rotations, scales=scales)
+    with pytest.raises(InputError, match=r"cannot hold 'B' in WORLD space: its ancestor 'A' is scaled unevenly "
+                                         r"\(scale 1, 2, 1 at frame 3\)"):
+        fz.freeze(uneven, ["B"], value="frame", frame=5, space="WORLD")
+    # ... where the freeze acts only: outside the range and its blends the shear is not held, not refused.
+    fz.freeze(uneven, ["B"], value="rest", space="WORLD", frame_range=(10, 20), blend_in=5)
+    fz.freeze(uneven, ["B"], value="rest", space="LOCAL")
+
+
+def test_world_freeze_holds_the_polar_orientation_under_a_rest_off_orthonormal():
+    # B's rest (skeleton space) is Rx(90) times a symmetric stretch of 2e-5, as importers leave some:
+    # B's orientation, the rotation nearest its pose matrix (numpy's SVD), is held to 1e-12.
+    stretch = np.array([[1.0, 2e-5, -1e-5], [2e-5, 1.0 + 3e-5, 1.5e-5], [-1e-5, 1.5e-5, 1.0 - 1e-5]])
+    sk = two_joints(rest_b=rx(deg(90)) @ stretch)
+    src = Motion(sk, 30.0, np.stack([tf.euler_to_quat(np.stack([ALPHA, BETA, ALPHA / 2], -1), "XYZ"),
+                                     qy(BETA)], 1))
+    out = fz.freeze(src, ["B"], value="frame", frame=5, space="WORLD")
+    g = fk.local2global(sk, out.rotations)[:, 1, :3, :3]
+    u, _, vt = np.linalg.svd(g)
+    held = u @ vt
+    assert np.abs(held - held[5]).max() < 1e-12

@@ -1,0 +1,194 @@
+"""Bad input to every edit operator through bpy.ops, table-driven: the CLI's cases that an operator can be
+given (issue 9).
+
+Headless, an operator that reports an ERROR and returns CANCELLED makes bpy.ops raise RuntimeError
+with the report's text ("Error: <message>\\n"); one that returns CANCELLED without an error report
+returns {'CANCELLED'}. Each case must do one of those with one line, capitalised as Blender's UI
+writes it, naming the problem (never "... failed: ValueError" or a traceback), and change nothing:
+no new action, the armature's action and every action's fake user as they were, the scene's fps and
+frame range unchanged.
+
+Operator properties are not clamped to the options' limits (those are soft limits, for dragging),
+so a script's out-of-range value is refused with the CLI's message instead of silently clamped; a
+float property holds at most Blender's largest float, which an operator reads back as infinity.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from tests.builders import animate_randomly, edit_armature, humanoid_bones
+
+NAN, INF = math.nan, math.inf
+FPS = 24
+
+# (operator, properties, what the message says). The rig: 'Hum' playing 'Walk' (frames 1..30 at 24 fps),
+# 'Wave' (1..10) for the upper body and clip B, 'Pose' (one key at frame 5), 'Empty' (no keys).
+CASES = [
+    # resample: rates, speeds and durations (the CLI's --fps / --factor / --duration cases)
+    ("resample", dict(fps=NAN), "FPS must be a finite number, got nan"),
+    ("resample", dict(fps=INF), "FPS must be a finite number, got inf"),
+    ("resample", dict(fps=-INF), "FPS must be a finite number, got -inf"),
+    ("resample", dict(fps=1e9), "FPS must be between 1e-06 and 32767, got 1e+09"),
+    ("resample", dict(fps=60000.0), "FPS must be between 1e-06 and 32767, got 60000"),
+    ("resample", dict(fps=32767.6), "FPS must be between 1e-06 and 32767, got 32767.6"),
+    ("resample", dict(fps=-30.0), "FPS must be between 1e-06 and 32767, got -30"),
+    ("resample", dict(fps=0.0), "FPS must be between 1e-06 and 32767, got 0"),
+    ("resample", dict(fps=1e-7), "FPS must be between 1e-06 and 32767, got 1e-07"),
+    ("resample", dict(target="FACTOR", factor=1e-9), "Blender's last frame is 1048574"),
+    ("resample", dict(target="FACTOR", factor=1e-30), "Blender's last frame is 1048574"),
+    ("resample", dict(target="FACTOR", factor=0.0), "Speed must be positive, got 0"),
+    ("resample", dict(target="FACTOR", factor=-2.0), "Speed must be positive, got -2"),
+    ("resample", dict(target="FACTOR", factor=NAN), "Speed must be a finite number, got nan"),
+    ("resample", dict(target="FACTOR", factor=INF), "Speed must be a finite number, got inf"),
+    ("resample", dict(target="DURATION", duration=1e6), "Blender's last frame is 1048574"),
+    ("resample", dict(target="DURATION", duration=1e30), "Blender's last frame is 1048574"),
+    ("resample", dict(target="DURATION", duration=0.0), "Duration must be positive, got 0"),
+    ("resample", dict(target="DURATION", duration=-2.0), "Duration must be positive, got -2"),
+    ("resample", dict(target="DURATION", duration=NAN), "Duration must be a finite number, got nan"),
+    ("resample", dict(target="DURATION", duration=2.0, action="Pose"), "A single-pose motion has no duration"),
+    # resample: an edit that would change nothing, and sources it cannot read
+    ("resample", dict(fps=24.0), "Walk is already at 24 fps"),
+    ("resample", dict(target="FACTOR", factor=1.0), "A speed of 1 changes nothing"),
+    ("resample", dict(target="DURATION", duration=29 / 24), "Walk already lasts 1.20833 s"),
+    ("resample", dict(fps=30.0, action="Nope"), "No action named 'Nope'"),
+    ("resample", dict(fps=30.0, action="Empty"), "Action 'Empty' is empty: it has no F-curves (no keys) to read"),
+    # freeze: bones, frames, ranges, rotations, blends (the CLI's freeze cases)
+    ("freeze_joints", dict(), "Select the bones to freeze"),
+    ("freeze_joints", dict(bones="Tail", value="rest"), "has no bone named 'Tail'"),
+    ("freeze_joints", dict(bones=" , ", value="rest"), "Select the bones to freeze"),
+    ("freeze_joints", dict(bones="LeftArm", frame=500), "Frame 500 is outside the action"),
+    ("freeze_joints", dict(bones="LeftArm", frame=5_000_000), "Frame 5e+06 is past what Blender can hold"),
+    ("freeze_joints", dict(bones="LeftArm", offset=True), "An offset needs a target other than the frame"),
+    ("freeze_joints", dict(bones="LeftArm", value="custom", rotation_order="QUATERNION",
+                           rotation_quaternion=(NAN, 0.0, 0.0, 0.0)),
+     "The custom quaternion must be 4 finite numbers, got (nan, 0, 0, 0)"),
+    ("freeze_joints", dict(bones="LeftArm", value="custom", rotation_order="QUATERNION",
+                           rotation_quaternion=(1.0, INF, 0.0, 0.0)),
+     "The custom quaternion must be 4 finite numbers, got (1, inf, 0, 0)"),
+    ("freeze_joints", dict(bones="LeftArm", value="custom", rotation_order="QUATERNION",
+                           rotation_quaternion=(0.0, 0.0, 0.0, 0.0)), "The custom quaternion must not be all zeros"),
+    ("freeze_joints", dict(bones="LeftArm", value="custom", rotation_euler=(NAN, 0.0, 0.0)),
+     "The custom rotation (Euler XYZ) must be 3 finite numbers, got (nan, 0, 0)"),
+    ("freeze_joints", dict(bones="LeftArm", value="custom", rotation_euler=(0.0, -INF, 0.0)),
+     "The custom rotation (Euler XYZ) must be 3 finite numbers, got (0, -inf, 0)"),
+    ("freeze_joints", dict(bones="LeftArm", value="custom", rotation_order="ZYX", rotation_euler=(1e20, 0.0, 0.0)),
+     "The custom rotation (Euler ZYX): each number must be at most 1e+09 in size"),
+    ("freeze_joints", dict(bones="LeftArm", value="rest", use_frame_range=True, frame_range_start=10,
+                           frame_range_end=5), "Range 10..5: the end is before the start"),
+    ("freeze_joints", dict(bones="LeftArm", value="rest", use_frame_range=True, frame_range_start=-15,
+                           frame_range_end=-5), "Range start -15 is outside the action's frames 1..30"),
+    ("freeze_joints", dict(bones="LeftArm", value="rest", use_frame_range=True, frame_range_start=900,
+                           frame_range_end=950), "outside the action"),
+    ("freeze_joints", dict(bones="LeftArm", value="rest", use_frame_range=True, frame_range_start=1,
+                           frame_range_end=2_000_000), "Range 2e+06 is past what Blender can hold"),
+    ("freeze_joints", dict(bones="LeftArm", value="rest", blend=NAN), "Blend must be a finite number, got nan"),
+    ("freeze_joints", dict(bones="LeftArm", value="rest", blend=INF), "Blend must be a finite number, got inf"),
+    ("freeze_joints", dict(bones="LeftArm", value="rest", blend=-3.0), "Blend must be at least 0, got -3"),
+    ("freeze_joints", dict(bones="LeftArm", value="rest", blend=1e30), "Blend 1e+30 is past what Blender can hold"),
+    ("freeze_joints", dict(bones="LeftArm", value="rest", action="Nope"), "No action named 'Nope'"),
+    ("freeze_joints", dict(bones="LeftArm", value="rest", action="Empty"), "Action 'Empty' is empty"),
+    # splice: the upper action, weight, offset, root, timing
+    ("splice_upper_body", dict(), "Choose the upper-body action"),
+    ("splice_upper_body", dict(upper_action="Nope"), "No action named 'Nope'"),
+    ("splice_upper_body", dict(upper_action="Wave", lower_action="Nope"), "No action named 'Nope'"),
+    ("splice_upper_body", dict(upper_action="Empty"), "Action 'Empty' is empty"),
+    ("splice_upper_body", dict(upper_action="Wave", weight=NAN), "Weight must be a finite number, got nan"),
+    ("splice_upper_body", dict(upper_action="Wave", weight=3.0), "Weight must be between 0 and 1, got 3"),
+    ("splice_upper_body", dict(upper_action="Wave", weight=-0.5), "Weight must be between 0 and 1, got -0.5"),
+    ("splice_upper_body", dict(upper_action="Wave", offset=NAN), "Offset must be a finite number, got nan"),
+    ("splice_upper_body", dict(upper_action="Wave", offset=-INF), "Offset must be a finite number, got -inf"),
+    ("splice_upper_body", dict(upper_action="Wave", offset=1e30), "Offset 1e+30 is past what Blender can hold"),
+    ("splice_upper_body", dict(upper_action="Wave", root_bone="Tail"), "has no bone named 'Tail'"),
+    ("splice_upper_body", dict(upper_action="Wave", lower_action="Pose", timing="fit"),
+     "Fit timing needs a lower action longer than one frame; 'Pose' has one key at frame 5"),
+    ("splice_upper_body", dict(upper_action="Wave", timing="fit", offset=40.0),
+     "The offset (40 frames) leaves no time for the upper motion: 'Walk' lasts 29 frames (1..30)"),
+    # transition: clip B, the cut, the windows, the blend
+    ("transition", dict(), "Choose the clip to transition to"),
+    ("transition", dict(to_action="Nope"), "No action named 'Nope'"),
+    ("transition", dict(to_action="Wave", from_action="Nope"), "No action named 'Nope'"),
+    ("transition", dict(to_action="Empty"), "Action 'Empty' is empty"),
+    ("transition", dict(to_action="Wave", use_cut=True, cut_a=900, cut_b=5), "The cut in A (900) is outside"),
+    ("transition", dict(to_action="Wave", use_cut=True, cut_a=10, cut_b=-40), "The cut in B (-40) is outside"),
+    ("transition", dict(to_action="Wave", use_window_b=True, window_b_start=1, window_b_end=9000),
+     "Window B's end (9000) is outside"),
+    ("transition", dict(to_action="Wave", use_window_a=True, window_a_start=20, window_a_end=10),
+     "Window A 20..10: the end is before the start"),
+    ("transition", dict(to_action="Wave", use_blend=True, blend=NAN), "Blend must be a finite number, got nan"),
+    ("transition", dict(to_action="Wave", use_blend=True, blend=INF), "Blend must be a finite number, got inf"),
+    ("transition", dict(to_action="Wave", use_blend=True, blend=-1.0), "Blend must be at least 0, got -1"),
+]
+
+
+def make_scene(bpy):
+    """'Hum' playing 'Walk', with 'Wave', 'Pose' and 'Empty' kept by a fake user; active and selected."""
+    from addon.blender import compat
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = FPS, 1.0
+    scene.frame_start, scene.frame_end = 1, 30
+    ob = edit_armature(bpy, "Hum", humanoid_bones())
+    modes = {pb.name: "QUATERNION" for pb in ob.pose.bones}
+    wave = animate_randomly(bpy, ob, np.random.default_rng(3), frames=np.arange(1, 11), scale_sigma=0.0,
+                            action_name="Wave", with_location=False, modes=modes)
+    pose, bag = compat.new_action_for(ob, "Pose")
+    for pb in ob.pose.bones:
+        for i, v in enumerate((1.0, 0.0, 0.0, 0.0)):
+            fc = compat.new_fcurve(bag, pb.path_from_id("rotation_quaternion"), i, pb.name)
+            fc.keyframe_points.add(1)
+            fc.keyframe_points.foreach_set("co", [5.0, v])
+            fc.update()
+    empty = bpy.data.actions.new("Empty")
+    if compat.HAS_SLOTS:
+        empty.slots.new(id_type="OBJECT", name=ob.name)
+    walk = animate_randomly(bpy, ob, np.random.default_rng(0), frames=np.arange(1, 31), scale_sigma=0.0,
+                            action_name="Walk", with_location=False, modes=modes)
+    for action in (wave, pose, empty):
+        action.use_fake_user = True
+    bpy.context.view_layer.objects.active = ob
+    ob.select_set(True)
+    return ob, walk
+
+
+def state(bpy, ob):
+    scene = bpy.context.scene
+    return {"actions": sorted((a.name, a.use_fake_user) for a in bpy.data.actions),
+            "assigned": ob.animation_data.action.name,
+            "scene": (scene.render.fps, scene.render.fps_base, scene.frame_start, scene.frame_end)}
+
+
+def outcome(bpy, operator, props):
+    """(returned set or None, the report's text or None) of ``bpy.ops.motion.<operator>(**props)``."""
+    try:
+        return getattr(bpy.ops.motion, operator)(**props), None
+    except RuntimeError as exc:
+        return None, str(exc)
+
+
+@pytest.fixture
+def scene(bpy, addon):
+    return make_scene(bpy)
+
+
+def test_the_table_covers_every_edit_operator():
+    assert len(CASES) >= 30
+    assert {op for op, _, _ in CASES} == {"resample", "freeze_joints", "splice_upper_body", "transition"}
+
+
+@pytest.mark.parametrize("operator, props, message", CASES,
+                         ids=[f"{i}-{op}" for i, (op, _, _) in enumerate(CASES)])
+def test_bad_input_is_one_line_naming_the_problem_and_changes_nothing(bpy, scene, operator, props, message):
+    ob, _ = scene
+    before = state(bpy, ob)
+    returned, text = outcome(bpy, operator, props)
+    assert returned in (None, {"CANCELLED"}), f"ran: {returned}"
+    assert text is not None, "cancelled without a report"
+    assert text.startswith("Error: ") and text.endswith("\n"), repr(text)
+    lines = text[len("Error: "):].rstrip("\n").split("\n")
+    assert len(lines) == 1, text
+    line = lines[0]
+    assert line[:1].isupper(), line
+    assert message in line, line
+    assert "Traceback" not in line and "failed:" not in line and "Error:" not in line, line
+    assert "--" not in line, line         # the command line's flags are for the CLI's messages
+    assert state(bpy, ob) == before
