@@ -14,6 +14,7 @@ from ..core import quality
 from ..core.motion import Motion
 from . import compat
 from .armature import WORLD_UP
+from .channels import ChannelValues
 from .positions import motion_world_positions
 from .read import read_keys
 
@@ -39,8 +40,11 @@ def with_channels(full: Motion, part: Motion) -> Motion:
     return Motion(full.skeleton, full.fps, *channels)
 
 
-def measure(obj: bpy.types.Object, before: Motion, after: Motion, action: bpy.types.Action) -> dict:
-    """Foot slide of the source and the result over their windows (cm/s), the feet, and sign flips."""
+def measure(obj: bpy.types.Object, before: Motion, after: Motion, action: bpy.types.Action,
+            written: ChannelValues | None = None) -> dict:
+    """Foot slide of the source and the result over their windows (cm/s), the feet, and sign flips
+    (counted on ``written``, the values just written to every curve of ``action``, when given:
+    reading the keys back costs as much as writing them)."""
     pa, pb = motion_world_positions(obj, before), motion_world_positions(obj, after)
     feet = quality.find_feet(before.skeleton, pa, WORLD_UP)
     height = quality.body_height(pa, WORLD_UP)
@@ -48,7 +52,7 @@ def measure(obj: bpy.types.Object, before: Motion, after: Motion, action: bpy.ty
             "foot_slide_cm_s": {"source": quality.foot_slide(pa, feet, before.fps, WORLD_UP, height),
                                 "result": quality.foot_slide(pb, feet, after.fps, WORLD_UP, height)},
             "window_seconds": QUALITY_SECONDS,
-            "sign_flips": written_quaternion_flips(obj, action)}
+            "sign_flips": written_quaternion_flips(obj, action) if written is None else value_flips(written)}
 
 
 def headline(q: dict) -> str:
@@ -56,6 +60,12 @@ def headline(q: dict) -> str:
     slide = q["foot_slide_cm_s"]
     return (f"foot slide {slide['result']:.1f} cm/s (source {slide['source']:.1f}), "
             f"{q['sign_flips']} quaternion sign flips")
+
+
+def value_flips(values: ChannelValues) -> int:
+    """Sign flips between consecutive quaternion keys of channel values ({bone: {data property: (N, k)}})."""
+    return sum(quality.sign_flips(np.asarray(props["rotation_quaternion"])[:, None])
+               for props in values.values() if "rotation_quaternion" in props)
 
 
 def written_quaternion_flips(obj: bpy.types.Object, action: bpy.types.Action) -> int:

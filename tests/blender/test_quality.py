@@ -30,3 +30,23 @@ def test_resample_reports_the_foot_slide_it_leaves_and_no_sign_flips_on_quaterni
     # Same motion at a quarter of the rate: about the same sliding (finite differences over 4x the time).
     assert slide["source"] > 0 and abs(slide["result"] - slide["source"]) < 0.5 * slide["source"]
     assert np.isfinite(slide["result"])
+
+
+def test_sign_flips_counted_on_the_written_values_equal_the_keys_read_back(bpy, mocap_dir):
+    """Resample counts quaternion sign flips on the values it wrote (no read-back): the count is
+    what the result's keys show. The source gets flips: one bone's keys negated from frame 200 on
+    (the same rotations; Blender plays the jump as a spin the long way round)."""
+    from addon.blender import compat
+    from addon.blender.files import import_bvh
+    from addon.blender.quality import written_quaternion_flips
+    ob = import_bvh(mocap_dir / "cmu_12_01_walk.bvh", scale=CMU_METRES, rotate_mode="QUATERNION")
+    for fc in compat.channels_for(ob, ob.animation_data.action).fcurves:
+        if fc.data_path == 'pose.bones["LeftArm"].rotation_quaternion':
+            co = np.zeros(2 * len(fc.keyframe_points))
+            fc.keyframe_points.foreach_get("co", co)
+            co = co.reshape(-1, 2)
+            co[co[:, 0] >= 200, 1] *= -1
+            fc.keyframe_points.foreach_set("co", co.ravel())
+            fc.update()
+    result = run_edit("resample", ob, fps=30.0)
+    assert result.data["quality"]["sign_flips"] == written_quaternion_flips(ob, result.action) == 1

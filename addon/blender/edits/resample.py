@@ -85,7 +85,8 @@ def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: Ed
     data["source_fps"] = clip_fps
     data["extra_curves"] = len(others)
     data["quality"] = quality.measure(obj, before, Motion(after.skeleton, timing.fps, after.rotations,
-                                                          after.locations, after.scales), new)
+                                                          after.locations, after.scales), new,
+                                      written=written if isinstance(written, dict) else None)
     return EditResult(new, message, data, warnings)
 
 
