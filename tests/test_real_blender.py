@@ -466,6 +466,7 @@ OUT = P["out"]
 T0 = time.monotonic()
 S = {"phase": "setup", "since": T0, "log": [], "clicks": [], "tries": 0, "ok": False}
 MAGENTA = np.array([255, 0, 255])
+GREYED = np.array([150, 40, 150])    # a greyed-out button in that theme (magenta faded over the panel)
 
 
 def log(*args):
@@ -535,11 +536,11 @@ def region_rect(win, region):
     return left, top, left + region.width, top + region.height
 
 
-def find_button(img, rect):
-    """Centre of the topmost magenta (operator button) blob inside rect, or None."""
+def find_button(img, rect, colour=MAGENTA, tolerance=24):
+    """Centre of the topmost magenta (operator button; GREYED: a greyed one) blob inside rect, or None."""
     l, t, r, b = rect
     crop = img[t:b, l:r].astype(int)
-    mask = (np.abs(crop - MAGENTA) <= 24).all(axis=2)
+    mask = (np.abs(crop - colour) <= tolerance).all(axis=2)
     rows = np.flatnonzero(mask.sum(axis=1) >= 20)
     if not len(rows):
         return None
@@ -825,6 +826,25 @@ def step():
         goto("shot_pose")
     elif phase == "shot_pose" and waited > 1.0:
         sidebar_shot("panels_pose_mode_nothing_selected")
+        before = screenshot("pose_sidebar.png")
+        found = find_button(before, region_rect(win, region), GREYED, 30)
+        if found is None:
+            finish(False, "no greyed button in the sidebar in Pose Mode with no bone selected")
+            return None
+        x, y, box = found
+        S["hover_box"], S["hover_before"] = box, before
+        log("hover greyed button", x, y, box)
+        subprocess.run(["xdotool", "mousemove", str(x), str(y)], timeout=10)
+        goto("hover_wait")
+    elif phase == "hover_wait" and waited > 2.5:
+        # The tooltip opens below the pointer once it rests: the pixels there change. Its text (the
+        # operator's description: "Disabled: Select the bones to freeze") is on the screenshot.
+        after = screenshot("freeze_tooltip.png")
+        l, t, r, b = S["hover_box"]
+        below = (slice(b + 4, b + 90), slice(max(0, l - 40), r + 260))
+        changed = (np.abs(after[below].astype(int) - S.pop("hover_before")[below].astype(int)) > 40).any(axis=2)
+        S["tooltip_pixels"] = int(changed.sum())
+        log("tooltip pixels changed below the button", S["tooltip_pixels"])
         mode("EDIT")
         area.tag_redraw()
         goto("shot_edit")
@@ -914,7 +934,8 @@ def step():
 bpy.app.timers.register(tick, first_interval=0.5)
 """
 GUI_DIALOG_SCREEN = (1400, 1500)
-DIALOG_SHOTS = ("panels_object_mode.png", "panels_pose_mode_nothing_selected.png", "panels_edit_mode.png",
+DIALOG_SHOTS = ("panels_object_mode.png", "panels_pose_mode_nothing_selected.png", "freeze_tooltip.png",
+                "panels_edit_mode.png",
                 "f3_search.png", "splice_dialog.png", "menu.png", "resample_dialog.png", "panels_after_edits.png")
 
 
@@ -926,11 +947,11 @@ def test_gui_menu_and_f3_open_dialogs_prefilled_from_the_sidebar(box, ext_zip, s
     script.write_text(head + tick + GUI_DIALOG_STEPS)
     params = box.root / "gui_params.json"
     params.write_text(json.dumps({"out": str(box.out), "saved": "", "armature": "Humanoid",
-                                  "timeout": GUI_TIMEOUT + 15}))
+                                  "timeout": GUI_TIMEOUT + 40}))
     w, h = GUI_DIALOG_SCREEN
     proc = run(["bash", CHROOT_SH, "run", "--", "xvfb-run", "-a", "-s", f"-screen 0 {w}x{h}x24",
                 "blender", WALK_WAVE, "--python-exit-code", "1", "--python", script, "--", params],
-               box.env, timeout=GUI_TIMEOUT + 45)
+               box.env, timeout=GUI_TIMEOUT + 70)
     log_text = proc.stdout + proc.stderr
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     for name in DIALOG_SHOTS + ("status.json", "splice_failed.png", "resample_failed.png"):
@@ -944,6 +965,10 @@ def test_gui_menu_and_f3_open_dialogs_prefilled_from_the_sidebar(box, ext_zip, s
     # F3 -> Splice Upper Body: the dialog had the upper action picked in the panel and its weight.
     assert status["splice_action"] == "Walk+Wave"
     assert status["splice_op"]["upper_action"] == "Wave" and status["splice_op"]["weight"] == 0.5
+    # Hovering the greyed Freeze button in Pose Mode with no bone selected opens its tooltip (a box of
+    # thousands of pixels below it; gui_dialog_freeze_tooltip.png shows "Disabled: Select the bones to
+    # freeze", the operator's description, which tests/ui checks through RNA).
+    assert status["tooltip_pixels"] > 1000, status["tooltip_pixels"]
     # The menu's Resample...: the panel's Speed x2, not 30 fps.
     assert status["resample_op"]["target"] == "FACTOR" and status["resample_op"]["factor"] == 2.0
     assert status["resample_action"] == "Walk+Wave_x2"

@@ -76,6 +76,7 @@ class _Curve:
     index: int
     co: np.ndarray | None = None        # (K, 2) float32 frames, values, as Blender stores them
     shared: bool = False                # keyed on exactly the same frames as every other curve
+    interpolation: str | None = None    # 'LINEAR', 'CONSTANT' (every key) or 'OTHER', once read
 
 
 @dataclass
@@ -456,13 +457,16 @@ def _curve_on_grid(c: _Curve, grid: np.ndarray, samplers: list[_LinearSampler] |
         sampler = _sampler_for(samplers, c, grid)
         if sampler is not None and sampler.all_on_keys:
             return sampler.on_keys(co[:, 1])        # no interpolation to read
-        interp = read_interpolation(fc)
+        if c.interpolation is None:     # read once: a source sampled again (between frames) reuses it
+            interp = read_interpolation(fc)
+            c.interpolation = "LINEAR" if np.all(interp[:-1] == LINEAR) else \
+                "CONSTANT" if np.all(interp[:-1] == CONSTANT) else "OTHER"
         if fc.extrapolation == "CONSTANT":
-            if np.all(interp[:-1] == LINEAR):
+            if c.interpolation == "LINEAR":
                 if sampler is not None:
                     return sampler(co[:, 1])
                 return np.interp(grid, co[:, 0].astype(np.float64), co[:, 1].astype(np.float64))
-            if np.all(interp[:-1] == CONSTANT):
+            if c.interpolation == "CONSTANT":
                 frames = co[:, 0].astype(np.float64)
                 idx = np.clip(np.searchsorted(frames, grid + 1e-6, side="right") - 1, 0, len(co) - 1)
                 return co[idx, 1].astype(np.float64)

@@ -285,7 +285,8 @@ def _polar_kernel(out: Matrix3, m: Matrix3) -> None:
         det = np.einsum("...i,...i->...", a, bd)[..., None, None]
         inv_t = np.stack([bd, da, ab], axis=-2) / np.where(det == 0, 1.0, det)
         new = 0.5 * (c + inv_t)
-        done = np.abs(new - c).max(initial=0.0) <= 1e-15
+        # Quadratic convergence: a step that moved the iterate by d leaves it about d^2 / 2 off.
+        done = np.abs(new - c).max(initial=0.0) <= 1e-8
         c = new
         if done:
             break

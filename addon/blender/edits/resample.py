@@ -71,8 +71,11 @@ def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: Ed
     del other_keys
     after = written.take(out_window) if isinstance(written, Motion) else \
         read.motion_from_values(obj, src.skeleton, written, out_window, src.modes, timing.fps)
-    _copy_markers(src.action, new, lambda f: core.retime_frame(f, frame_start, src.fps, timing.fps,
-                                                               timing.retime_speed))
+    retime = lambda f: core.retime_frame(f, frame_start, src.fps, timing.fps, timing.retime_speed)  # noqa: E731
+    _copy_markers(src.action, new, retime)
+    if src.action.use_frame_range:      # playback, not data: the manual range is kept, retimed like the keys
+        new.use_frame_range = True
+        new.frame_start, new.frame_end = retime(src.action.frame_start), retime(src.action.frame_end)
     if options.set_scene:
         scene.render.fps, scene.render.fps_base = scene_rate(timing.fps)
         scene.frame_start, scene.frame_end = int(frames[0]), int(frames[-1])

@@ -103,9 +103,6 @@ def test_resample_spans_the_keys_not_a_manual_frame_range(bpy, sparse, method, f
     assert source.use_frame_range and source.frame_range[:] == (10.0, 20.0)       # the source is untouched
 
 
-@pytest.mark.xfail(strict=True, reason="the resample adapter (addon/blender/edits/resample.py) does not carry the "
-                                       "source's manual frame range over to the result yet: see the note in the "
-                                       "freeze work's hand-over (retime it with core.retime_frame)")
 def test_resample_keeps_a_manual_frame_range_retimed(bpy):
     from tests.builders import animate_randomly, random_tree
     rng = np.random.default_rng(22)
