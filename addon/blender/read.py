@@ -525,7 +525,7 @@ def _channels_on_grid(obj: bpy.types.Object, skeleton: Skeleton, curves: list[_C
         r = values[rprop]
         if r is None:                    # not animated: the bone's own rotation, every frame
             r = np.broadcast_to(np.array(getattr(pb, rprop), np.float64), (n, CHANNEL_SIZES[rprop]))
-        rot[:, jid] = _to_quat(r, mode, name)
+        rot[:, jid] = played_rotation(r, mode)
     return rot, loc, scale, animated
 
 
@@ -580,13 +580,14 @@ def motion_from_values(obj: bpy.types.Object, skeleton: Skeleton, values: dict, 
         pb, mode, given = obj.pose.bones[name], modes[name], values.get(name, {})
         rprop = rotation_prop(mode)
         r = given[rprop][rows] if rprop in given else np.broadcast_to(np.array(getattr(pb, rprop)), (n, CHANNEL_SIZES[rprop]))
-        rot[:, j] = _to_quat(np.asarray(r, np.float64), mode, name)
+        rot[:, j] = played_rotation(np.asarray(r, np.float64), mode)
         loc[:, j] = given["location"][rows] if "location" in given else np.array(pb.location)
         scale[:, j] = given["scale"][rows] if "scale" in given else np.array(pb.scale)
     return Motion(skeleton, fps, rot, loc, scale)
 
 
-def _to_quat(values: np.ndarray, mode: str, bone: str) -> QuatWXYZ:
+def played_rotation(values: np.ndarray, mode: str) -> QuatWXYZ:
+    """(N, 4) the rotations Blender plays for channel values (N, k) of rotation ``mode``."""
     if mode == "QUATERNION":
         norm = np.linalg.norm(values, axis=-1, keepdims=True)
         # Blender normalises at evaluation; a zero quaternion plays as the identity.

@@ -281,20 +281,10 @@ def _drift(src: read.ActionSource, plan: Plan, frames: np.ndarray, values: Chann
     for bone in sorted(plan.frozen, key=sk.index):       # parent-first
         mode = src.modes[bone]
         v = values[bone][rotation_prop(mode)].astype(np.float32).astype(np.float64)   # as Blender stores them
-        err = tf.quat_angle(played_rotation(0.5 * (v[left] + v[right]), mode), at_mid[bone])
+        err = tf.quat_angle(read.played_rotation(0.5 * (v[left] + v[right]), mode), at_mid[bone])
         own[bone] = err + sum((own[sk.names[a]] for a in sk.ancestors(bone) if sk.names[a] in own), 0.0)
         worst = np.maximum(worst, own[bone])
     return worst
-
-
-def played_rotation(values: np.ndarray, mode: str) -> np.ndarray:
-    """(N, 4) the rotations Blender plays for channel values (N, k) of ``mode`` (a quaternion normalised)."""
-    if mode == "QUATERNION":
-        n = np.linalg.norm(values, axis=-1, keepdims=True)
-        return np.where(n > 0, values / np.where(n > 0, n, 1.0), np.array([1.0, 0, 0, 0]))
-    if mode == "AXIS_ANGLE":
-        return tf.axis_angle_to_quat(values)
-    return tf.euler_to_quat(values, mode)
 
 
 def _window_of(base: Motion, rotations: dict[str, np.ndarray], frames: np.ndarray, base_frames: np.ndarray,
