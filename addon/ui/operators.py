@@ -194,6 +194,13 @@ class MotionOperator:
         done = self.step(context)
         return {"RUNNING_MODAL"} if done is None else done
 
+    def cancel(self, context: bpy.types.Context) -> None:
+        """Blender ends the modal run (the window closes, a file is loaded): stop before writing."""
+        steps = getattr(self, "_steps", None)
+        if steps is not None:
+            steps.close()
+        self.finish(context)
+
     def step(self, context: bpy.types.Context) -> set[str] | None:
         """Run the edit's next step; the operator's end state when it ended (done, refused, failed)."""
         try:
