@@ -18,13 +18,10 @@ No assertion: the numbers are printed (and written as JSON with ``--json FILE``)
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import os
 import shlex
 import shutil
-import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -89,49 +86,6 @@ def batch(folder: Path, out: Path, jobs: int) -> tuple[float, dict]:
     return time.perf_counter() - t0, json.loads(proc.stdout)
 
 
-@contextlib.contextmanager
-def dask_cluster(workers: int, logs: Path):
-    """A scheduler and ``workers`` Dask workers (one thread each) on 127.0.0.1; yields the address."""
-    import distributed
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port = sock.getsockname()[1]
-    address = f"tcp://127.0.0.1:{port}"
-    logs.mkdir(parents=True, exist_ok=True)
-    procs = []
-
-    def start(name: str, *cmd: str) -> None:
-        log = open(logs / f"{name}.log", "w")
-        procs.append(subprocess.Popen([sys.executable, "-m", *cmd], stdout=log, stderr=subprocess.STDOUT,
-                                      env=env(), cwd=REPO, start_new_session=True))
-    try:
-        start("scheduler", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", str(port),
-              "--no-dashboard")
-        for i in range(workers):
-            start(f"worker{i}", "distributed.cli.dask_worker", address, "--nthreads", "1", "--host", "127.0.0.1",
-                  "--no-dashboard", "--no-nanny")
-        deadline = time.monotonic() + 90
-        while True:
-            with contextlib.suppress(OSError, TimeoutError):
-                with distributed.Client(address, timeout="2s", set_as_default=False) as client:
-                    if len(client.scheduler_info()["workers"]) == workers:
-                        break
-            if time.monotonic() > deadline:
-                raise RuntimeError("the Dask cluster did not start (logs in %s)" % logs)
-            time.sleep(0.5)
-        yield address
-    finally:
-        for proc in reversed(procs):        # workers first, then the scheduler
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGTERM)
-        for proc in procs:
-            try:
-                proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
-
-
 def dask_batch(folder: Path, out: Path, address: str) -> tuple[float, dict]:
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, "-c", LAUNCH, str(folder), "--out-dir", str(out), "--scheduler", address,
@@ -179,7 +133,9 @@ def main() -> int:
                   "throughput_vs_loop": loop / bn, "batch1_per_file_vs_in_process": b1 / n / per_file,
                   "worker_item_s_mean": worker_mean}
         if args.dask:
-            with dask_cluster(args.jobs, root / "dask-logs") as address:
+            sys.path.insert(0, str(REPO))
+            from tests.dask_local import local_cluster
+            with local_cluster(args.jobs, root / "dask-logs", env(), REPO, timeout=90) as address:
                 bd, repd = dask_batch(takes_dir, root / "dask", address)
             assert repd["counts"]["done"] == n, repd["counts"]
             print(f"batch --scheduler ({args.jobs} Dask workers): {bd:.1f} s, {n / bd:.2f} files/s "

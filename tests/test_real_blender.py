@@ -779,6 +779,28 @@ def hover_viewport():
     subprocess.run(["xdotool", "mousemove", str(x), str(y)], timeout=10)
 
 
+def open_edit_menu():
+    hover_viewport()
+    with override():
+        bpy.ops.wm.call_menu(name="MOTION_MT_edit")
+
+
+def edit_ran(ob, before, what, idname, then, waited):
+    # Once ob plays another action than ``before``: record it and the operator's properties
+    # (S[what + "_action"], S[what + "_op"]) and go to ``then``. False (the run failed) when
+    # nothing changed within 6 s.
+    name = ob.animation_data.action.name
+    if name != before:
+        S[what + "_action"], S[what + "_op"] = name, last_op(idname)
+        log(what, name, S[what + "_op"])
+        goto(then)
+    elif waited > 6.0:
+        screenshot(what + "_failed.png")
+        finish(False, f"the {what} dialog did not run the edit")
+        return False
+    return True
+
+
 def last_op(idname):
     ops = [o for o in bpy.context.window_manager.operators if o.bl_idname == idname]
     if not ops:
@@ -870,20 +892,10 @@ def step():
         press("Return")
         goto("splice_done")
     elif phase == "splice_done":
-        name = ob.animation_data.action.name
-        if name != S["start_action"]:
-            S["splice_action"] = name
-            S["splice_op"] = last_op("MOTION_OT_splice_upper_body")
-            log("spliced", name, S["splice_op"])
-            goto("menu")
-        elif waited > 6.0:
-            screenshot("splice_failed.png")
-            finish(False, "the splice dialog did not run the edit")
+        if not edit_ran(ob, S["start_action"], "splice", "MOTION_OT_splice_upper_body", "menu", waited):
             return None
     elif phase == "menu" and waited > 1.0:
-        hover_viewport()
-        with override():
-            bpy.ops.wm.call_menu(name="MOTION_MT_edit")
+        open_edit_menu()
         goto("menu_open")
     elif phase == "menu_open" and waited > 1.0:
         screenshot("menu.png")            # the first entry (Resample...) is under the pointer
@@ -894,21 +906,11 @@ def step():
         press("Return")
         goto("resample_done")
     elif phase == "resample_done":
-        name = ob.animation_data.action.name
-        if name != S["splice_action"]:
-            S["resample_action"] = name
-            S["resample_op"] = last_op("MOTION_OT_resample")
-            log("resampled", name, S["resample_op"])
-            goto("esc_menu")
-        elif waited > 6.0:
-            screenshot("resample_failed.png")
-            finish(False, "the resample dialog did not run the edit")
+        if not edit_ran(ob, S["splice_action"], "resample", "MOTION_OT_resample", "esc_menu", waited):
             return None
     elif phase == "esc_menu" and waited > 1.0:
-        hover_viewport()
         S["actions_before_esc"] = sorted(a.name for a in bpy.data.actions)
-        with override():
-            bpy.ops.wm.call_menu(name="MOTION_MT_edit")
+        open_edit_menu()
         goto("esc_menu_open")
     elif phase == "esc_menu_open" and waited > 1.0:
         press("Return")

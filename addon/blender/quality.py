@@ -75,8 +75,7 @@ def written_quaternion_flips(obj: bpy.types.Object, action: bpy.types.Action) ->
     for fc in compat.channels_for(obj, action).fcurves:
         if fc.data_path.endswith(".rotation_quaternion"):
             by_bone.setdefault(fc.data_path, {})[fc.array_index] = read_keys(fc)[:, 1]
-    flips = 0
-    for comps in by_bone.values():
-        if len(comps) == 4 and len({len(c) for c in comps.values()}) == 1:
-            flips += quality.sign_flips(np.stack([comps[i] for i in range(4)], -1)[:, None])
-    return flips
+    # Whole quaternions only: all four components keyed on the same number of keys.
+    values = {path: {"rotation_quaternion": np.stack([comps[i] for i in range(4)], -1)}
+              for path, comps in by_bone.items() if len(comps) == 4 and len({len(c) for c in comps.values()}) == 1}
+    return value_flips(values)

@@ -20,7 +20,6 @@ from ..core import Motion, Skeleton
 from ..core import transforms as tf
 from ..core.transforms import QuatWXYZ
 from . import compat
-from .armature import require_editable
 from .channels import LINEAR, ROTATION_PROPS, ChannelValues, bone_name_from_path, rotation_prop
 from .compat import Container
 from .read import ActionRead
@@ -191,10 +190,9 @@ def protect_current_action(obj: bpy.types.Object) -> None:
 def undo_on_failure(obj: bpy.types.Object) -> Iterator[None]:
     """If the block raises, delete the actions it made and give ``obj`` back its action.
 
-    So a failed edit never leaves a half-written action assigned. An object whose new action would
-    not stick (linked, NLA tweak mode: ``armature.edit_problem``) is refused before anything is made.
+    So a failed edit never leaves a half-written action assigned. (An object whose new action would
+    not stick, linked or in NLA tweak mode, is refused before the edit reads anything: ``Edit.steps``.)
     """
-    require_editable(obj)
     ad = obj.animation_data
     previous = ad.action if ad else None
     slot_id = compat.slot_identifier(obj)

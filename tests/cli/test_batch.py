@@ -6,16 +6,13 @@ The batch runs in a subprocess as users run it, ``python -m addon.cli batch ...`
 who reads a chmod 000 file anyway); "corrupt" is a .bvh that is not BVH text and one cut off in its
 hierarchy.
 """
-import contextlib
 import glob
 import json
 import os
 import shutil
 import signal
-import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +20,7 @@ import pytest
 
 from tests.blend_file import PROCESS_FIELDS, differing_fields, is_pointer
 from tests.conftest import REPO, _bpy, in_ci
+from tests.dask_local import local_cluster
 
 # Blender 5.0 writes the same block addresses in every process; 4.x writes memory addresses.
 STABLE_ADDRESSES = _bpy is not None and _bpy.app.version >= (5, 0, 0)
@@ -356,57 +354,16 @@ def test_interrupted_parent_resumes(library, tmp_path):
     assert rep["counts"]["up-to-date"] + rep["counts"]["done"] == n_inputs() - len(BROKEN)
 
 
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture
 def dask_cluster(tmp_path):
     try:
-        import distributed
+        import distributed  # noqa: F401
     except ImportError:
         if in_ci():
             pytest.fail("the 'distributed' package is not installed; CI must have it (scripts/setup.sh)")
         pytest.skip("the optional 'distributed' package is not installed (pip install distributed)")
-    port = free_port()
-    address = f"tcp://127.0.0.1:{port}"
-    procs = []
-    logs = tmp_path / "dask-logs"
-    logs.mkdir()
-
-    def start(name, *cmd):
-        log = open(logs / f"{name}.log", "w")
-        procs.append(subprocess.Popen([sys.executable, "-m", *cmd], stdout=log, stderr=subprocess.STDOUT, env=env(),
-                                      cwd=tmp_path, start_new_session=True))
-
-    try:
-        start("scheduler", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", str(port),
-              "--no-dashboard")
-        for i in range(2):
-            start(f"worker{i}", "distributed.cli.dask_worker", address, "--nthreads", "1", "--host", "127.0.0.1",
-                  "--no-dashboard", "--no-nanny")
-        deadline = time.monotonic() + 60
-        while True:
-            with contextlib.suppress(OSError, TimeoutError):
-                with distributed.Client(address, timeout="2s", set_as_default=False) as client:
-                    if len(client.scheduler_info()["workers"]) == 2:
-                        break
-            assert time.monotonic() < deadline, "the Dask cluster did not start: " + \
-                " ".join(p.read_text()[-500:] for p in logs.iterdir())
-            time.sleep(0.5)
+    with local_cluster(2, tmp_path / "dask-logs", env(), tmp_path) as address:
         yield address
-    finally:
-        for p in reversed(procs):
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(p.pid, signal.SIGTERM)
-        for p in procs:
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
-                p.wait()
 
 
 def test_dask_run_equals_local_run(library, tmp_path, dask_cluster):
