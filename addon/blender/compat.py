@@ -8,6 +8,8 @@ are treated as legacy (its F-curves still live on ``Action.fcurves``).
            (``animation_data.action_slot``) in the action's keyframe strip.
 * 5.0:     ``Action.fcurves`` is gone; ``channelbag.fcurves.new`` takes ``group_name``.
 * 5.0:     selection moved from ``Bone.select`` to ``PoseBone.select``.
+* 5.0:     setting an attribute Cycles' light settings do not have raises, and the FBX
+           importer sets one (``fbx_importer_lights``).
 
 Where Blender ships a helper for slotted actions (``bpy_extras.anim_utils``:
 ``action_get_channelbag_for_slot`` from 4.5, ``action_ensure_channelbag_for_slot``
@@ -15,6 +17,8 @@ from 5.0) it is used; the fallbacks here do the same for 4.4 and for 4.2/4.3.
 """
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from typing import Any, TypeAlias
 
 import bpy
@@ -151,3 +155,36 @@ def all_fcurves(action: bpy.types.Action) -> list[bpy.types.FCurve]:
 
 def slot_names(action: bpy.types.Action) -> list[str]:
     return [s.identifier for s in action.slots] if HAS_SLOTS else []
+
+
+@contextlib.contextmanager
+def fbx_importer_lights() -> Iterator[None]:
+    """Let Blender 5.0's FBX importer read files with lights.
+
+    The importer sets ``light.cycles.cast_shadow``, which Cycles' light settings do not have (a
+    light's shadow is ``Light.use_shadow``, which the importer sets too). 4.2 let the assignment
+    pass; 5.0 raises AttributeError, so every FBX holding a light failed to import. While the
+    importer runs, the settings get a throwaway ``cast_shadow``; afterwards it is removed again,
+    with what the importer stored in it.
+    """
+    settings = _cycles_light_settings()
+    if settings is None or "cast_shadow" in settings.bl_rna.properties:
+        yield
+        return
+    settings.cast_shadow = bpy.props.BoolProperty(options=set())
+    try:
+        yield
+    finally:
+        del settings.cast_shadow
+        for light in bpy.data.lights:
+            if "cast_shadow" in light.cycles:
+                del light.cycles["cast_shadow"]
+
+
+def _cycles_light_settings() -> type | None:
+    """Cycles' light settings class (``Light.cycles``), or None without Cycles."""
+    try:
+        from cycles import properties
+    except ImportError:
+        return None
+    return getattr(properties, "CyclesLightSettings", None)

@@ -26,6 +26,7 @@ from pathlib import Path
 import bpy
 
 from ..core.errors import InputError
+from . import compat
 
 SUFFIXES = {".bvh": "bvh", ".fbx": "fbx", ".glb": "gltf", ".gltf": "gltf"}
 BONE_AXES = ("X", "Y", "Z", "-X", "-Y", "-Z")
@@ -70,10 +71,11 @@ def import_motion(path: str | os.PathLike, options: ImportOptions = ImportOption
             bpy.ops.import_anim.bvh(filepath=str(path), global_scale=float(options.scale),
                                     update_scene_fps=update_scene, update_scene_duration=update_scene)
         elif kind == "fbx":
-            bpy.ops.import_scene.fbx(filepath=str(path), global_scale=float(options.scale), use_anim=True,
-                                     automatic_bone_orientation=options.automatic_bone_orientation,
-                                     primary_bone_axis=options.primary_bone_axis,
-                                     secondary_bone_axis=options.secondary_bone_axis, ignore_leaf_bones=False)
+            with compat.fbx_importer_lights():
+                bpy.ops.import_scene.fbx(filepath=str(path), global_scale=float(options.scale), use_anim=True,
+                                         automatic_bone_orientation=options.automatic_bone_orientation,
+                                         primary_bone_axis=options.primary_bone_axis,
+                                         secondary_bone_axis=options.secondary_bone_axis, ignore_leaf_bones=False)
         else:
             bpy.ops.import_scene.gltf(filepath=str(path), bone_heuristic="BLENDER")
     except (RuntimeError, TypeError, ValueError, KeyError, AttributeError, IndexError, UnicodeDecodeError,

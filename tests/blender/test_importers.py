@@ -184,3 +184,33 @@ def test_the_command_line_takes_fbx_and_gltf_like_bvh(bpy, exported, tmp_path, c
                  "-o", str(tmp_path / "r.blend")]) == 2
     assert "error: bone axes must be one of" in capfd.readouterr().err
     assert not (tmp_path / "r.blend").exists()
+
+
+def test_an_fbx_with_a_light_imports(bpy, tmp_path):
+    """Blender's FBX importer sets light.cycles.cast_shadow, which Cycles' settings do not have; 5.0
+    raises there, so without compat.fbx_importer_lights every FBX holding a light fails. The light comes in, the rig with its
+    motion, and nothing of the workaround stays behind."""
+    from addon.blender import compat
+    from addon.blender.importers import import_motion
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    ob = mixamo_like(bpy)
+    want = world_heads(bpy, ob, FRAMES)
+    light = bpy.data.objects.new("Key", bpy.data.lights.new("Key", "SUN"))
+    bpy.context.scene.collection.objects.link(light)
+    path = tmp_path / "walk_and_light.fbx"
+    bpy.ops.export_scene.fbx(filepath=str(path), object_types={"ARMATURE", "LIGHT"}, add_leaf_bones=False,
+                             bake_anim=True, bake_anim_use_all_actions=False, bake_anim_use_nla_strips=False)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.context.scene.render.fps = 30
+    settings = compat._cycles_light_settings()
+    had_cast_shadow = settings is not None and "cast_shadow" in settings.bl_rna.properties
+    (rig,) = import_motion(path)
+    (lamp,) = bpy.data.lights
+    assert lamp.type == "SUN" and bpy.data.objects["Key"].data == lamp
+    shift = rig.animation_data.action.frame_range[0] - 1       # the FBX round trip starts on frame 2
+    got = world_heads(bpy, rig, FRAMES + shift)
+    for name, heads in want.items():
+        np.testing.assert_allclose(got[name], heads, atol=1e-5, err_msg=name)
+    assert compat._cycles_light_settings() is None or \
+        ("cast_shadow" in compat._cycles_light_settings().bl_rna.properties) == had_cast_shadow
+    assert had_cast_shadow or "cast_shadow" not in lamp.cycles.keys()
