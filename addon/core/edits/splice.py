@@ -26,6 +26,7 @@ import numpy as np
 
 from .. import fk, retarget
 from .. import transforms as tf
+from ..body import common_ancestor
 from ..errors import InputError
 from ..motion import Motion, constant_channel, is_constant
 from ..options import Choice, Cli, Options, option
@@ -89,7 +90,7 @@ def default_splice_root(skeleton: Skeleton, up: Vector3 = UP, positions: Vector3
     ends = skeleton.end_effectors
     body = float(h.max() - h.min()) or 1.0
     head = max(ends, key=lambda e: h[e])
-    pelvis = _common_joint(skeleton, [head, min(ends, key=lambda e: h[e])])
+    pelvis = common_ancestor(skeleton, [head, min(ends, key=lambda e: h[e])])
     head_side = _child_towards(skeleton, pelvis, head)
     legs = [c for c in skeleton.children(pelvis) if c != head_side and _is_leg(skeleton, c, h, body)]
     leg_ends = {e for c in legs for e in skeleton.subtree(c) if e in ends}
@@ -97,7 +98,7 @@ def default_splice_root(skeleton: Skeleton, up: Vector3 = UP, positions: Vector3
     # hip bones that end at the pelvis, belong to neither).
     upper_side = set(skeleton.subtree(head_side)) if head_side is not None else set(ends)
     upper = [e for e in ends if e not in leg_ends and e in upper_side]
-    root = _common_joint(skeleton, upper)
+    root = common_ancestor(skeleton, upper)
     candidates = ", ".join(skeleton.names[j] for j in [pelvis] + _path_down(skeleton, pelvis, head)[:4])
     if not legs:
         raise InputError(f"no legs found below {skeleton.names[skeleton.roots[0]]!r} in the first frame: "
@@ -108,14 +109,6 @@ def default_splice_root(skeleton: Skeleton, up: Vector3 = UP, positions: Vector3
                          + (f" ({', '.join(sorted(tangled))} hang(s) with a leg)" if tangled else "")
                          + f": choose the splice root bone (candidates: {candidates})")
     return skeleton.names[root]
-
-
-def _common_joint(skeleton: Skeleton, joints: list) -> int:
-    """The deepest joint whose subtree holds every joint of ``joints``."""
-    common = set([joints[0]] + skeleton.ancestors(joints[0]))
-    for e in joints[1:]:
-        common &= set([e] + skeleton.ancestors(e))
-    return max(common, key=skeleton.depth)
 
 
 def _child_towards(skeleton: Skeleton, joint: int, descendant: int) -> int | None:
