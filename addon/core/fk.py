@@ -260,6 +260,17 @@ def rotscale_from_parent(skeleton: Skeleton, j: int, parent_pose: Matrix4 | None
                              skeleton.inherit_scale[j], bool(skeleton.local_location[j]))[0]
 
 
+def location_matrix_from_parent(skeleton: Skeleton, j: int, parent_pose: Matrix4) -> Matrix4:
+    """Blender's location matrix of a child joint j: its head is this matrix applied to its location channel.
+
+    ``parent_pose`` (..., 4, 4) is the parent's skeleton-space pose (j must have a parent).
+    """
+    p = skeleton.parents[j]
+    return _parent_transform(parent_pose, skeleton.rest_global[p], skeleton.rest_local2parent[j],
+                             bool(skeleton.inherit_rotation[j]), skeleton.inherit_scale[j],
+                             bool(skeleton.local_location[j]))[1]
+
+
 def _parent_transform(parent_pose: Matrix4, parent_rest: Matrix4, offs: Matrix4, use_rotation: bool,
                       scale_mode: str, local_location: bool) -> tuple[Matrix4, Matrix4, Vector3 | None]:
     """Blender's rotscale and location matrices for a child bone (and its post-scale)."""
