@@ -57,14 +57,16 @@ def time_cut_search(w):
     blend = core.blend_frames(None, a.motion.fps)
     feet = adapter._feet(a.motion, up)
     counted = []
+    wa, wb = (1, a.motion.n_frames - 1), (0, b.n_frames - 1 - blend)
 
-    def feat(m):
+    def feat(m, window):
+        contact = adapter._contacts(m, window, feet, up)     # once per clip, as the adapter does
         def f(frames):
             counted.append(len(frames))
-            return core.features(m, frames, feet, up, forward, adapter.MILLIMETRE, blend)
+            return core.features(m, frames, feet, up, forward, adapter.MILLIMETRE, blend, contact)
         return f
     t = time.perf_counter()
-    cut = core.search_cut(feat(a.motion), feat(b), (1, a.motion.n_frames - 1), (0, b.n_frames - 1 - blend))
+    cut = core.search_cut(feat(a.motion, wa), feat(b, wb), wa, wb)
     return {"search_s": time.perf_counter() - t, "feature_frames": int(sum(counted)), "cut": [cut.a, cut.b],
             "window_frames": [a.motion.n_frames - 1, b.n_frames - blend]}
 

@@ -396,8 +396,9 @@ def test_motion_cli_in_blender_43_matches_bpy_50(box, samples, edit):
     # The quality numbers are sums of many float64 terms: numpy 2.2 and 1.26 agree to rounding.
     q43, q50 = j43["quality"], j50["quality"]
     assert q43["feet"] == q50["feet"] and q43["sign_flips"] == q50["sign_flips"]
+    assert q43["euler_jumps"] == q50["euler_jumps"]
     for k in ("source", "result"):
-        assert q43["foot_slide_cm_s"][k] == pytest.approx(q50["foot_slide_cm_s"][k], rel=1e-9, abs=1e-9)
+        assert q43["foot_slide_m_s"][k] == pytest.approx(q50["foot_slide_m_s"][k], rel=1e-9, abs=1e-9)
     assert header(out43).startswith(HEADER_4X + b"403") and header(out50).startswith(HEADER_50)
     d43, d50 = dump(box, "5.0.1", out43, out50)
     assert d43["saved_by"][:2] == [4, 3] and d50["saved_by"][:2] == [5, 0]

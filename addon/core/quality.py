@@ -1,17 +1,19 @@
-"""What a technical director checks after an edit: the seam, foot skating, quaternion sign flips.
+"""What a technical director checks after an edit: the seam, foot sliding, rotation-curve jumps.
 
-Everything here reads world-space joint positions (frames x joints x 3, in metres:
-Blender's unit) and reports centimetres, so numbers from different rigs compare.
-Up is a unit vector in the same space (the world's +Z for Blender scenes).
+Everything here reads joint positions (frames x joints x 3) in a space where ``up`` is up
+and reports in the positions' own units; the adapter gives world positions in metres of
+the scene and also divides by the body's size (``contacts.Contacts.leg_length``), so the
+numbers of a centimetre rig and a metre rig compare.
 
 * Seam: the per-frame step of every joint at a frame (how far it moves from the
   frame before) and the step of that step (the velocity change), against the
   largest steps the clip makes on its own nearby.
-* Feet: found by topology and pose, not by name: the end effectors that are lowest
-  in the first frame (within a quarter of the body's height of the lowest joint).
-* Contact: a foot is in contact where it is low (within 4% of the body's height of
-  its lowest point in the clip) and slow (under 30% of the body's height per second).
-  Foot slide is the mean ground-plane speed of the feet while in contact.
+* Foot slide: the mean ground-plane speed of the feet relative to the ground they stand
+  on (``contacts``: on an in-place cycle the ground moves) over the frames where they are
+  in contact. It depends on the rate the positions are sampled at (finite differences of
+  noisy capture grow with the rate): compare only numbers measured on one time grid.
+* Sign flips (quaternion curves) and Euler jumps (Euler curves): what makes Blender spin
+  the long way round between two keys.
 """
 from __future__ import annotations
 
@@ -19,13 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .skeleton import Skeleton
+from .contacts import Contacts, ground_velocities
 from .transforms import QuatWXYZ, Vector3
 
-CM = 100.0                 # centimetres per metre
-_FOOT_BAND = 0.25          # feet: end effectors this low (share of body height) in the first frame
-_CONTACT_HEIGHT = 0.04     # contact: this close (share of body height) to the foot's lowest point
-_CONTACT_SPEED = 0.3       # contact: slower than this (body heights per second)
+CM = 100.0                 # centimetres per metre (the seam's numbers)
 
 
 def body_height(positions: Vector3, up: Vector3) -> float:
@@ -34,43 +33,14 @@ def body_height(positions: Vector3, up: Vector3) -> float:
     return float(max(h.max() - h.min(), 1e-9))
 
 
-def find_feet(skeleton: Skeleton, positions: Vector3, up: Vector3) -> list:
-    """Joint ids of the feet: end effectors lowest in the first frame (see the module docstring)."""
-    h = positions[0] @ np.asarray(up, float)
-    height = body_height(positions, up)
-    ends = skeleton.end_effectors
-    return [j for j in ends if h[j] <= h.min() + _FOOT_BAND * height]
-
-
-def contacts(positions: Vector3, feet: list, fps: float, up: Vector3, height: float) -> np.ndarray:
-    """(F, len(feet)) bool: each foot low and slow at each frame."""
-    up = np.asarray(up, float)
-    p = positions[:, feet]
-    h = p @ up
-    low = h <= h.min(axis=0, keepdims=True) + _CONTACT_HEIGHT * height
-    speed = _ground_speed(p, fps, up)
-    return low & (speed <= _CONTACT_SPEED * height)
-
-
-def _ground_speed(p: Vector3, fps: float, up: Vector3) -> np.ndarray:
-    """(F, K) ground-plane speed per second of (F, K, 3) points (central differences, one-sided at ends)."""
-    if len(p) < 2:
-        return np.zeros(p.shape[:2])
-    v = np.gradient(p, axis=0) * fps
-    v = v - (v @ up)[..., None] * up
-    return np.linalg.norm(v, axis=-1)
-
-
-def foot_slide(positions: Vector3, feet: list, fps: float, up: Vector3, height: float | None = None) -> float:
-    """Mean ground-plane speed (cm/s) of the feet over the frames where they are in contact (0 if never)."""
-    if not feet:
+def foot_slide(positions: Vector3, fps: float, up: Vector3, contacts: Contacts) -> float:
+    """Mean ground-plane speed (the positions' units per second) of the feet relative to the ground
+    (``contacts.ground_velocity``) over the frames where they are in contact (0 if never)."""
+    if not contacts.feet or not contacts.mask.any():
         return 0.0
-    height = body_height(positions, up) if height is None else height
-    c = contacts(positions, feet, fps, up, height)
-    if not c.any():
-        return 0.0
-    speed = _ground_speed(positions[:, feet], fps, np.asarray(up, float))
-    return float(speed[c].mean() * CM)
+    up = np.asarray(up, float) / np.linalg.norm(up)
+    v = ground_velocities(np.asarray(positions, float)[:, contacts.feet], fps, up) - contacts.ground_velocity
+    return float(np.linalg.norm(v, axis=-1)[contacts.mask].mean())
 
 
 def steps(positions: Vector3) -> np.ndarray:
@@ -126,3 +96,13 @@ def sign_flips(rotations: QuatWXYZ) -> int:
     if len(rotations) < 2:
         return 0
     return int(np.count_nonzero(np.sum(rotations[1:] * rotations[:-1], axis=-1) < 0))
+
+
+def euler_jumps(angles: np.ndarray) -> int:
+    """Jumps of more than 180 degrees (pi) between consecutive keys of Euler angle curves, (N, k)
+    radians summed over the k curves: Blender plays such a jump as a turn of more than half a
+    revolution between two keys, where the same pose was one whole turn nearer."""
+    a = np.asarray(angles, float)
+    if len(a) < 2:
+        return 0
+    return int(np.count_nonzero(np.abs(np.diff(a, axis=0)) > np.pi))

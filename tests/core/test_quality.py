@@ -1,42 +1,55 @@
-"""core.quality on hand-made trajectories: contacts, foot slide, steps, sign flips."""
+"""core.quality on hand-made trajectories: foot slide over the contacts, steps, sign flips, Euler jumps."""
 import numpy as np
 
-from addon.core import Skeleton, quality
+from addon.core import Skeleton, contacts, quality
 
 UP = np.array([0.0, 0.0, 1.0])
 
 
 def body(n, foot_x, foot_z):
-    """(n, 3, 3) positions of a head (z = 1.7), a hip (z = 1) and a foot moving as given."""
+    """(n, 3, 3) positions of a hip (z = 1), a head (z = 1.7) and a foot moving as given."""
     p = np.zeros((n, 3, 3))
-    p[:, 0] = (0, 0, 1.7)
-    p[:, 1] = (0, 0, 1.0)
+    p[:, 0] = (0, 0, 1.0)
+    p[:, 1] = (0, 0, 1.7)
     p[:, 2, 0], p[:, 2, 2] = foot_x, foot_z
     return p
+
+
+SK = Skeleton(["Hips", "Head", "Foot"], [-1, 0, 0], np.tile(np.eye(4), (3, 1, 1)))
 
 
 def test_a_planted_foot_sliding_10_cm_per_second():
     n, fps = 101, 100.0
     t = np.arange(n) / fps
     p = body(n, 0.10 * t, np.zeros(n))            # on the ground, 0.1 m/s
-    assert abs(quality.foot_slide(p, [2], fps, UP) - 10.0) < 1e-9     # cm/s
+    c = contacts.detect(SK, p, fps, UP)
+    assert c.mask.all() and c.leg_length == 1.0    # the hip 1 m above the foot
+    assert abs(quality.foot_slide(p, fps, UP, c) - 0.10) < 1e-9     # m/s: the positions' units
 
 
 def test_a_foot_in_the_air_or_moving_fast_is_not_in_contact():
     n, fps = 101, 100.0
     t = np.arange(n) / fps
-    lifted = body(n, np.zeros(n), np.full(n, 0.3))             # 30 cm up: far above 4% of the body's height
+    lifted = body(n, np.zeros(n), np.full(n, 0.3))             # 30 cm up: far above 8% of the leg
     lifted[:50, 2, 2] = 0.0                                     # on the ground for the first half
-    c = quality.contacts(lifted, [2], fps, UP, quality.body_height(lifted, UP))
-    assert c[:49, 0].all() and not c[51:, 0].any()
-    fast = body(n, 1.0 * t, np.zeros(n))                        # 1 m/s along the ground: 0.59 heights/s
-    assert not quality.contacts(fast, [2], fps, UP, 1.7).any() and quality.foot_slide(fast, [2], fps, UP) == 0.0
+    c = contacts.detect(SK, lifted, fps, UP)
+    assert c.mask[:49, 0].all() and not c.mask[51:, 0].any() and c.spans == [[(0, 49)]]
+    fast = body(n, 1.0 * t, np.zeros(n))                        # 1 m/s along the ground: 1 leg length per second
+    fast[:, :2, 0] += 1.0 * t[:, None]                          # the body goes with it (on still ground, sliding)
+    c = contacts.detect(SK, fast, fps, UP)
+    assert not c.mask.any() and quality.foot_slide(fast, fps, UP, c) == 0.0
 
 
 def test_feet_are_the_lowest_end_effectors():
-    sk = Skeleton(["Hips", "Head", "Foot"], [-1, 0, 0], np.tile(np.eye(4), (3, 1, 1)))
-    p = np.array([[[0, 0, 1.0], [0, 0, 1.7], [0, 0, 0.05]]])
-    assert quality.find_feet(sk, p, UP) == [2]
+    p = np.array([[[0, 0, 1.0], [0, 0, 1.7], [0, 0, 0.05]]])        # hips, head, foot
+    assert contacts.find_feet(SK, p, UP) == [2]
+
+
+def test_euler_jumps_count_steps_of_more_than_half_a_turn_per_curve():
+    a = np.radians([[0.0, 10.0], [10.0, 200.0], [-175.0, 200.0], [-175.0, 20.0], [-175.0, 19.0]])
+    # 10 -> 200 (190 degrees) and 10 -> -175 (185) count; 200 -> 20 (exactly 180) does not.
+    assert quality.euler_jumps(a) == 2
+    assert quality.euler_jumps(a[:1]) == 0
 
 
 def test_steps_and_sign_flips():

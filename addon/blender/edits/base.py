@@ -40,7 +40,7 @@ class EditResult:
     def report(self) -> str:
         """The message with the quality headline when the edit measured one (blender.quality)."""
         q = self.data.get("quality") or {}
-        if "source" not in q.get("foot_slide_cm_s", {}):
+        if "source" not in q.get("foot_slide_m_s", {}):
             return self.message          # the transition's message carries its own numbers
         from ..quality import headline
         return f"{self.message}; {headline(q)}"

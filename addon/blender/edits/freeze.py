@@ -71,15 +71,12 @@ def freeze_action(obj: bpy.types.Object, options: FreezeOptions, context: EditCo
     src = read.open_action(obj, context.resolve(options.action).action, context.scene)
     plan = make_plan(src, bones, mirror, options)
     base = src.read(plan.base, joints=plan.needed).motion
-    win = quality.window(len(plan.base), base.fps, *(int(k) for k in np.searchsorted(plan.base, plan.span)))
-    before = src.read(plan.base[win]).motion          # every joint, on the quality window
     src.release(keep={src.skeleton.names[j] for j in plan.needed})     # what playback needs from here on
     yield context.mark("read", 0.3)
     pose = current_pose(obj, base) if options.value == "pose" else None
     held = _hold(src, base, plan, options, bones, mirror, pose)
     frames, rotations, residual = solve_for_playback(src, plan, held, options.space, base)
     values = written_values(src, plan, frames, rotations)
-    after = _window_of(base, rotations, frames, plan.base, win)      # the result on the quality window
     fps = base.fps
     del base
     src.release()
@@ -89,7 +86,9 @@ def freeze_action(obj: bpy.types.Object, options: FreezeOptions, context: EditCo
     data = common_data(obj, new, [src.action], plan.base, fps)
     data["bones"] = list(plan.frozen)
     data["frozen_frames"] = [plan.span[0], plan.span[1]]
-    data["quality"] = quality.measure(obj, before, quality.with_channels(before, after), new)
+    # The source and the result as played around the frozen range, on the source's time base.
+    at = quality.analysis_frames(float(plan.base[0]), float(plan.base[-1]), src.fps, plan.span)
+    data["quality"] = quality.measure(obj, context.scene, src.action, new, at)
     warnings = list(src.warnings) + _residual_warning(residual, options.space)
     return EditResult(new, _message(src.action.name, new.name, bones, mirror, plan, options), data, warnings)
 
@@ -285,18 +284,6 @@ def _drift(src: read.ActionSource, plan: Plan, frames: np.ndarray, values: Chann
         own[bone] = err + sum((own[sk.names[a]] for a in sk.ancestors(bone) if sk.names[a] in own), 0.0)
         worst = np.maximum(worst, own[bone])
     return worst
-
-
-def _window_of(base: Motion, rotations: dict[str, np.ndarray], frames: np.ndarray, base_frames: np.ndarray,
-               win: np.ndarray) -> Motion:
-    """``base`` (at the action's frames ``base_frames``) on the quality window ``win`` (indices), the frozen
-    bones holding ``rotations`` (keyed at ``frames``)."""
-    window = base.take(win)
-    rot = np.array(window.rotations)
-    rows = np.searchsorted(frames, base_frames[win])
-    for b, q in rotations.items():
-        rot[:, base.skeleton.index(b)] = q[rows]
-    return window.with_rotations(rot)
 
 
 # --------------------------------------------------------------------------- the keys written

@@ -51,10 +51,6 @@ def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: Ed
     if options.set_scene:
         scene_rate(timing.fps)      # the scene can be set to the result's rate (checked before writing)
     frames = float(np.round(frame_start)) + np.arange(timing.n)
-    # The quality window, every joint: the source in the middle of its grid, and the result there
-    # (the values written, or the core's resampled motion).
-    before = src.read(grid[quality.window(len(grid), clip_fps)]).motion
-    out_window = quality.window(timing.n, timing.fps)
     name = _resampled_name(src.action.name, fps if fps != src.fps else None,
                            options.target_duration(), options.target_factor())
     source_frames = frame_start + timing.source_times * src.fps        # where each output frame reads the source
@@ -69,8 +65,6 @@ def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: Ed
     warnings = list(src.warnings) + other_curves.resample_warnings(src.action, others, other_keys, frame_start,
                                                                    frame_end)
     del other_keys
-    after = written.take(out_window) if isinstance(written, Motion) else \
-        read.motion_from_values(obj, src.skeleton, written, out_window, src.modes, timing.fps)
     retime = lambda f: core.retime_frame(f, frame_start, src.fps, timing.fps, timing.retime_speed)  # noqa: E731
     _copy_markers(src.action, new, retime)
     if src.action.use_frame_range:      # playback, not data: the manual range is kept, retimed like the keys
@@ -87,10 +81,20 @@ def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: Ed
     data = common_data(obj, new, [src.action], frames, timing.fps)
     data["source_fps"] = clip_fps
     data["extra_curves"] = len(others)
-    data["quality"] = quality.measure(obj, before, Motion(after.skeleton, timing.fps, after.rotations,
-                                                          after.locations, after.scales), new,
-                                      written=written if isinstance(written, dict) else None)
+    data["quality"] = _quality(obj, scene, src.action, new, (frame_start, frame_end), src.fps, frames[0], timing,
+                               written if isinstance(written, dict) else None)
     return EditResult(new, message, data, warnings)
+
+
+def _quality(obj: bpy.types.Object, scene: bpy.types.Scene, source: bpy.types.Action, new: bpy.types.Action,
+             span: tuple[float, float], scene_fps: float, first_out: float, timing: core.Plan,
+             written: dict | None) -> dict:
+    """The quality numbers on the source's time base: the analysis grid in source frames, the result read
+    at the output frames that show the same source instants (output frame k shows source second
+    k / fps * speed), so a speed change alone changes nothing."""
+    at = quality.analysis_frames(span[0], span[1], scene_fps)
+    shown = first_out + np.minimum((at - span[0]) / scene_fps, timing.source_duration) / timing.speed * timing.fps
+    return quality.measure(obj, scene, source, new, at, shown, written=written)
 
 
 def _resampled(src: read.ActionSource, grid: np.ndarray, clip_fps: float, frame_start: float, timing: core.Plan,

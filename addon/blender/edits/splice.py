@@ -44,8 +44,6 @@ def splice_action(obj: bpy.types.Object, options: SpliceOptions, context: EditCo
     root = root or _default_root_of_clip(obj, lower_src)
     lower_ids, upper_ids = _subtree_ids(lower_src.skeleton, upper_src.skeleton, root, options.space)
     lower = lower_src.read(joints=lower_ids)
-    win = quality.window(lower.motion.n_frames, lower.motion.fps)
-    before = lower_src.read(lower.frames[win]).motion          # every joint, on the quality window
     lower_src.release()           # the keys are no longer needed once sampled
     upper = upper_src.read(joints=upper_ids)
     upper_src.release()
@@ -63,7 +61,8 @@ def splice_action(obj: bpy.types.Object, options: SpliceOptions, context: EditCo
                f"{lower.action.name} as {new.name}")
     data = common_data(obj, new, [lower.action, upper.action], lower.frames, lower.motion.fps)
     data.update(root_bone=root, lower_action=lower.action.name, upper_action=upper.action.name,
-                quality=quality.measure(obj, before, quality.with_channels(before, out.take(win)), new))
+                quality=quality.measure(obj, scene, lower.action, new,       # the lower action's time base
+                                        quality.analysis_frames(lower.frame_start, lower.frame_end, lower_src.fps)))
     subtree = {lower_src.skeleton.names[j] for j in lower_src.skeleton.subtree(root)}
     dropped = _upper_curves_not_carried(obj, lower.action, upper_obj, upper.action, subtree)
     return EditResult(new, message, data, lower.warnings + upper.warnings + dropped)

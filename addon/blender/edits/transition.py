@@ -14,7 +14,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from ...core import fk, quality
+from ...core import contacts, fk, quality
 from ...core.edits import transition as core
 from ...core.edits.transition import Cut, TransitionOptions
 from ...core.errors import InputError
@@ -85,7 +85,7 @@ def transition_action(obj: bpy.types.Object, options: TransitionOptions, context
     if options.set_scene:
         scene.frame_start, scene.frame_end = int(np.floor(frames[0])), int(np.ceil(frames[-1]))
     context.mark("write", 0.9)
-    report = _quality(obj, a, b, out, local, blend, new)
+    report = _quality(obj, scene, a, b, out, local, blend, new)
     context.mark("core", 1.0)
     return _result(obj, new, clip_a, clip_b, cut, blend * step_a, options, frames, report)
 
@@ -133,8 +133,9 @@ def _choose_cut(obj: bpy.types.Object, a: Motion, b: core.AtRateOn, clip_a: _Cli
         raise InputError(f"window B leaves no room for the blend ({blend} frames) before B's end")
     feet = _feet(a, up)
     floor = MILLIMETRE / _metres_per_unit(obj)
-    return core.search_cut(lambda f: core.features(a, f, feet, up, forward, floor, blend),
-                           lambda f: core.features(b, f, feet, up, forward, floor, blend), wa, wb)
+    contact_a, contact_b = _contacts(a, wa, feet, up), _contacts(b, wb, feet, up)
+    return core.search_cut(lambda f: core.features(a, f, feet, up, forward, floor, blend, contact_a),
+                           lambda f: core.features(b, f, feet, up, forward, floor, blend, contact_b), wa, wb)
 
 
 def _metres_per_unit(obj: bpy.types.Object) -> float:
@@ -166,7 +167,16 @@ def _positions(motion: Motion, frames: slice = slice(None)) -> np.ndarray:
 
 
 def _feet(motion: Motion, up: np.ndarray) -> list:
-    return quality.find_feet(motion.skeleton, _positions(motion, slice(0, 1)), up)
+    return contacts.find_feet(motion.skeleton, _positions(motion, slice(0, 1)), up)
+
+
+def _contacts(motion: Motion | core.AtRateOn, window: tuple[int, int], feet: list, up: np.ndarray) -> np.ndarray:
+    """(n_frames, len(feet)) the clip's contact mask (``core.contacts``, relative to the ground the feet
+    stand on) found over the search window and QUALITY_SECONDS either side (the floor and the ground's
+    motion need some steps; B's frames are made only there)."""
+    pad = int(round(QUALITY_SECONDS * motion.fps))
+    frames = np.arange(max(0, window[0] - pad), min(motion.n_frames, window[1] + pad + 1))
+    return contacts.motion_contacts(motion, up, feet, frames).mask
 
 
 def _channels(skeleton: Skeleton, animated_a: dict, animated_b: dict) -> dict:
@@ -183,13 +193,16 @@ def _channels(skeleton: Skeleton, animated_a: dict, animated_b: dict) -> dict:
     return out
 
 
-def _quality(obj: bpy.types.Object, a: Motion, b: Motion, out: Motion, cut: Cut, blend: int,
+def _quality(obj: bpy.types.Object, scene: bpy.types.Scene, a: Motion, b: Motion, out: Motion, cut: Cut, blend: int,
              action: bpy.types.Action) -> dict:
-    """Seam and foot slide around the cut (world space, cm) and the written quaternion sign flips.
+    """Seam (world space, cm of Blender units) and foot slide around the cut (``blender.quality``: scene
+    metres and leg lengths per second, contacts relative to the ground), and the written quaternion
+    sign flips and Euler jumps.
 
     The clips are measured where the edit joins them: from QUALITY_SECONDS before the cut to
-    QUALITY_SECONDS after the end of the blend, A and B on their own and the result, so the
-    numbers say what the transition did and cost the same however long the clips are.
+    QUALITY_SECONDS after the end of the blend, A and B on their own and the result, all on A's
+    frames at A's rate (B sampled there), so the numbers say what the transition did and cost the
+    same however long the clips are.
     """
     margin = int(round(QUALITY_SECONDS * a.fps))
     ka, kb = min(margin, cut.a), min(margin, cut.b)
@@ -197,18 +210,22 @@ def _quality(obj: bpy.types.Object, a: Motion, b: Motion, out: Motion, cut: Cut,
 
     def around(m: Motion, k: int, before: int) -> np.ndarray:
         return motion_world_positions(obj, m.take(np.arange(k - before, min(k + after + 1, m.n_frames))))
-    pa, pb, po = around(a, cut.a, ka), around(b, cut.b, kb), around(out, cut.a, ka)
+    positions = {"a": around(a, cut.a, ka), "b": around(b, cut.b, kb), "result": around(out, cut.a, ka)}
     up = WORLD_UP
-    feet = quality.find_feet(a.skeleton, pa, up)
-    height = quality.body_height(pa, up)
-    seam = quality.seam(po, ka, pa, ka, pb, kb, max(blend, 1))
-    return {"seam": seam.as_dict(),
-            "foot_slide_cm_s": {"a": quality.foot_slide(pa, feet, a.fps, up, height),
-                                "b": quality.foot_slide(pb, feet, a.fps, up, height),
-                                "result": quality.foot_slide(po, feet, a.fps, up, height)},
-            "feet": [a.skeleton.names[j] for j in feet],
-            "window_frames": [int(cut.a - ka), int(cut.a + after)],
-            "sign_flips": quality_io.written_quaternion_flips(obj, action)}
+    found = {"a": contacts.detect(a.skeleton, positions["a"], a.fps, up)}
+    for clip in ("b", "result"):
+        found[clip] = contacts.detect(a.skeleton, positions[clip], a.fps, up, feet=found["a"].feet)
+    slides = {clip: quality.foot_slide(p, a.fps, up, found[clip]) for clip, p in positions.items()}
+    metres = quality_io.metres_per_unit(scene)
+    seam = quality.seam(positions["result"], ka, positions["a"], ka, positions["b"], kb, max(blend, 1))
+    report = {"seam": seam.as_dict(), "feet": [a.skeleton.names[j] for j in found["a"].feet],
+              "units": quality_io.UNITS, "time_base": "A's frames at A's rate (B sampled there)",
+              "leg_length_m": found["a"].leg_length * metres,
+              "window_frames": [int(cut.a - ka), int(cut.a + after)]}
+    report.update(quality_io.slide_numbers(slides, found, found["a"].leg_length, metres))
+    report.update(sign_flips=quality_io.written_quaternion_flips(obj, action),
+                  euler_jumps=quality_io.written_euler_jumps(obj, action))
+    return report
 
 
 def _result(obj: bpy.types.Object, new: bpy.types.Action, clip_a: _Clip, clip_b: _Clip, cut: Cut,
@@ -216,10 +233,11 @@ def _result(obj: bpy.types.Object, new: bpy.types.Action, clip_a: _Clip, clip_b:
     cut_a = float(clip_a.grid[cut.a]) if cut.a < len(clip_a.grid) else float(frames[cut.a])
     cut_b = round(clip_b.frame_of(cut.b / clip_a.motion.fps), 6)   # B's own frames: not whole when rates differ
     seam = report["seam"]
-    slide = report["foot_slide_cm_s"]
+    slide = report["foot_slide_m_s"]
     message = (f"Transition {clip_a.action.name} to {clip_b.action.name} at {cut_a:g}/{cut_b:g} "
                f"({options.method}, {blend_frames:g} frames) as {new.name}: seam {seam['step_cm']:.1f} cm/frame, "
-               f"A {seam['a_step_cm']:.1f}, B {seam['b_step_cm']:.1f}; foot slide {slide['result']:.1f} cm/s")
+               f"A {seam['a_step_cm']:.1f}, B {seam['b_step_cm']:.1f}; foot slide {100 * slide['result']:.1f} cm/s "
+               f"(A {100 * slide['a']:.1f}, B {100 * slide['b']:.1f})")
     data = common_data(obj, new, [clip_a.action, clip_b.action], frames, clip_a.motion.fps)
     data.update(from_action=clip_a.action.name, to_action=clip_b.action.name, cut_a=cut_a, cut_b=cut_b,
                 blend_frames=blend_frames, method=options.method, align=options.align, quality=report)

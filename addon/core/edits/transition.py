@@ -22,7 +22,8 @@ The cut search compares frames by the joint positions and velocities in root-ali
 space (root on the ground origin, facing forward), each joint weighted by how little it
 moves on its own (so that decaying the difference over the blend moves no joint much
 faster than it moves anyway), feet weighted more, plus a penalty for feet in contact in
-one clip and not the other. It is coarse to fine: a grid of at
+one clip and not the other (contacts relative to the ground the feet stand on: an in-place
+cycle's planted foot moves in the world). It is coarse to fine: a grid of at
 most ``COARSE`` candidates per window, then refinement around the best pairs at a
 quarter of the stride, down to single frames, so its cost is the features' (linear in
 the window length) plus a constant number of pair distances per level (logarithmic).
@@ -37,6 +38,7 @@ import numpy as np
 from .. import fk, retarget
 from .. import transforms as tf
 from ..errors import InputError
+from ..contacts import motion_contacts
 from ..motion import Motion
 from ..options import Choice, Cli, Options, option, parse_frame_range
 from ..orientation import FORWARD, UP, heading_quat
@@ -52,7 +54,7 @@ DEFAULT_BLEND_SECONDS = 0.2
 COARSE = 256            # candidates per window on the coarse grid of the cut search
 KEEP = 8                # best pairs refined at every level
 FOOT_WEIGHT = 2.0       # feet count this much more than other joints in the cut distance
-CONTACT_SPEED = 0.3     # skeleton sizes per second: a foot slower than this is in contact
+CONTACT_WEIGHT = 10.0   # a foot in contact in one clip and not the other costs this (in floors)
 
 
 def parse_cut(text: str, flag: str) -> tuple | None:
@@ -270,7 +272,7 @@ def check_cut(a: Motion, b: Motion, cut: Cut, blend: int) -> None:
 # --------------------------------------------------------------------------- the cut search
 
 def features(motion: Motion, frames: np.ndarray, feet: list, up: Vector3 = UP, forward: Vector3 = FORWARD,
-             floor: float = 1e-3, blend: int = 24) -> tuple:
+             floor: float = 1e-3, blend: int = 24, contact: np.ndarray | None = None) -> tuple:
     """(values, weights), both (len(frames), D): what the cut search compares, and how much each
     dimension counts at each frame.
 
@@ -280,9 +282,12 @@ def features(motion: Motion, frames: np.ndarray, feet: list, up: Vector3 = UP, f
     in a joint's position costs in proportion to how far it would move the joint per frame
     over the blend against how far the joint moves on its own (1 / (1.5 speed + floor),
     ``floor`` in skeleton units), so slow joints (a planted foot, a resting hand) must
-    match closely; feet count FOOT_WEIGHT times more. A foot is in contact where it moves
-    slower than CONTACT_SPEED skeleton sizes per second; a contact mismatch costs as much as
-    ten floors. FK runs only at the frames and the frames before them.
+    match closely; feet count FOOT_WEIGHT times more. Contacts are ``core.contacts``' (near the
+    clip's floor and slow relative to the ground the feet stand on, so an in-place cycle's
+    stance is a contact): ``contact`` is the clip's (n_frames, len(feet)) mask, found over the
+    whole clip when not given; a contact mismatch costs as much as CONTACT_WEIGHT floors, so
+    cuts join stance with stance and swing with swing. FK runs only at the frames and the
+    frames before them (and, without ``contact``, over the clip once for the contacts).
     """
     up = np.asarray(up, float) / np.linalg.norm(up)
     frames = np.asarray(frames, np.int64)
@@ -300,9 +305,9 @@ def features(motion: Motion, frames: np.ndarray, feet: list, up: Vector3 = UP, f
     values = [local[at].reshape(k, -1), displacement.reshape(k, -1)]
     weights = [w3, w3 * max(1.0, blend / 4.0)]
     if len(feet):
-        contact = speed[:, feet] * motion.fps < CONTACT_SPEED * motion.skeleton.size()
-        values.append(contact.astype(float))
-        weights.append(np.full((k, len(feet)), 10.0))
+        contact = motion_contacts(motion, up, feet).mask if contact is None else contact
+        values.append(contact[frames].astype(float))
+        weights.append(np.full((k, len(feet)), CONTACT_WEIGHT))
     return np.concatenate(values, axis=1), np.concatenate(weights, axis=1)
 
 
