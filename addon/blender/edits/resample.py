@@ -20,7 +20,6 @@ import bpy
 import numpy as np
 
 from ...core.edits import resample as core
-from ...core.motion import Motion
 from ...core.edits.resample import ResampleOptions
 from .. import compat, other_curves, quality, read, write
 from .base import Edit, EditContext, EditResult, Steps, common_data
