@@ -271,6 +271,16 @@ def location_matrix_from_parent(skeleton: Skeleton, j: int, parent_pose: Matrix4
                              bool(skeleton.local_location[j]))[1]
 
 
+def location_for_head(skeleton: Skeleton, j: int, parent_pose: Matrix4 | None, head: Vector3) -> Vector3:
+    """The location channel (F, 3) that puts joint j's head at ``head`` (F, 3) given its parent's pose
+    (F, 4, 4; None for a root). Joint j must not be connected (its location would be ignored)."""
+    if parent_pose is None:
+        loc_mat = np.broadcast_to(skeleton.rest_local2parent[j], np.shape(head)[:-1] + (4, 4))
+    else:
+        loc_mat = location_matrix_from_parent(skeleton, j, parent_pose)
+    return tf.transform_points(tf.affine_inverse(loc_mat), head)
+
+
 def _parent_transform(parent_pose: Matrix4, parent_rest: Matrix4, offs: Matrix4, use_rotation: bool,
                       scale_mode: str, local_location: bool) -> tuple[Matrix4, Matrix4, Vector3 | None]:
     """Blender's rotscale and location matrices for a child bone (and its post-scale)."""

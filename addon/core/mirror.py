@@ -23,7 +23,6 @@ from collections.abc import Mapping
 import numpy as np
 
 from . import fk
-from . import transforms as tf
 from .motion import Motion
 from .orientation import basis_for_world, rest_rotations, world_rotations_of_poses
 from .skeleton import Skeleton
@@ -73,18 +72,8 @@ def mirror_motion(motion: Motion, pairs: Mapping[str, str], axis: str = "x") -> 
         q = basis_for_world(sk, k, parent_pose, world[:, k], rest[k])
         rotations[:, k] = _near(q, motion.rotations[:, partners[k]])
         if not sk.connected[k]:
-            locations[:, k] = _location_for_head(sk, k, parent_pose, want[:, k, :3, 3])
+            locations[:, k] = fk.location_for_head(sk, k, parent_pose, want[:, k, :3, 3])
     return Motion(sk, motion.fps, rotations, locations, np.array(motion.scales[:, partners]), motion.start_time)
-
-
-def _location_for_head(sk: Skeleton, k: int, parent_pose: Matrix4 | None, head: np.ndarray) -> np.ndarray:
-    """The location channel that puts joint k's head at ``head`` (F, 3), given its parent's pose."""
-    n = len(head)
-    if parent_pose is None:
-        loc_mat = np.broadcast_to(sk.rest_local2parent[k], (n, 4, 4))
-    else:
-        loc_mat = fk.location_matrix_from_parent(sk, k, parent_pose)
-    return tf.transform_points(tf.affine_inverse(loc_mat), head)
 
 
 def _near(q: np.ndarray, reference: np.ndarray) -> np.ndarray:
