@@ -44,6 +44,7 @@ class TwoBoneSolution:
     mid: Vector3            # (F, 3) the middle joint's new position
     end: Vector3            # (F, 3) where the end joint lands (the target unless clamped)
     clamped: np.ndarray     # (F,) bool: the target was out of reach (too far, or too close to fold to)
+    miss: np.ndarray        # (F,) how far the end lands from the target (0 where not clamped)
 
 
 def soft_limit(excess: np.ndarray, cap: np.ndarray, band: np.ndarray) -> np.ndarray:
@@ -90,8 +91,8 @@ def two_bone_ik(a: Vector3, b: Vector3, c: Vector3, target: Vector3, max_reach: 
     new_normal = np.cross(u, bend)
     upper = _frame_rotation(b - a, old_normal, mid - a, new_normal)
     lower = _frame_rotation(c - b, old_normal, end - mid, new_normal)
-    clamped = np.abs(d - d_want) > 1e-9 * full
-    return TwoBoneSolution(upper, lower, mid, end, clamped)
+    miss = np.linalg.norm(end - t, axis=-1)
+    return TwoBoneSolution(upper, lower, mid, end, miss > 1e-9 * full, miss)
 
 
 def _unit(v: Vector3, fallback: Vector3) -> Vector3:

@@ -31,13 +31,14 @@ import numpy as np
 from .. import fk
 from ..body import body_root
 from ..contacts import Contacts
-from ..ik import chain_extension, solve_chain
+from ..ik import SOFTNESS, chain_extension, solve_chain
 from ..motion import Motion
 from ..skeleton import Skeleton
 from ..transforms import Vector3
 
 LOCKS = ("toe", "ankle")
 MAX_DROP = 0.15     # the pelvis drops at most this share of the leg's reach (further, a pin is left unreached)
+MISS = 1e-3         # a pin missed by more than this share of the leg's reach is reported (1 mm on a 1 m leg)
 
 
 @dataclass(frozen=True)
@@ -100,6 +101,8 @@ def footlock(motion: Motion, contacts: Contacts, up: Vector3, lock: str = "toe",
     """
     if lock not in LOCKS:
         raise ValueError(f"lock must be one of {LOCKS}, got {lock!r}")
+    if not contacts.feet:
+        return motion, FootlockReport(0.0, 0, 0)
     sk = motion.skeleton
     up = np.asarray(up, float) / np.linalg.norm(up)
     g = fk.local2global(sk, motion.rotations, motion.locations, motion.scales)
@@ -111,29 +114,32 @@ def footlock(motion: Motion, contacts: Contacts, up: Vector3, lock: str = "toe",
         offset = pin_offsets(lock_path, contacts.spans[k], contacts.ground_velocity, motion.fps, blend)
         ankle_targets.append(p[:, leg.chain[2]] + offset)     # the foot keeps its world orientation
     reaches = [chain_extension(motion, leg.chain) for leg in legs]
-    drop = _pelvis_drop([p[:, leg.chain[0]] for leg in legs], ankle_targets, reaches, up, blend)
+    drop = _pelvis_drop([p[:, leg.chain[0]] for leg in legs], [p[:, leg.chain[2]] for leg in legs],
+                        ankle_targets, reaches, up, blend)
     out = _dropped(motion, body_root(sk, p[0], up), drop, up) if drop.any() else motion
     unreached = np.zeros(motion.n_frames, bool)
     for leg, target, reach in zip(legs, ankle_targets, reaches):
         out, solution = solve_chain(out, leg.chain, target, max_reach=reach, keep_end="world")
-        unreached |= solution.clamped
+        unreached |= solution.miss > MISS * reach
     return out, FootlockReport(float(drop.max(initial=0.0)), int((drop > 0).sum()), int(unreached.sum()))
 
 
-def _pelvis_drop(hips: list[Vector3], targets: list[Vector3], reaches: list[float], up: Vector3,
-                 blend: float) -> np.ndarray:
+def _pelvis_drop(hips: list[Vector3], ankles: list[Vector3], targets: list[Vector3], reaches: list[float],
+                 up: Vector3, blend: float) -> np.ndarray:
     """(F,) how far the pelvis must drop along up for every ankle target to be within its leg's reach,
     smoothed over ``blend`` frames: three moving means of ``blend`` frames (a smooth bump, like a cubic
     B-spline) over the moving maximum of three times that, so never below what is needed."""
     need = np.zeros(len(hips[0]))
-    for hip, target, reach in zip(hips, targets, reaches):
+    for hip, ankle, target, full_reach in zip(hips, ankles, targets, reaches):
+        # The IK is exact up to the source's own reach at the frame, or the limit less its soft band.
+        reach = np.maximum(np.linalg.norm(ankle - hip, axis=-1), (1.0 - SOFTNESS) * full_reach)
         v = target - hip
         along = v @ up
         # |v + s up| = reach for the smallest s >= 0: s = -along - sqrt(along^2 - |v|^2 + reach^2); too far
         # along the ground for any drop: the drop that comes closest (the hip level with the target), capped.
         disc = along ** 2 - np.sum(v * v, axis=-1) + reach ** 2
         s = np.where(disc >= 0, -along - np.sqrt(np.maximum(disc, 0.0)), -along)
-        s = np.clip(s, 0.0, MAX_DROP * reach)
+        s = np.clip(s, 0.0, MAX_DROP * full_reach)
         need = np.maximum(need, np.where(np.sum(v * v, axis=-1) > reach ** 2, s, 0.0))
     if not need.any():
         return need
