@@ -406,6 +406,23 @@ def quat_to_axis_angle(q: QuatWXYZ) -> AxisAngle:
     return np.concatenate([angle, axis], axis=-1)
 
 
+
+def quat_to_rotation_vector(q: QuatWXYZ) -> Vector3:
+    """Shortest-path rotation vectors (angle * axis, angle in [0, pi]) of (..., 4) quaternions."""
+    q = np.asarray(q, float)
+    q = np.where((q[..., :1] < 0), -q, q)
+    s = np.linalg.norm(q[..., 1:], axis=-1, keepdims=True)
+    angle = 2.0 * np.arctan2(s, q[..., :1])
+    return np.where(s > 1e-12, q[..., 1:] * (angle / np.where(s > 1e-12, s, 1.0)), 2.0 * q[..., 1:])
+
+
+def rotation_vector_to_quat(v: Vector3) -> QuatWXYZ:
+    """(..., 3) rotation vectors (angle * axis) to unit quaternions (w >= 0 for angles up to pi)."""
+    v = np.asarray(v, float)
+    angle = np.linalg.norm(v, axis=-1, keepdims=True)
+    axis = v / np.where(angle > 0, angle, 1.0)
+    return np.concatenate([np.cos(angle / 2.0), axis * np.sin(angle / 2.0)], axis=-1)
+
 # --------------------------------------------------------------------------- Euler angles
 
 def _order(order: EulerOrder) -> tuple[tuple[int, int, int], int]:

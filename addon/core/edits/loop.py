@@ -1,0 +1,182 @@
+"""Loop: a clip made to cycle without a hitch, the frame after its last being its first.
+
+The clip is the motion's n frames; the result has n + 1, the last a copy of the first (the
+root moved on by one cycle's travel with ``travel``), so a cyclic F-curve (Blender's Cycles
+modifier, or an action's cyclic manual range) plays the wrap as the clip plays any frame.
+
+Per channel (a location component, or a joint's local rotation as rotation vectors applied
+on the left, ``exp(o) q``) the wrap has a value gap ``D``, the first frame minus where the
+last frame was heading (the last frame plus its own step), and a step change ``V``, the first
+step minus the last. Two repairs close them:
+
+* ``spread``: an offset over the whole clip, ``o(s) = D s + V n (s^2 - s) / 2`` with
+  ``s = i / n``: it adds ``D`` by the closing frame and changes the step by ``V`` across the
+  wrap, a little on every frame.
+* ``inertialize``: half the gap taken up at each end, decaying to exactly zero over ``blend``
+  frames along Bollo's quintic (as the transition's seam): the clip is unchanged in the middle.
+* ``auto``: the one whose joints move least from the source (in positions, through FK).
+
+Root (the body's root, ``body.body_root``, whatever static joints sit above it): with
+``travel`` its ground-plane path keeps its forward motion, so the closing frame stands one
+cycle's travel ahead (the Cycles modifier's "repeat with offset" then continues the path);
+with ``inplace`` the mean ground velocity is removed first, and the path closes on itself.
+Heights and every rotation close on themselves either way.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import fk
+from .. import transforms as tf
+from ..body import body_root
+from ..motion import Motion
+from ..transforms import QuatWXYZ, Vector3
+from .transition import quintic_decay
+
+REPAIRS = ("auto", "spread", "inertialize")
+ROOTS = ("travel", "inplace")
+
+
+@dataclass(frozen=True)
+class LoopReport:
+    repair: str           # the repair used ('spread' or 'inertialize')
+    largest_offset: float  # the largest joint displacement from the source, in the skeleton's units
+    travel: Vector3       # (3,) the root's ground-plane travel per cycle (zero with 'inplace')
+
+
+def wrap_gaps(values: np.ndarray, closing: np.ndarray, after: np.ndarray | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """(D, V) of linear channels (n, ...) whose cycle closes on ``closing`` (the next cycle's first frame).
+
+    D: ``closing`` minus the frame after the last; V: the cycle's step out of its first frame minus the
+    take's step out of that frame. ``after`` holds the take's own frames after the cycle (one or two:
+    exact, so a seamless cycle has no gap); missing ones are extrapolated at the last step.
+    """
+    after = np.zeros((0,) + values.shape[1:]) if after is None else np.asarray(after)
+    ahead = after[0] if len(after) > 0 else values[-1] + (values[-1] - values[-2])
+    beyond = after[1] if len(after) > 1 else ahead + (ahead - values[-1])
+    return closing - ahead, (values[1] - values[0]) - (beyond - ahead)
+
+
+def rotation_wrap_gaps(q: QuatWXYZ, after: QuatWXYZ | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(D, V) of rotation channels (n, J, 4) closing on their first frame, each (J, 3): rotation vectors
+    applied on the left; ``after`` as for ``wrap_gaps``."""
+    def step(a: QuatWXYZ, b: QuatWXYZ) -> np.ndarray:      # the rotation vector taking a to b
+        return tf.quat_to_rotation_vector(tf.quat_multiply(b, tf.quat_conjugate(a)))
+    def on(a: QuatWXYZ, b: QuatWXYZ) -> QuatWXYZ:          # b carried on by the step from a to b
+        return tf.quat_multiply(tf.rotation_vector_to_quat(step(a, b)), b)
+    after = q[:0] if after is None else np.asarray(after)
+    ahead = after[0] if len(after) > 0 else on(q[-2], q[-1])
+    beyond = after[1] if len(after) > 1 else on(q[-1], ahead)
+    return step(ahead, q[0]), step(q[0], q[1]) - step(ahead, beyond)
+
+
+def spread_offsets(gap: np.ndarray, step: np.ndarray, n: int) -> np.ndarray:
+    """(n + 1, ...) offsets ``D s + V n (s^2 - s) / 2`` for frames 0..n (``s = i / n``)."""
+    s = (np.arange(n + 1) / n).reshape((n + 1,) + (1,) * np.ndim(gap))
+    return gap * s + step * n * (s * s - s) / 2.0
+
+
+def inertialized_offsets(gap: np.ndarray, step: np.ndarray, n: int, blend: int) -> np.ndarray:
+    """(n + 1, ...) offsets: -D/2 at frame 0 decaying forwards, +D/2 at frame n decaying backwards,
+    each over ``blend`` frames (at most half the clip), with the step change split between them."""
+    blend = max(1, min(int(blend), n // 2))
+    # quintic_decay works per second: fps 1 makes its time unit the frame.
+    start = quintic_decay(-gap / 2.0, -step / 2.0, n + 1, blend, 1.0)
+    end = quintic_decay(gap / 2.0, -step / 2.0, n + 1, blend, 1.0)[::-1]
+    return start + end
+
+
+def loop(motion: Motion, up: Vector3, repair: str = "auto", root: str = "travel", blend: float = 12.0,
+         following: int = 0) -> tuple[Motion, LoopReport]:
+    """``motion`` (its first frames the cycle) made cyclic: the cycle's n frames and one more, the first's twin.
+
+    ``following`` (0, 1 or 2): the motion's last frames are not part of the cycle but the take's frames
+    after it, against which the wrap is measured exactly (so a cycle that is already seamless stays as
+    it is); without them the last step is extrapolated.
+    """
+    if repair not in REPAIRS:
+        raise ValueError(f"repair must be one of {REPAIRS}, got {repair!r}")
+    if root not in ROOTS:
+        raise ValueError(f"root must be one of {ROOTS}, got {root!r}")
+    if following not in (0, 1, 2):
+        raise ValueError(f"following must be 0, 1 or 2, got {following!r}")
+    if motion.n_frames < 3 + following:
+        raise ValueError(f"a loop needs at least 3 frames, got {motion.n_frames - following}")
+    sk = motion.skeleton
+    up = np.asarray(up, float) / np.linalg.norm(up)
+    source = fk.joint_positions(fk.local2global(sk, motion.rotations, motion.locations, motion.scales))
+    pelvis = body_root(sk, source[0], up)
+    locations, travel = _root_path(motion, pelvis, source[:, pelvis], up, root, following)
+    tries = [repair] if repair != "auto" else ["spread", "inertialize"]
+    best = None
+    for name in tries:
+        out = _repaired(motion, locations, travel, pelvis, name, int(round(blend)), following)
+        moved = _largest_offset(out, source[:out.n_frames - 1])
+        if best is None or moved < best[1]:
+            best = (out, moved, name)
+    out, moved, name = best
+    return out, LoopReport(name, moved, travel)
+
+
+def _root_path(motion: Motion, pelvis: int, path: Vector3, up: Vector3, root: str,
+               following: int) -> tuple[Vector3, Vector3]:
+    """The motion's locations (the pelvis's ground travel removed with 'inplace') and one cycle's travel."""
+    n = motion.n_frames - following
+    if following:
+        travel = path[n] - path[0]          # where the take's next cycle starts
+    else:
+        travel = path[-1] + (path[-1] - path[-2] + path[1] - path[0]) / 2.0 - path[0]
+    travel = travel - (travel @ up) * up
+    locations = np.array(motion.locations)
+    if root == "inplace":
+        ramp = np.arange(motion.n_frames)[:, None] / n * travel
+        head = path - ramp
+        parent = int(motion.skeleton.parents[pelvis])
+        parent_pose = None
+        if parent >= 0:
+            parent_pose = fk.local2global(motion.skeleton, motion.rotations, motion.locations, motion.scales,
+                                          joints=[parent])[:, 0]
+        locations[:, pelvis] = fk.location_for_head(motion.skeleton, pelvis, parent_pose, head)
+        travel = np.zeros(3)
+    return locations, travel
+
+
+def _repaired(motion: Motion, locations: Vector3, travel: Vector3, pelvis: int, repair: str,
+              blend: int, following: int) -> Motion:
+    """n + 1 frames with the wrap closed by ``repair``; the pelvis's closing frame one ``travel`` on."""
+    n = motion.n_frames - following
+    def offsets(gap: np.ndarray, step: np.ndarray) -> np.ndarray:
+        return (spread_offsets(gap, step, n) if repair == "spread" else inertialized_offsets(gap, step, n, blend))[:n]
+    shift = np.zeros_like(locations[0])
+    if travel.any():
+        shift[pelvis] = _location_shift(motion, pelvis, travel)
+    loc, rot = locations[:n], motion.rotations[:n]
+    loc = loc + offsets(*wrap_gaps(loc, loc[0] + shift, locations[n:]))
+    q = tf.quat_multiply(tf.rotation_vector_to_quat(offsets(*rotation_wrap_gaps(rot, motion.rotations[n:]))), rot)
+    # The closing frame is the first one's twin (the pelvis one cycle on), bit for bit.
+    return Motion(motion.skeleton, motion.fps, np.concatenate([q, q[:1]]),
+                  np.concatenate([loc, loc[:1] + shift[None]]),
+                  np.concatenate([motion.scales[:n], motion.scales[:1]]), motion.start_time)
+
+
+def _location_shift(motion: Motion, pelvis: int, travel: Vector3) -> np.ndarray:
+    """The change of the pelvis's location channel that moves its head by ``travel`` (its parents static
+    over the cycle's wrap: their first frame's pose is used)."""
+    sk = motion.skeleton
+    parent = int(sk.parents[pelvis])
+    if parent < 0:
+        frame = sk.rest_local2parent[pelvis]
+    else:
+        pose = fk.local2global(sk, motion.rotations[:1], motion.locations[:1], motion.scales[:1],
+                               joints=[parent])[:, 0]
+        frame = fk.location_matrix_from_parent(sk, pelvis, pose)[0]
+    return np.linalg.solve(frame[:3, :3], travel)
+
+
+def _largest_offset(out: Motion, source: Vector3) -> float:
+    """The largest displacement of any joint from the source over the clip's own frames."""
+    p = fk.joint_positions(fk.local2global(out.skeleton, out.rotations[:-1], out.locations[:-1], out.scales[:-1]))
+    return float(np.linalg.norm(p - source, axis=-1).max())
