@@ -1,9 +1,10 @@
 """Motions and channel values to new actions, in bulk (``keyframe_points.add`` + ``foreach_set``).
 
 Every writer makes a new action (or a copy of the source) and assigns it; the
-object's previous action is kept (with a fake user if it would be orphaned, unless the
-add-on made it: results are marked with ``RESULT_KEY`` and are not protected, so
-intermediates of chained edits go away), and a write that fails half-way leaves nothing
+object's previous action is kept so that it survives saving: the user's own with a fake
+user, an earlier result of the add-on (marked by ``mark_result``) in a muted NLA track
+named "[Action Stash]", as Blender's Action editor stashes the action it replaces, so a
+fake user on a result is always the user's. A write that fails half-way leaves nothing
 behind (``undo_on_failure``).
 """
 from __future__ import annotations
@@ -141,17 +142,26 @@ def default_channels(skeleton: Skeleton) -> dict[str, set[str]]:
 
 RESULT_KEY = "motion_toolkit_result"     # custom property of actions the add-on made: the edit's name
 SOURCE_KEY = "motion_toolkit_source"     # ... and the name of the user's action it was made from
+# ... and the result's own name when it was marked. Custom properties are copied with the action
+# (the Action editor's duplicate button, action.copy()) but a copy has another name: a marker that
+# does not name its action is on the user's copy (or a result the user renamed), which is the user's.
+RESULT_NAME_KEY = "motion_toolkit_result_name"
+STASH_TRACK = "[Action Stash]"           # Blender's own name for the NLA track of a stashed action
 _NUMBERED = re.compile(r"\.\d{3,}$")
 
 
 def is_result(action: bpy.types.Action | None) -> bool:
-    """Whether the add-on made ``action`` (an edit's result, marked by ``mark_result``)."""
-    return action is not None and bool(action.get(RESULT_KEY))
+    """Whether ``action`` is a result of the add-on (``mark_result``), not a copy or rename of one."""
+    return action is not None and bool(action.get(RESULT_KEY)) and action.get(RESULT_NAME_KEY) == action.name
 
 
 def mark_result(action: bpy.types.Action, edit: str, source: bpy.types.Action | None) -> None:
-    """Mark ``action`` as made by ``edit`` from ``source`` (the user's action at the start of a chain)."""
+    """Mark ``action`` as made by ``edit`` from ``source`` (the user's action at the start of a chain).
+
+    Call it once the action has its final name: the marker records that name.
+    """
     action[RESULT_KEY] = edit
+    action[RESULT_NAME_KEY] = action.name
     if source is not None:
         action[SOURCE_KEY] = str(source.get(SOURCE_KEY) or source.name) if is_result(source) else source.name
 
@@ -168,27 +178,88 @@ def unstacked_name(source_name: str, name: str) -> str:
     return base if base.endswith(tail) else name
 
 
+def is_stash_track(track: bpy.types.NlaTrack) -> bool:
+    """A muted NLA track named as Blender names its stash tracks ("[Action Stash]", ".001", ...):
+    it plays nothing, it only keeps its actions in the file."""
+    return track.mute and track.name.startswith(STASH_TRACK)
+
+
+def stash_strips() -> Iterator[tuple[bpy.types.AnimData, bpy.types.NlaTrack, bpy.types.NlaStrip]]:
+    """(animation data, track, strip) of every strip in the stash tracks of the file's objects."""
+    for ob in bpy.data.objects:
+        ad = ob.animation_data
+        for track in (ad.nla_tracks if ad is not None else ()):
+            if is_stash_track(track):
+                yield from ((ad, track, strip) for strip in track.strips)
+
+
 def unused_results() -> list[bpy.types.Action]:
-    """The add-on's results that nothing uses (a fake user alone does not count)."""
-    return [a for a in bpy.data.actions if is_result(a) and a.users - int(a.use_fake_user) <= 0]
+    """The add-on's results nobody uses and the user did not protect: no fake user, not linked,
+    and no user but stash tracks. A copy or rename of a result is the user's (``is_result``)."""
+    held: dict[bpy.types.Action, int] = {}
+    for _ad, _track, strip in stash_strips():
+        if strip.action is not None:
+            held[strip.action] = held.get(strip.action, 0) + 1
+    return [a for a in bpy.data.actions if is_result(a) and not a.use_fake_user and a.library is None
+            and a.users <= held.get(a, 0)]
+
+
+def remove_results(actions: Collection[bpy.types.Action]) -> list[str]:
+    """Delete ``actions`` with their stash strips (and stash tracks left empty); their names."""
+    names = []
+    for action in actions:
+        for ad, track, strip in [s for s in stash_strips() if s[2].action == action]:
+            track.strips.remove(strip)
+            if not len(track.strips):
+                ad.nla_tracks.remove(track)
+        names.append(action.name)
+        bpy.data.actions.remove(action)
+    return names
+
+
+def stash_action(obj: bpy.types.Object, action: bpy.types.Action) -> bpy.types.NlaTrack:
+    """Keep ``action`` in a new muted "[Action Stash]" NLA track of ``obj``, as the Action editor does
+    with an action it replaces: it survives saving, plays nothing, and shows in the NLA editor."""
+    tracks = obj.animation_data.nla_tracks
+    taken = {t.name for t in tracks}
+    track = tracks.new()
+    # Numbered as Blender numbers its stash tracks ([Action Stash].001, ...): RNA does not make it unique.
+    track.name = next(n for n in (STASH_TRACK, *(f"{STASH_TRACK}.{k:03d}" for k in range(1, len(taken) + 2)))
+                      if n not in taken)
+    track.mute = True
+    track.select = False
+    strip = track.strips.new(action.name, int(np.floor(action.frame_range[0])), action)
+    strip.select = False
+    return track
+
+
+def where_kept(obj: bpy.types.Object, action: bpy.types.Action | None) -> str:
+    """Where ``action`` (the object's action before an edit) is kept now, for the report; "" if it
+    is not in a stash track of ``obj``."""
+    ad = obj.animation_data
+    if action is None or ad is None:
+        return ""
+    tracks = [t.name for t in ad.nla_tracks if is_stash_track(t) and any(s.action == action for s in t.strips)]
+    return f"{action.name} kept in the NLA track {tracks[-1]!r} of {obj.name}" if tracks else ""
 
 
 def protect_current_action(obj: bpy.types.Object) -> None:
-    """Give the object's current action a fake user if reassigning would orphan it.
-
-    The add-on's own results are not protected: an intermediate of chained edits
-    (Walk_frozen, then resampled) goes away when nothing uses it.
-    """
+    """Keep the object's current action if reassigning would orphan it: the user's own with a
+    fake user, a result of the add-on in a stash track (``stash_action``)."""
     ad = obj.animation_data
+    action = ad.action if ad is not None else None
     # A linked action stays in its library file: it is not the open file's to protect (or change).
-    if ad is not None and ad.action is not None and ad.action.users <= 1 and not ad.action.use_fake_user \
-            and not is_result(ad.action) and ad.action.library is None:
-        ad.action.use_fake_user = True
+    if action is None or action.users > 1 or action.use_fake_user or action.library is not None:
+        return
+    if is_result(action):
+        stash_action(obj, action)
+    else:
+        action.use_fake_user = True
 
 
 @contextlib.contextmanager
 def undo_on_failure(obj: bpy.types.Object) -> Iterator[None]:
-    """If the block raises, delete the actions it made and give ``obj`` back its action.
+    """If the block raises, delete the actions and NLA tracks it made and give ``obj`` back its action.
 
     So a failed edit never leaves a half-written action assigned. (An object whose new action would
     not stick, linked or in NLA tweak mode, is refused before the edit reads anything: ``Edit.steps``.)
@@ -198,17 +269,26 @@ def undo_on_failure(obj: bpy.types.Object) -> Iterator[None]:
     slot_id = compat.slot_identifier(obj)
     fake = previous.use_fake_user if previous is not None else None
     before = set(bpy.data.actions)
+    tracks = {t.as_pointer() for t in ad.nla_tracks} if ad is not None else set()
     try:
         yield
     except BaseException:
         for action in set(bpy.data.actions) - before:
             bpy.data.actions.remove(action)
+        _remove_tracks_but(obj, tracks)     # a stash of the previous action
         if previous is not None:
             compat.assign_action(obj, previous, slot_id)
             previous.use_fake_user = fake
         elif obj.animation_data is not None:
             obj.animation_data.action = None
         raise
+
+
+def _remove_tracks_but(obj: bpy.types.Object, kept: Collection[int]) -> None:
+    """Remove the object's NLA tracks whose pointers are not in ``kept``."""
+    ad = obj.animation_data
+    for track in [t for t in ad.nla_tracks if t.as_pointer() not in kept] if ad is not None else ():
+        ad.nla_tracks.remove(track)
 
 
 def write_action(obj: bpy.types.Object, motion: Motion, name: str, frames: npt.ArrayLike,
@@ -263,7 +343,7 @@ def copy_action_for(obj: bpy.types.Object, source: bpy.types.Action, name: str) 
     action = source.copy()
     action.name = name
     action.use_fake_user = False
-    for key in (RESULT_KEY, SOURCE_KEY):      # the copy is marked again by its edit
+    for key in (RESULT_KEY, SOURCE_KEY, RESULT_NAME_KEY):      # the copy is marked again by its edit
         if key in action:
             del action[key]
     compat.assign_action(obj, action, slot_id)

@@ -20,6 +20,7 @@ the options that apply, and ``execute`` runs the same code path as the CLI.
 """
 from __future__ import annotations
 
+import json
 from collections.abc import Callable, Collection
 from typing import Any
 
@@ -343,15 +344,39 @@ class MOTION_OT_clean_up_results(bpy.types.Operator):
     # In the "anim" category: bpy.ops.motion holds one operator per edit (the extension test lists them).
     bl_idname = "anim.motion_clean_up_results"
     bl_label = "Clean Up Results"
-    bl_description = ("Delete the actions Motion Toolkit made that nothing uses any more "
-                      "(intermediate results of chained edits)")
+    bl_description = ("Delete the actions Motion Toolkit made that nothing uses any more (kept only in an "
+                      "NLA stash) and that have no fake user; asks first, listing them")
     bl_options = {"REGISTER", "UNDO"}
+    LISTED_MAX = 20     # names shown in the dialog; the report after names them all
+
+    # What the dialog listed (a JSON list of names): execute removes those and nothing else. Empty when
+    # run from a script: whatever is unused then.
+    listed: bpy.props.StringProperty(options={"HIDDEN", "SKIP_SAVE"})
+
+    def invoke(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
+        names = [a.name for a in write.unused_results()]
+        if not names:
+            self.report({"INFO"}, "No unused results to remove")
+            return {"CANCELLED"}
+        self.listed = json.dumps(names)
+        title = f"Delete {len(names)} unused result{'s' * (len(names) != 1)}?"
+        return context.window_manager.invoke_props_dialog(self, width=360, title=title, confirm_text="Delete")
+
+    def draw(self, context: bpy.types.Context) -> None:
+        names = json.loads(self.listed or "[]")
+        col = self.layout.column(align=True)
+        for name in names[:self.LISTED_MAX]:
+            col.label(text=name, icon="ACTION")
+        if len(names) > self.LISTED_MAX:
+            col.label(text=f"... and {len(names) - self.LISTED_MAX} more")
+        self.layout.label(text="Kept: results in use, with a fake user, or copied or renamed by you")
 
     def execute(self, context: bpy.types.Context) -> set[str]:
         doomed = write.unused_results()
-        names = [a.name for a in doomed]
-        for action in doomed:
-            bpy.data.actions.remove(action)
+        if self.listed:
+            listed = set(json.loads(self.listed))
+            doomed = [a for a in doomed if a.name in listed]
+        names = write.remove_results(doomed)
         if names:
             self.report({"INFO"}, f"Removed {len(names)} unused result{'s' * (len(names) != 1)}: {', '.join(names)}")
         else:

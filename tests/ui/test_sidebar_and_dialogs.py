@@ -332,10 +332,15 @@ def test_chained_results_are_marked_do_not_stack_and_can_be_cleaned_up(bpy, addo
     assert bpy.ops.motion.freeze_joints(value="rest", bones="RightArm") == {"FINISHED"}
     second = ob.animation_data.action
     assert second.name == "Walk_frozen.001" and second["motion_toolkit_source"] == "Walk"
-    assert not first.use_fake_user and first.users == 0     # an intermediate is not protected
+    # The replaced result is kept in a muted NLA stash track (it survives saving), not with a fake user.
+    assert not first.use_fake_user and first.users == 1
+    (track,) = ob.animation_data.nla_tracks
+    assert track.name == "[Action Stash]" and track.mute and [s.action for s in track.strips] == [first]
     assert bpy.ops.motion.resample(fps=12) == {"FINISHED"}
-    assert not second.use_fake_user
+    assert not second.use_fake_user and second.users == 1
+    assert [t.name for t in ob.animation_data.nla_tracks] == ["[Action Stash]", "[Action Stash].001"]
     assert bpy.ops.anim.motion_clean_up_results() == {"FINISHED"}
+    assert not len(ob.animation_data.nla_tracks)        # the emptied stash tracks went with them
     left = {a.name for a in bpy.data.actions}
     assert "Walk_frozen" not in left and "Walk_frozen.001" not in left and "Walk" in left
     assert ob.animation_data.action.name in left

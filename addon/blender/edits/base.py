@@ -109,10 +109,12 @@ class Edit:
         """The edit as steps: validates, then runs ``run`` one phase per ``next``.
 
         The new action is marked as this edit's result (``write.mark_result``) and a
-        suffix repeated from its source is dropped (Walk_frozen, not Walk_frozen_frozen).
+        suffix repeated from its source is dropped (Walk_frozen, not Walk_frozen_frozen). When the
+        object's previous action was a result and is now kept in an NLA stash, the message says where.
         """
         options = options.validate()
         require_editable(obj)       # linked or in NLA tweak mode: refused before anything changes
+        previous = obj.animation_data.action if obj.animation_data is not None else None
         out = self.run(obj, options, context or EditContext())
         result = (yield from out) if inspect.isgenerator(out) else out
         sources = [a for a in (bpy.data.actions.get(n) for n in result.data.get("source_actions", ())) if a]
@@ -125,6 +127,10 @@ class Edit:
                 result.message = result.message.replace(old, result.action.name)
                 result.data["action"] = result.action.name
         write.mark_result(result.action, self.name, source)
+        kept = write.where_kept(obj, previous)      # an earlier result stashed so that it survives saving
+        if kept:
+            result.message += f"; {kept}"
+            result.data["kept"] = kept
         return result
 
 
