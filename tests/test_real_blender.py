@@ -42,7 +42,33 @@ ARTIFACTS = REPO / "out" / "test-artifacts"
 VENVS = Path(os.environ.get("MOTION_TOOLKIT_VENVS", Path.home() / ".cache" / "motion-toolkit" / "venvs"))
 MODULE = "bl_ext.user_default.motion_toolkit"
 GUI_SCREEN = (1280, 800)
-GUI_TIMEOUT = 60  # s, one whole GUI run (the script inside gives up earlier)
+# Time limits are generous bases (what a busy 2-core machine needs, with room) times TIME_FACTOR,
+# so a slow machine waits longer instead of failing: every wait polls for the state it waits for
+# and a limit is only the point where waiting longer would not help.
+GUI_TIMEOUT = 300  # s, one whole GUI run before TIME_FACTOR (the script inside gives up 20 s earlier)
+
+
+def time_factor(env=None, load=None, cpus=None):
+    """MOTION_TOOLKIT_TIME_FACTOR (a number >= 1), else the 1-minute load per core, between 1 and 10."""
+    env = os.environ.get("MOTION_TOOLKIT_TIME_FACTOR", "") if env is None else env
+    if env.strip():
+        try:
+            factor = float(env)
+        except ValueError:
+            factor = float("nan")
+        if not factor >= 1.0 or factor == float("inf"):
+            raise ValueError(f"MOTION_TOOLKIT_TIME_FACTOR must be a number >= 1, got {env!r}")
+        return factor
+    load = os.getloadavg()[0] if load is None else load
+    return min(10.0, max(1.0, load / (cpus or os.cpu_count() or 1)))
+
+
+TIME_FACTOR = time_factor()
+
+
+def limit(seconds):
+    """``seconds`` on an idle machine, scaled for this one (TIME_FACTOR)."""
+    return seconds * TIME_FACTOR
 # Words in check's/setup's reason meaning "this machine cannot make a chroot" (skip even in CI).
 CANNOT_MAKE = ("cannot chroot", "not root", "unshare", "debootstrap", "network")
 # File headers: "BLENDER-v402" (4.x: 8-byte pointers, little endian, version 402) and the
@@ -95,7 +121,8 @@ def _kill_group(proc):
 
 
 def run(cmd, env, timeout=120, cwd=REPO):
-    """Run cmd in its own process group (killed as a whole on timeout); text output."""
+    """Run cmd in its own process group (killed as a whole after ``limit(timeout)``); text output."""
+    timeout = limit(timeout)
     proc = subprocess.Popen([str(c) for c in cmd], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=env, cwd=cwd, start_new_session=True)
     try:
@@ -481,7 +508,9 @@ def goto(phase):
 
 
 def finish(ok, why):
-    S.update(ok=ok, why=why, elapsed=time.monotonic() - T0)
+    if S.get("done"):
+        return
+    S.update(ok=ok, why=why, elapsed=time.monotonic() - T0, done=True)
     log("finish", ok, why)
     with open(os.path.join(OUT, "status.json"), "w") as fh:
         json.dump(S, fh, indent=1, default=str)
@@ -568,13 +597,69 @@ def scene_state(ob):
             "frames": [scene.frame_start, scene.frame_end], "actions": sorted(a.name for a in bpy.data.actions)}
 
 
-def press(keys):
-    """Keys to the window under the pointer (no window manager: focus follows the pointer)."""
-    log("keys", keys)
-    subprocess.Popen(["xdotool", "key", "--clearmodifiers", keys])
+KEYS = []      # the xdotool processes sending keys: what they send is on screen only once they ended
+
+
+def press(*keys):
+    """Keys to the window under the pointer (no window manager: focus follows the pointer), in order."""
+    log("keys", *keys)
+    KEYS.append(subprocess.Popen(["xdotool", "key", "--clearmodifiers", *keys]))
+
+
+def type_text(text):
+    log("type", text)
+    KEYS.append(subprocess.Popen(["xdotool", "type", "--delay", "60", text]))
+
+
+def limit(seconds):
+    """A wait's limit: ``seconds`` on an idle machine times the host's time factor (P["factor"])."""
+    return seconds * P["factor"]
+
+
+def running(idname):
+    """Whether operator ``idname`` runs modal in the window (an edit between its steps)."""
+    win = bpy.context.window_manager.windows[0]
+    return any(op.bl_idname == idname for op in win.modal_operators)
+
+
+IMAGES = {}    # screenshots kept between ticks (not in S: status.json stays small)
+
+
+def grab(key):
+    IMAGES[key] = screenshot("poll.png")
+    return IMAGES[key]
+
+
+def near_pointer(img):
+    """The part of a screenshot where menus, searches and dialogs open: around the pointer (S["pointer"],
+    set when it was moved there), away from the status bar whose reports come and go."""
+    x, y = S.get("pointer", (img.shape[1] // 2, img.shape[0] // 2))
+    return img[max(0, y - 400): y + 400, max(0, x - 350): x + 450]
+
+
+def settled(baseline, what):
+    # True once the keys sent have arrived and the screen near the pointer differs from
+    # IMAGES[baseline] (taken before they were sent) in over 500 pixels and has stopped changing
+    # (under 50 pixels since the last poll): what the keys opened is drawn. Fails the run after
+    # limit(30) s.
+    if any(k.poll() is None for k in KEYS):
+        return False
+    prev = IMAGES.get("poll")
+    img = grab("poll")
+    moved = lambda a, b: int((np.abs(near_pointer(a).astype(int) - near_pointer(b).astype(int)) > 40)  # noqa: E731
+                             .any(axis=2).sum())
+    changed, still = moved(img, IMAGES[baseline]), prev is not None and moved(img, prev) < 50
+    if changed > 500 and still:
+        log(what, "on screen:", changed, "pixels changed")
+        return True
+    if time.monotonic() - S["since"] > limit(30):
+        finish(False, f"{what} did not appear on screen ({changed} pixels changed)")
+    return False
 
 
 def tick():
+    if S.get("done"):
+        return None
     try:
         return step()
     except Exception as exc:  # noqa: BLE001 - report and quit instead of hanging
@@ -617,7 +702,8 @@ def step():
         S["region_rect"], S["estimate"] = rect, layout_estimate(rect)
         found = find_button(img, rect)
         S["tries"] += 1
-        if found is None and S["tries"] < 6:
+        S.setdefault("search_since", now)
+        if found is None and now - S["search_since"] < limit(30):
             log("no button on the screenshot yet")
             goto("settle")
             return 0.5
@@ -633,11 +719,13 @@ def step():
         goto("clicked")
     elif phase == "clicked":
         name = ob.animation_data.action.name
-        if name != S["action"]:
+        if running("MOTION_OT_resample"):
+            pass                # the edit runs its steps: a click again would start a second one
+        elif name != S["action"]:
             log("action is now", name)
             S["new_action"] = name
             goto("after")
-        elif waited > 5.0:
+        elif waited > limit(10):
             if len(S["clicks"]) < 3:
                 goto("shot")
             else:
@@ -655,7 +743,7 @@ def step():
             S["undone"] = scene_state(ob)
             press("ctrl+shift+z")
             goto("redoing")
-        elif waited > 5.0:
+        elif waited > limit(30):
             finish(False, "Ctrl+Z did not undo the edit: " + json.dumps(scene_state(ob)))
             return None
     elif phase == "redoing":
@@ -664,7 +752,7 @@ def step():
             bpy.ops.wm.save_as_mainfile(filepath=P["saved"], copy=True)
             finish(True, "saved")
             return None
-        if waited > 5.0:
+        if waited > limit(30):
             finish(False, "Ctrl+Shift+Z did not redo the edit: " + json.dumps(scene_state(ob)))
             return None
     return 0.25
@@ -681,7 +769,7 @@ def run_gui(box, blend, timeout=GUI_TIMEOUT):
     params = box.root / "gui_params.json"
     saved = box.out / "after_gui.blend"
     params.write_text(json.dumps({"out": str(box.out), "saved": str(saved), "armature": "Humanoid",
-                                  "timeout": timeout - 15}))
+                                  "timeout": limit(timeout - 20), "factor": TIME_FACTOR, "module": MODULE}))
     w, h = GUI_SCREEN
     proc = run(["bash", CHROOT_SH, "run", "--", "xvfb-run", "-a", "-s", f"-screen 0 {w}x{h}x24",
                 "blender", blend, "--python-exit-code", "1", "--python", script, "--", params],
@@ -710,7 +798,7 @@ def test_gui_sidebar_resample_button_click(box, ext_zip, samples, tmp_path):
     status, log = run_gui(box, WALK_WAVE)
     elapsed = time.monotonic() - t0
     kept = keep_artifacts(box, tmp_path, "gui_resample")
-    print(f"GUI run {elapsed:.1f} s; artifacts: {[str(p) for p in kept]}")
+    print(f"GUI run {elapsed:.1f} s (time factor {TIME_FACTOR:.2f}); artifacts: {[str(p) for p in kept]}")
     print("\n".join(status["log"]))
     assert status["ok"], f"{status['why']}\n" + "\n".join(status["log"]) + "\n" + log[-3000:]
     # The operator ran to the end: no Python error (a failing operator can still leave its new action
@@ -728,7 +816,7 @@ def test_gui_sidebar_resample_button_click(box, ext_zip, samples, tmp_path):
     assert after["fps"] == 30 and after["frames"] == [1, 67] and "Walk_30fps" in after["actions"]
     assert undone == before, (undone, before)
     assert redone == after, (redone, after)
-    assert elapsed < GUI_TIMEOUT
+    assert elapsed < limit(GUI_TIMEOUT)
     (saved,) = dump(box, "5.0.1", box.out / "after_gui.blend")
     assert saved["saved_by"][:2] == [4, 3]
     assert saved["armatures"] == {"Humanoid": "Walk_30fps"}
@@ -776,6 +864,7 @@ def hover_viewport():
     ox, oy = window_origin()
     x = ox + area.x + area.width // 3
     y = oy + win.height - (area.y + area.height // 2)
+    S["pointer"] = (x, y)
     subprocess.run(["xdotool", "mousemove", str(x), str(y)], timeout=10)
 
 
@@ -786,15 +875,17 @@ def open_edit_menu():
 
 
 def edit_ran(ob, before, what, idname, then, waited):
-    # Once ob plays another action than ``before``: record it and the operator's properties
-    # (S[what + "_action"], S[what + "_op"]) and go to ``then``. False (the run failed) when
-    # nothing changed within 6 s.
+    # Once the edit has ended and ob plays another action than ``before``: record it and the
+    # operator's properties (S[what + "_action"], S[what + "_op"]) and go to ``then``. False (the
+    # run failed) when nothing ran within limit(60) s.
     name = ob.animation_data.action.name
+    if running(idname):
+        return True
     if name != before:
         S[what + "_action"], S[what + "_op"] = name, last_op(idname)
         log(what, name, S[what + "_op"])
         goto(then)
-    elif waited > 6.0:
+    elif waited > limit(60):
         screenshot(what + "_failed.png")
         finish(False, f"the {what} dialog did not run the edit")
         return False
@@ -858,15 +949,19 @@ def step():
         log("hover greyed button", x, y, box)
         subprocess.run(["xdotool", "mousemove", str(x), str(y)], timeout=10)
         goto("hover_wait")
-    elif phase == "hover_wait" and waited > 2.5:
-        # The tooltip opens below the pointer once it rests: the pixels there change. Its text (the
-        # operator's description: "Disabled: Select the bones to freeze") is on the screenshot.
+    elif phase == "hover_wait" and waited > 1.0:
+        # The tooltip opens below the pointer once it rests: the pixels there change (polled until they
+        # do, up to limit(30) s). Its text (the operator's description: "Disabled: Select the bones to
+        # freeze") is on the screenshot.
         after = screenshot("freeze_tooltip.png")
         l, t, r, b = S["hover_box"]
         below = (slice(b + 4, b + 90), slice(max(0, l - 40), r + 260))
-        changed = (np.abs(after[below].astype(int) - S.pop("hover_before")[below].astype(int)) > 40).any(axis=2)
+        changed = (np.abs(after[below].astype(int) - S["hover_before"][below].astype(int)) > 40).any(axis=2)
         S["tooltip_pixels"] = int(changed.sum())
         log("tooltip pixels changed below the button", S["tooltip_pixels"])
+        if S["tooltip_pixels"] <= 1000 and waited < limit(30):
+            return 0.25
+        S.pop("hover_before")
         mode("EDIT")
         area.tag_redraw()
         goto("shot_edit")
@@ -877,16 +972,18 @@ def step():
         goto("f3")
     elif phase == "f3" and waited > 1.0:
         hover_viewport()
+        grab("before_f3")
         press("F3")
         goto("f3_type")
-    elif phase == "f3_type" and waited > 1.0:
-        subprocess.Popen(["xdotool", "type", "--delay", "60", "Splice Upper"])
+    elif phase == "f3_type" and settled("before_f3", "the F3 search"):
+        IMAGES["search_empty"] = IMAGES["poll"]
+        type_text("Splice Upper")
         goto("f3_pick")
-    elif phase == "f3_pick" and waited > 2.0:
-        screenshot("f3_search.png")
+    elif phase == "f3_pick" and settled("search_empty", "the search result"):
+        IMAGES["search"] = screenshot("f3_search.png")
         press("Return")
         goto("splice_dialog")
-    elif phase == "splice_dialog" and waited > 1.5:
+    elif phase == "splice_dialog" and settled("search", "the splice dialog"):
         screenshot("splice_dialog.png")
         S["before_splice_confirm"] = ob.animation_data.action.name
         press("Return")
@@ -895,13 +992,15 @@ def step():
         if not edit_ran(ob, S["start_action"], "splice", "MOTION_OT_splice_upper_body", "menu", waited):
             return None
     elif phase == "menu" and waited > 1.0:
+        hover_viewport()
+        grab("before_menu")
         open_edit_menu()
         goto("menu_open")
-    elif phase == "menu_open" and waited > 1.0:
-        screenshot("menu.png")            # the first entry (Resample...) is under the pointer
+    elif phase == "menu_open" and settled("before_menu", "the menu"):
+        IMAGES["menu"] = screenshot("menu.png")            # the first entry (Resample...) is under the pointer
         press("Return")
         goto("resample_dialog")
-    elif phase == "resample_dialog" and waited > 1.5:
+    elif phase == "resample_dialog" and settled("menu", "the resample dialog"):
         screenshot("resample_dialog.png")
         press("Return")
         goto("resample_done")
@@ -910,21 +1009,46 @@ def step():
             return None
     elif phase == "esc_menu" and waited > 1.0:
         S["actions_before_esc"] = sorted(a.name for a in bpy.data.actions)
+        S["last_before_esc"] = bpy.context.scene.motion_toolkit.resample.last_result
+        hover_viewport()
+        grab("before_esc_menu")
         open_edit_menu()
         goto("esc_menu_open")
-    elif phase == "esc_menu_open" and waited > 1.0:
+    elif phase == "esc_menu_open" and settled("before_esc_menu", "the menu (for Esc)"):
+        grab("esc_menu")
         press("Return")
         goto("esc_dialog")
-    elif phase == "esc_dialog" and waited > 1.5:
-        log("keys", "Return Escape")       # OK, then Esc while the edit runs its steps
-        subprocess.Popen(["xdotool", "key", "--clearmodifiers", "Return", "Escape"])
+    elif phase == "esc_dialog" and settled("esc_menu", "the resample dialog (for Esc)"):
+        press("Return", "Escape")       # OK, then Esc while the edit runs its steps
         goto("esc_check")
-    elif phase == "esc_check" and waited > 3.0:
-        S["after_esc"] = {"action": ob.animation_data.action.name,
-                          "actions": sorted(a.name for a in bpy.data.actions),
-                          "last_result": bpy.context.scene.motion_toolkit.resample.last_result}
-        log("after Esc", S["after_esc"])
-        goto("options_open")
+    elif phase == "esc_check":
+        last = bpy.context.scene.motion_toolkit.resample.last_result
+        ended = not running("MOTION_OT_resample") and (last != S["last_before_esc"]
+                                                       or ob.animation_data.action.name != S["resample_action"])
+        if ended or waited > limit(30):
+            S["after_esc"] = {"action": ob.animation_data.action.name,
+                              "actions": sorted(a.name for a in bpy.data.actions), "last_result": last}
+            log("after Esc", S["after_esc"])
+            goto("clean_up")
+    elif phase == "clean_up" and waited > 1.0:
+        # Clean Up Results from the viewport: its dialog lists what it will delete; Return deletes it.
+        write = __import__(P["module"] + ".addon.blender.write", fromlist=["write"])
+        S["clean_up_listed"] = [a.name for a in write.unused_results()]
+        hover_viewport()
+        grab("before_clean_up")
+        with override():
+            bpy.ops.anim.motion_clean_up_results("INVOKE_DEFAULT")
+        goto("clean_up_dialog")
+    elif phase == "clean_up_dialog" and settled("before_clean_up", "the Clean Up Results dialog"):
+        screenshot("clean_up_dialog.png")
+        press("Return")
+        goto("clean_up_done")
+    elif phase == "clean_up_done":
+        left = sorted(a.name for a in bpy.data.actions)
+        if not set(S["clean_up_listed"]) & set(left) or waited > limit(30):
+            S["after_clean_up"] = left
+            log("after Clean Up Results", left)
+            goto("options_open")
     elif phase == "options_open" and waited > 1.0:
         sidebar_shot("panels_after_edits")
         S["shots"] = SHOTS
@@ -938,7 +1062,8 @@ bpy.app.timers.register(tick, first_interval=0.5)
 GUI_DIALOG_SCREEN = (1400, 1500)
 DIALOG_SHOTS = ("panels_object_mode.png", "panels_pose_mode_nothing_selected.png", "freeze_tooltip.png",
                 "panels_edit_mode.png",
-                "f3_search.png", "splice_dialog.png", "menu.png", "resample_dialog.png", "panels_after_edits.png")
+                "f3_search.png", "splice_dialog.png", "menu.png", "resample_dialog.png", "clean_up_dialog.png",
+                "panels_after_edits.png")
 
 
 def test_gui_menu_and_f3_open_dialogs_prefilled_from_the_sidebar(box, ext_zip, samples, tmp_path):
@@ -949,11 +1074,11 @@ def test_gui_menu_and_f3_open_dialogs_prefilled_from_the_sidebar(box, ext_zip, s
     script.write_text(head + tick + GUI_DIALOG_STEPS)
     params = box.root / "gui_params.json"
     params.write_text(json.dumps({"out": str(box.out), "saved": "", "armature": "Humanoid",
-                                  "timeout": GUI_TIMEOUT + 40}))
+                                  "timeout": limit(GUI_TIMEOUT - 20), "factor": TIME_FACTOR, "module": MODULE}))
     w, h = GUI_DIALOG_SCREEN
     proc = run(["bash", CHROOT_SH, "run", "--", "xvfb-run", "-a", "-s", f"-screen 0 {w}x{h}x24",
                 "blender", WALK_WAVE, "--python-exit-code", "1", "--python", script, "--", params],
-               box.env, timeout=GUI_TIMEOUT + 70)
+               box.env, timeout=GUI_TIMEOUT)
     log_text = proc.stdout + proc.stderr
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     for name in DIALOG_SHOTS + ("status.json", "splice_failed.png", "resample_failed.png"):
@@ -978,6 +1103,10 @@ def test_gui_menu_and_f3_open_dialogs_prefilled_from_the_sidebar(box, ext_zip, s
     after = status["after_esc"]
     assert after["action"] == "Walk+Wave_x2" and after["actions"] == status["actions_before_esc"], after
     assert after["last_result"] == "Resample Motion cancelled: nothing was changed", after
+    # Clean Up Results asked first (gui_dialog_clean_up_dialog.png lists Walk+Wave, the result the
+    # resample replaced and stashed), then deleted exactly what it listed.
+    assert status["clean_up_listed"] == ["Walk+Wave"], status["clean_up_listed"]
+    assert status["after_clean_up"] == sorted(set(status["actions_before_esc"]) - {"Walk+Wave"}), status
     for name in DIALOG_SHOTS:
         assert (ARTIFACTS / f"gui_dialog_{name}").is_file(), name
 
