@@ -42,10 +42,10 @@ ARTIFACTS = REPO / "out" / "test-artifacts"
 VENVS = Path(os.environ.get("MOTION_TOOLKIT_VENVS", Path.home() / ".cache" / "motion-toolkit" / "venvs"))
 MODULE = "bl_ext.user_default.motion_toolkit"
 GUI_SCREEN = (1280, 800)
-# Time limits are generous bases (what a busy 2-core machine needs, with room) times TIME_FACTOR,
+# Time limits are generous bases (what a busy 2-core machine needs, with room) times time_factor(),
 # so a slow machine waits longer instead of failing: every wait polls for the state it waits for
 # and a limit is only the point where waiting longer would not help.
-GUI_TIMEOUT = 300  # s, one whole GUI run before TIME_FACTOR (the script inside gives up 20 s earlier)
+GUI_TIMEOUT = 300  # s, one whole GUI run before time_factor() (the script inside gives up 20 s earlier)
 
 
 def time_factor(env=None, load=None, cpus=None):
@@ -63,12 +63,9 @@ def time_factor(env=None, load=None, cpus=None):
     return min(10.0, max(1.0, load / (cpus or os.cpu_count() or 1)))
 
 
-TIME_FACTOR = time_factor()
-
-
-def limit(seconds):
-    """``seconds`` on an idle machine, scaled for this one (TIME_FACTOR)."""
-    return seconds * TIME_FACTOR
+def limit(seconds, factor=None):
+    """``seconds`` on an idle machine, scaled for this one as loaded now (``time_factor()``)."""
+    return seconds * (time_factor() if factor is None else factor)
 # Words in check's/setup's reason meaning "this machine cannot make a chroot" (skip even in CI).
 CANNOT_MAKE = ("cannot chroot", "not root", "unshare", "debootstrap", "network")
 # File headers: "BLENDER-v402" (4.x: 8-byte pointers, little endian, version 402) and the
@@ -491,7 +488,7 @@ import numpy as np
 P = json.loads(open(sys.argv[sys.argv.index("--") + 1]).read())
 OUT = P["out"]
 T0 = time.monotonic()
-S = {"phase": "setup", "since": T0, "log": [], "clicks": [], "tries": 0, "ok": False}
+S = {"phase": "setup", "since": T0, "log": [], "clicks": [], "tries": 0, "ok": False, "factor": P["factor"]}
 MAGENTA = np.array([255, 0, 255])
 GREYED = np.array([150, 40, 150])    # a greyed-out button in that theme (magenta faded over the panel)
 
@@ -768,8 +765,9 @@ def run_gui(box, blend, timeout=GUI_TIMEOUT):
     script.write_text(GUI_SCRIPT)
     params = box.root / "gui_params.json"
     saved = box.out / "after_gui.blend"
+    factor = time_factor()      # the machine's load as the run starts
     params.write_text(json.dumps({"out": str(box.out), "saved": str(saved), "armature": "Humanoid",
-                                  "timeout": limit(timeout - 20), "factor": TIME_FACTOR, "module": MODULE}))
+                                  "timeout": limit(timeout - 20, factor), "factor": factor, "module": MODULE}))
     w, h = GUI_SCREEN
     proc = run(["bash", CHROOT_SH, "run", "--", "xvfb-run", "-a", "-s", f"-screen 0 {w}x{h}x24",
                 "blender", blend, "--python-exit-code", "1", "--python", script, "--", params],
@@ -798,7 +796,7 @@ def test_gui_sidebar_resample_button_click(box, ext_zip, samples, tmp_path):
     status, log = run_gui(box, WALK_WAVE)
     elapsed = time.monotonic() - t0
     kept = keep_artifacts(box, tmp_path, "gui_resample")
-    print(f"GUI run {elapsed:.1f} s (time factor {TIME_FACTOR:.2f}); artifacts: {[str(p) for p in kept]}")
+    print(f"GUI run {elapsed:.1f} s (time factor {status['factor']:.2f}); artifacts: {[str(p) for p in kept]}")
     print("\n".join(status["log"]))
     assert status["ok"], f"{status['why']}\n" + "\n".join(status["log"]) + "\n" + log[-3000:]
     # The operator ran to the end: no Python error (a failing operator can still leave its new action
@@ -816,7 +814,7 @@ def test_gui_sidebar_resample_button_click(box, ext_zip, samples, tmp_path):
     assert after["fps"] == 30 and after["frames"] == [1, 67] and "Walk_30fps" in after["actions"]
     assert undone == before, (undone, before)
     assert redone == after, (redone, after)
-    assert elapsed < limit(GUI_TIMEOUT)
+    assert elapsed < limit(GUI_TIMEOUT, status["factor"])
     (saved,) = dump(box, "5.0.1", box.out / "after_gui.blend")
     assert saved["saved_by"][:2] == [4, 3]
     assert saved["armatures"] == {"Humanoid": "Walk_30fps"}
@@ -890,6 +888,13 @@ def edit_ran(ob, before, what, idname, then, waited):
         finish(False, f"the {what} dialog did not run the edit")
         return False
     return True
+
+
+def shot_and_confirm(name, then):
+    # Screenshot the dialog on screen, press Return (its OK button), go to phase ``then``.
+    screenshot(name)
+    press("Return")
+    goto(then)
 
 
 def last_op(idname):
@@ -1001,9 +1006,7 @@ def step():
         press("Return")
         goto("resample_dialog")
     elif phase == "resample_dialog" and settled("menu", "the resample dialog"):
-        screenshot("resample_dialog.png")
-        press("Return")
-        goto("resample_done")
+        shot_and_confirm("resample_dialog.png", "resample_done")
     elif phase == "resample_done":
         if not edit_ran(ob, S["splice_action"], "resample", "MOTION_OT_resample", "esc_menu", waited):
             return None
@@ -1040,9 +1043,7 @@ def step():
             bpy.ops.anim.motion_clean_up_results("INVOKE_DEFAULT")
         goto("clean_up_dialog")
     elif phase == "clean_up_dialog" and settled("before_clean_up", "the Clean Up Results dialog"):
-        screenshot("clean_up_dialog.png")
-        press("Return")
-        goto("clean_up_done")
+        shot_and_confirm("clean_up_dialog.png", "clean_up_done")
     elif phase == "clean_up_done":
         left = sorted(a.name for a in bpy.data.actions)
         if not set(S["clean_up_listed"]) & set(left) or waited > limit(30):
@@ -1073,8 +1074,10 @@ def test_gui_menu_and_f3_open_dialogs_prefilled_from_the_sidebar(box, ext_zip, s
     script = box.root / "gui_dialog_script.py"
     script.write_text(head + tick + GUI_DIALOG_STEPS)
     params = box.root / "gui_params.json"
+    factor = time_factor()
     params.write_text(json.dumps({"out": str(box.out), "saved": "", "armature": "Humanoid",
-                                  "timeout": limit(GUI_TIMEOUT - 20), "factor": TIME_FACTOR, "module": MODULE}))
+                                  "timeout": limit(GUI_TIMEOUT - 20, factor), "factor": factor,
+                                  "module": MODULE}))
     w, h = GUI_DIALOG_SCREEN
     proc = run(["bash", CHROOT_SH, "run", "--", "xvfb-run", "-a", "-s", f"-screen 0 {w}x{h}x24",
                 "blender", WALK_WAVE, "--python-exit-code", "1", "--python", script, "--", params],
