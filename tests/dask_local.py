@@ -21,25 +21,27 @@ def free_port() -> int:
 
 
 @contextlib.contextmanager
-def local_cluster(workers: int, logs: Path, env: dict, cwd: Path, timeout: float = 60) -> Iterator[str]:
+def local_cluster(workers: int, logs: Path, env: dict, cwd: Path, timeout: float = 60,
+                  scheduler_env: dict | None = None, procs: list[subprocess.Popen] | None = None) -> Iterator[str]:
     """A scheduler and ``workers`` Dask workers (``--nthreads 1``, no nanny) as processes of this
-    Python, their output in ``logs``; yields the scheduler's address once every worker is in, and
-    stops them all (workers first) on the way out. RuntimeError with the logs' tails when the
-    cluster is not up within ``timeout`` seconds."""
+    Python, in ``cwd``, their output in ``logs``; yields the scheduler's address once every worker is
+    in, and stops them all (workers first) on the way out. The scheduler gets ``scheduler_env``
+    (default: ``env``, the workers'); ``procs``, when given, receives the processes (the scheduler
+    first). RuntimeError with the logs' tails when the cluster is not up within ``timeout`` seconds."""
     import distributed
     address = f"tcp://127.0.0.1:{free_port()}"
     logs.mkdir(parents=True, exist_ok=True)
-    procs: list[subprocess.Popen] = []
+    procs = [] if procs is None else procs
 
-    def start(name: str, *cmd: str) -> None:
+    def start(name: str, run_env: dict, *cmd: str) -> None:
         log = open(logs / f"{name}.log", "w")
-        procs.append(subprocess.Popen([sys.executable, "-m", *cmd], stdout=log, stderr=subprocess.STDOUT, env=env,
-                                      cwd=cwd, start_new_session=True))
+        procs.append(subprocess.Popen([sys.executable, "-m", *cmd], stdout=log, stderr=subprocess.STDOUT,
+                                      env=run_env, cwd=cwd, start_new_session=True))
     try:
-        start("scheduler", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port",
-              address.rsplit(":", 1)[1], "--no-dashboard")
+        start("scheduler", env if scheduler_env is None else scheduler_env, "distributed.cli.dask_scheduler",
+              "--host", "127.0.0.1", "--port", address.rsplit(":", 1)[1], "--no-dashboard")
         for i in range(workers):
-            start(f"worker{i}", "distributed.cli.dask_worker", address, "--nthreads", "1", "--host", "127.0.0.1",
+            start(f"worker{i}", env, "distributed.cli.dask_worker", address, "--nthreads", "1", "--host", "127.0.0.1",
                   "--no-dashboard", "--no-nanny")
         deadline = time.monotonic() + timeout
         while True:
@@ -54,11 +56,12 @@ def local_cluster(workers: int, logs: Path, env: dict, cwd: Path, timeout: float
         yield address
     finally:
         for p in reversed(procs):           # workers first, then the scheduler
-            with contextlib.suppress(ProcessLookupError):
+            with contextlib.suppress(ProcessLookupError, PermissionError):
                 os.killpg(p.pid, signal.SIGTERM)
         for p in procs:
             try:
                 p.wait(timeout=20)
             except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
+                with contextlib.suppress(ProcessLookupError, PermissionError):
+                    os.killpg(p.pid, signal.SIGKILL)
                 p.wait()

@@ -15,6 +15,7 @@ from typing import IO, Any, TypeAlias
 
 import bpy
 
+from ..core import atomic
 from ..core.errors import InputError
 from . import armature, bvh, importers, read
 from .armature import owner_armature
@@ -189,7 +190,7 @@ def save_atomically(path: str | os.PathLike) -> None:
         if os.path.getsize(tmp) == 0:       # Blender reported nothing, but wrote nothing either
             raise OSError(errno.EIO, "the file came out empty")
 
-    _write_atomically(path, save, ".blend", leftovers=("1",))  # Blender may leave a backup of the temporary
+    _write_atomically(path, save, ".blend")
 
 
 def write_atomically(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> None:
@@ -204,25 +205,26 @@ def write_atomically(path: str | os.PathLike, write: Callable[[IO[bytes]], None]
     _write_atomically(path, fill, Path(path).suffix)
 
 
-_TEMP_STEM = 32     # characters of the output's name kept in the temporary's (which must fit NAME_MAX)
-
-
-def _write_atomically(path: str | os.PathLike, fill: Callable[[str], None], suffix: str,
-                      leftovers: Iterable[str] = ()) -> None:
+def _write_atomically(path: str | os.PathLike, fill: Callable[[str], None], suffix: str) -> None:
+    """``fill(temporary)``, then rename it over ``path``. Temporaries of ``path`` that a killed write
+    left (their process is gone: ``core.atomic``), Blender's 100 MB ``...blend@`` among them, go first."""
     path = Path(path).resolve()
+    atomic.stop_if_interrupted()
+    atomic.remove_leftovers(path, dead_only=True)
     try:
-        fd, tmp = tempfile.mkstemp(prefix="." + path.stem[:_TEMP_STEM] + "-", suffix=suffix, dir=path.parent)
+        fd, tmp = tempfile.mkstemp(prefix=atomic.temporary_prefix(path), suffix=suffix, dir=path.parent)
     except OSError as exc:
         raise _write_error(path, exc) from None
     os.close(fd)
     try:
         fill(tmp)
+        atomic.stop_if_interrupted()        # Ctrl+C during the save: the output stays as it was
         _copy_mode(path, tmp)
         os.replace(tmp, path)
     except (OSError, RuntimeError) as exc:
         raise _write_error(path, exc) from None
     finally:
-        for leftover in (tmp, *(tmp + end for end in leftovers)):
+        for leftover in atomic.temporaries_of(tmp):   # the save's own temporary and backup too
             if os.path.lexists(leftover):
                 os.unlink(leftover)
 

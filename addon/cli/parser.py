@@ -45,7 +45,8 @@ def _check_repeated_required(args: argparse.Namespace) -> None:
 def _join_negative_values(argv: list[str]) -> list[str]:
     out: list[str] = []
     for token in argv:
-        if out and _NEGATIVE.match(token) and out[-1].startswith("--") and "=" not in out[-1]:
+        after_flag = out and out[-1].startswith("--") and "=" not in out[-1]
+        if after_flag and (_NEGATIVE.match(token) or (out[-1] in _DASH_VALUES and token.startswith("-"))):
             out[-1] = f"{out[-1]}={token}"
         else:
             out.append(token)
@@ -53,6 +54,7 @@ def _join_negative_values(argv: list[str]) -> list[str]:
 
 
 _NEGATIVE = re.compile(r"^-[0-9.]")
+_DASH_VALUES = ("--fbx-bone-axes",)     # whose value may start with a minus: --fbx-bone-axes -Z,X
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -99,9 +101,12 @@ def add_input(p: argparse.ArgumentParser) -> None:
 def import_options(args: argparse.Namespace) -> Any:
     """The ImportOptions the IN flags describe (checked when a file is imported)."""
     from ..blender.importers import ImportOptions
-    primary, _, secondary = str(args.fbx_bone_axes).upper().partition(",")
+    axes = [a.strip() for a in str(args.fbx_bone_axes).upper().split(",")]
+    if len(axes) != 2 or not all(axes):
+        raise InputError(f"--fbx-bone-axes expects two axes, PRIMARY,SECONDARY (such as Y,X or -Z,X), "
+                         f"got {args.fbx_bone_axes!r}")
     return ImportOptions(scale=float(args.fbx_scale), automatic_bone_orientation=bool(args.fbx_auto_bone_orientation),
-                         primary_bone_axis=primary.strip(), secondary_bone_axis=secondary.strip())
+                         primary_bone_axis=axes[0], secondary_bone_axis=axes[1])
 
 
 def add_armature(p: argparse.ArgumentParser) -> None:

@@ -9,29 +9,35 @@ stdout, prefixed with ``PREFIX`` (Blender prints its banner and its importers' c
 C-level stdout: fd 1 is pointed at stderr once the protocol has its own copy of it, and the
 parent ignores stdout lines without the prefix).
 
-A request is ``{"id", "argv", "output", "sidecar", "recipe"}``: ``argv`` is the whole single-file
-command line (``[COMMAND, IN, ..., "-o", OUT]``). The worker removes the old sidecar and any
-temporary left by an interrupted write of ``output``, runs the command (which opens the input in
-a reset Blender and writes ``output`` atomically), then writes the sidecar atomically: the recipe
-and the output's sha256. The answer is ``{"id", "status": "done" | "failed", "seconds", "error"}``.
-A closed stdin ends the worker.
+A request is ``{"id", "argv", "output", "sidecar", "recipe", "cwd"}``: ``argv`` is the whole
+single-file command line (``[COMMAND, IN, ..., "-o", OUT]``, IN and OUT absolute), ``cwd`` the folder
+the batch was started in (where relative paths in the options resolve). The worker removes any
+temporary left by an interrupted write of ``output``, claims ``output`` with a pending sidecar, runs
+the command (which opens the input in a reset Blender and writes ``output`` atomically), then writes
+the sidecar atomically: the recipe and the output's sha256. The answer is
+``{"id", "status": "done" | "failed", "seconds", "error"}``. A closed stdin, or the parent's end,
+ends the worker.
 """
 from __future__ import annotations
 
-import glob
+import contextlib
 import hashlib
 import json
 import os
 import signal
 import sys
+import tempfile
+import threading
 import time
 import traceback
 from pathlib import Path
 from typing import IO, Any
 
+if __package__:     # (run as a script, this file only imports its package's copy: _script_main)
+    from ..core import atomic
+
 PREFIX = "\x1emotion-batch "
 SIDECAR_SUFFIX = ".motion.json"     # OUT.blend -> OUT.blend.motion.json
-_TEMP_STEM = 32                     # as addon.blender.files: the temporaries' names keep 32 characters of the stem
 
 
 def sha256_file(path: str | os.PathLike, chunk: int = 1 << 20) -> str:
@@ -43,20 +49,49 @@ def sha256_file(path: str | os.PathLike, chunk: int = 1 << 20) -> str:
 
 
 def leftovers(path: str | os.PathLike) -> list[str]:
-    """Temporaries an interrupted atomic write of ``path`` may have left beside it
-    (``.STEM-XXXXXXXX.SUFFIX``, and Blender's ``...blend1`` backup of one)."""
-    p = Path(path)
-    pattern = str(p.parent / glob.escape("." + p.stem[:_TEMP_STEM] + "-")) + "?" * 8 + glob.escape(p.suffix)
-    return sorted(glob.glob(pattern) + glob.glob(pattern + "1"))
+    """Temporaries an interrupted atomic write of ``path`` may have left beside it (``core.atomic``:
+    ``.STEM-PID-XXXXXXXX.SUFFIX``, Blender's ``...@`` and ``...1`` of it)."""
+    return atomic.leftovers(path)
 
 
 def remove_leftovers(*paths: str | os.PathLike) -> None:
-    for path in paths:
-        for leftover in leftovers(path):
-            try:
-                os.unlink(leftover)
-            except OSError:
-                pass
+    """Remove them, whoever wrote them: the batch holds the output folder's lock."""
+    atomic.remove_leftovers(*paths)
+
+
+def write_record(sidecar: str, record: dict[str, Any]) -> None:
+    """Write a sidecar atomically (plain files: no bpy needed)."""
+    text = json.dumps(record, indent=1, sort_keys=True).encode() + b"\n"
+    fd, tmp = tempfile.mkstemp(prefix=atomic.temporary_prefix(sidecar), suffix=Path(sidecar).suffix,
+                               dir=os.path.dirname(os.path.abspath(sidecar)))
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(text)
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, sidecar)
+    finally:
+        if os.path.lexists(tmp):
+            os.unlink(tmp)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def claim(output: str, sidecar: str, recipe: dict | None) -> None:
+    """A sidecar that claims ``output`` before it is written (``pending``: not up to date), so that an
+    output a kill left without its final record is still known as this batch's own."""
+    write_record(sidecar, {"recipe": recipe, "output": os.path.basename(output), "pending": True})
+
+
+def release_claim(output: str, sidecar: str) -> None:
+    """After a failure: no claim is left on an output that does not exist (an older output stays
+    claimed, and is not up to date)."""
+    if not os.path.lexists(output) and os.path.lexists(sidecar):
+        with contextlib.suppress(OSError):
+            os.unlink(sidecar)
 
 
 def _flush_output() -> None:
@@ -78,21 +113,18 @@ def run_item(request: dict[str, Any]) -> dict[str, Any]:
     from ..core.errors import InputError
     from . import commands
     from .parser import UsageError, parse_args
-    from ..blender import files
 
     t0 = time.perf_counter()
     output, sidecar = request["output"], request["sidecar"]
     answer: dict[str, Any] = {"id": request["id"], "status": "failed", "error": None}
     try:
-        if os.path.lexists(sidecar):
-            os.unlink(sidecar)
+        _enter_batch_folder(request.get("cwd"))
         remove_leftovers(output, sidecar)
         os.makedirs(os.path.dirname(os.path.abspath(output)), exist_ok=True)
+        claim(output, sidecar, request["recipe"])
         commands.run(parse_args(request["argv"]))
-        record = {"recipe": request["recipe"], "output": os.path.basename(output),
-                  "output_sha256": sha256_file(output)}
-        text = json.dumps(record, indent=1, sort_keys=True).encode() + b"\n"
-        files.write_atomically(sidecar, lambda fh: fh.write(text))
+        write_record(sidecar, {"recipe": request["recipe"], "output": os.path.basename(output),
+                               "output_sha256": sha256_file(output)})
         answer["status"] = "done"
     except (InputError, UsageError) as exc:
         answer["error"] = str(exc)
@@ -101,14 +133,43 @@ def run_item(request: dict[str, Any]) -> dict[str, Any]:
         answer["error"] = f"unexpected failure: {type(exc).__name__}: {exc}"
     finally:
         _flush_output()
+    if answer["status"] != "done":
+        release_claim(output, sidecar)
     answer["seconds"] = round(time.perf_counter() - t0, 4)
     return answer
+
+
+def _enter_batch_folder(cwd: str | None) -> None:
+    """Relative paths in the command's options mean what they meant where the batch was started,
+    on every machine (a Dask worker runs in a folder of its own)."""
+    from ..core.errors import InputError
+    if cwd is None:
+        return
+    try:
+        os.chdir(cwd)
+    except OSError as exc:
+        raise InputError(f"the folder the batch runs in, {cwd}, cannot be entered on this machine "
+                         f"({exc.strerror}): relative paths in the options cannot be resolved") from None
+
+
+def _exit_with_parent() -> None:
+    """End this worker when its parent is gone (a Dask worker process that ended, a killed batch):
+    a file it would still write is no one's (whatever it left is removed by the next run)."""
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.2)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="motion-batch-parent").start()
 
 
 def serve(stdin: IO[str] | None = None) -> int:
     """The worker's loop: answer requests from stdin until it closes."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # the parent decides when a worker stops
+    _exit_with_parent()
     sys.stdout.flush()
     proto = os.fdopen(os.dup(1), "w", encoding="utf-8")
     os.dup2(2, 1)                                     # Blender's prints (and ours) go to stderr
