@@ -17,7 +17,7 @@ import bpy
 
 from ..core import atomic
 from ..core.errors import InputError
-from . import armature, bvh, importers, read
+from . import armature, bvh, compat, importers, read
 from .armature import owner_armature
 from .importers import ImportOptions
 from .read import ActionRef
@@ -185,12 +185,34 @@ def save_atomically(path: str | os.PathLike) -> None:
     disk, the rename) leaves ``path`` as it was and no temporary file: an ``OutputError`` naming the cause.
     """
     def save(tmp: str) -> None:
-        with blender_output_ended():
-            bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True, compress=False)
+        try:
+            with blender_output_ended():
+                bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True, compress=False)
+        except RuntimeError as exc:
+            raise _save_error(Path(tmp).parent, exc) from None
         if os.path.getsize(tmp) == 0:       # Blender reported nothing, but wrote nothing either
             raise OSError(errno.EIO, "the file came out empty")
 
     _write_atomically(path, save, ".blend")
+
+
+def _save_error(folder: Path, exc: RuntimeError) -> BaseException:
+    """Blender's failed save says only what errno last held ("Inappropriate ioctl for device"), and
+    removes what it wrote, so the disk looks free again: a folder with less room than the keys alone
+    take is named as a full disk."""
+    free, needed = _free_bytes(folder), _blend_size_lower_bound()
+    if free is not None and free < needed:
+        return OSError(errno.ENOSPC, f"the disk is full ({free // 1024} KB free, the file needs at least "
+                                     f"{needed // 1024} KB)")
+    return exc
+
+
+_KEY_BYTES = 72     # a key as a .blend stores it (a BezTriple): keys are most of a motion file
+
+
+def _blend_size_lower_bound() -> int:
+    return _KEY_BYTES * sum(len(fc.keyframe_points) for action in bpy.data.actions
+                            for fc in compat.all_fcurves(action))
 
 
 def write_atomically(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> None:
@@ -253,7 +275,7 @@ def _write_error(path: Path, exc: BaseException) -> OutputError:
         # the free space says more.
         cause = f"Blender's save failed ({_first_line(exc)})"
     free = _free_bytes(path.parent)
-    if free is not None and free < _NEARLY_FULL and "No space left" not in cause:
+    if free is not None and free < _NEARLY_FULL and "No space left" not in cause and "disk is full" not in cause:
         cause += f"; the disk is full ({free // 1024} KB free)"
     return OutputError(f"cannot write {path}: {cause}")
 

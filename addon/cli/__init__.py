@@ -54,44 +54,29 @@ EXIT_INTERRUPTED = 130
 def main(argv: list[str] | None = None) -> int:
     """Run one command line (default: ``sys.argv[1:]``); returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    try:
-        with _signals_held():
-            _import_everything()
-    except KeyboardInterrupt:       # came while importing: delivered as the signals are let through
-        print("error: interrupted: nothing was written", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    if argv[:1] == ["batch"]:             # its own command line: INPUT... --out-dir DIR -- COMMAND ...
-        from . import batch
-        return batch.main(argv[1:])
     with _interrupts_deferred() as interrupted:
         try:
-            if interrupted.is_set():
-                raise KeyboardInterrupt
-            return _main(argv)
+            _import_everything(interrupted)
+            if argv[:1] != ["batch"]:
+                if interrupted.is_set():
+                    raise KeyboardInterrupt
+                return _main(argv)
         except KeyboardInterrupt:       # outputs are written atomically: none was changed
             _flush_c_stdio()
             print("error: interrupted: nothing was written", file=sys.stderr)
             return EXIT_INTERRUPTED
+        if interrupted.is_set():
+            print("batch: interrupted before any work: nothing was written", file=sys.stderr)
+            return EXIT_INTERRUPTED
+    from . import batch       # its own command line (INPUT... --out-dir DIR -- COMMAND ...) and signals
+    return batch.main(argv[1:])
 
 
-@contextlib.contextmanager
-def _signals_held() -> Iterator[None]:
-    """Ctrl+C and SIGTERM held back: numpy's and bpy's start-up run Python inside C code, where a
-    KeyboardInterrupt is printed as a traceback and the process may then crash (SIGSEGV). A signal that
-    came meanwhile is delivered when the block ends."""
-    import signal
-    if not hasattr(signal, "pthread_sigmask"):
-        yield
-        return
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
-
-
-def _import_everything() -> None:
+def _import_everything(interrupted: threading.Event) -> None:
+    """numpy, bpy and the add-on, once; atomic writes then stop on ``interrupted``."""
     from . import batch, parser  # noqa: F401
+    from ..core import atomic
+    atomic.interrupted = interrupted
     try:
         from . import commands  # noqa: F401 - bpy and the add-on
     except ImportError:
@@ -100,15 +85,13 @@ def _import_everything() -> None:
 
 @contextlib.contextmanager
 def _interrupts_deferred() -> Iterator[threading.Event]:
-    """While a command runs, Ctrl+C and SIGTERM only set ``core.atomic.interrupted``: the command stops
-    where it can stop cleanly (an atomic write checks it before it writes and before it replaces
-    anything), never inside Blender's C code. A second signal stops at once. The main thread only
-    (elsewhere signals are left alone)."""
+    """While a command runs, Ctrl+C and SIGTERM only set the event the block gets (``core.atomic``'s
+    ``interrupted``): the command stops where it can stop cleanly (an atomic write checks it before it
+    writes and before it replaces anything), never inside numpy's or Blender's C code, where a
+    KeyboardInterrupt is printed as a traceback and the process may crash (SIGSEGV in bpy's start-up).
+    A second signal stops at once. The main thread only (elsewhere signals are left alone)."""
     import signal
-
-    from ..core import atomic
-    flag = atomic.interrupted
-    flag.clear()
+    flag = threading.Event()
 
     def note(signum: int, frame: object) -> None:
         if flag.is_set():

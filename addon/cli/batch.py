@@ -701,6 +701,7 @@ def run_with_retry(get_worker: Callable[[], Worker], drop_worker: Callable[[Work
             _forget(worker, drop_worker, request)
             return {"id": request["id"], "status": "cancelled", "seconds": 0.0, "error": str(exc)}
         _forget(worker, drop_worker, request)
+    release_claim(request["output"], request["sidecar"], request["recipe"])   # an older output: not up to date
     return {"id": request["id"], "status": "failed", "seconds": 0.0,
             "error": f"{errors[0]}; retried once: {errors[1]}"}
 

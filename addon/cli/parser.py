@@ -5,6 +5,7 @@ declaration (``addon.core.options``).
 from __future__ import annotations
 
 import argparse
+import os
 import re
 from collections.abc import Callable
 from typing import Any, NoReturn, TypeAlias
@@ -25,7 +26,7 @@ class _Parser(argparse.ArgumentParser):
 def parse_args(argv: list[str]) -> argparse.Namespace:
     """Parse a command line; a value that starts with a minus and a digit (``--range -15:-5``,
     ``--offset -3``) is the value of the flag before it, not a flag of its own."""
-    args = build_parser().parse_args(_join_negative_values([str(a) for a in argv]))
+    args = build_parser().parse_args(_join_negative_values(_dash_files([str(a) for a in argv])))
     _check_repeated_required(args)
     return args
 
@@ -40,6 +41,16 @@ def _check_repeated_required(args: argparse.Namespace) -> None:
                 and not getattr(args, _dest(f, "each"), None):
             raise UsageError(f"the following arguments are required: {f.flag} (or {repeat} NAME, repeatable) "
                              f"(see motion {edit.name} --help)")
+
+
+def _dash_files(argv: list[str]) -> list[str]:
+    """A motion file whose name starts with a minus (``-take.bvh``) is a file, not a flag, when it exists:
+    given to argparse as ``./-take.bvh``."""
+    return [os.path.join(".", a) if a.startswith("-") and os.path.splitext(a)[1].lower() in _MOTION_SUFFIXES
+            and os.path.lexists(a) else a for a in argv]
+
+
+_MOTION_SUFFIXES = (".bvh", ".fbx", ".glb", ".gltf", ".blend")
 
 
 def _join_negative_values(argv: list[str]) -> list[str]:

@@ -86,12 +86,16 @@ def claim(output: str, sidecar: str, recipe: dict | None) -> None:
     write_record(sidecar, {"recipe": recipe, "output": os.path.basename(output), "pending": True})
 
 
-def release_claim(output: str, sidecar: str) -> None:
-    """After a failure: no claim is left on an output that does not exist (an older output stays
-    claimed, and is not up to date)."""
-    if not os.path.lexists(output) and os.path.lexists(sidecar):
+def release_claim(output: str, sidecar: str, recipe: dict | None = None) -> None:
+    """After a failure: no claim is left on an output that does not exist; with the ``recipe``, an older
+    output stays claimed and is no longer up to date (its record is pending again)."""
+    if not os.path.lexists(output):
+        if os.path.lexists(sidecar):
+            with contextlib.suppress(OSError):
+                os.unlink(sidecar)
+    elif recipe is not None:
         with contextlib.suppress(OSError):
-            os.unlink(sidecar)
+            claim(output, sidecar, recipe)
 
 
 def _flush_output() -> None:
@@ -134,7 +138,7 @@ def run_item(request: dict[str, Any]) -> dict[str, Any]:
     finally:
         _flush_output()
     if answer["status"] != "done":
-        release_claim(output, sidecar)
+        release_claim(output, sidecar, request["recipe"])
     answer["seconds"] = round(time.perf_counter() - t0, 4)
     return answer
 

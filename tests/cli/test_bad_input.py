@@ -285,6 +285,8 @@ def cases_for(d, mocap):
         add([cmd, d / "garbage.fbx", *opts], "cannot import garbage.fbx")
         add([cmd, d / "garbage.glb", *opts], "cannot import garbage.glb")
         add([cmd, d / "garbage.fbx", "--fbx-bone-axes", "Y,-Y", *opts], "secondary bone axes must differ")
+        add([cmd, d / "garbage.fbx", "--fbx-bone-axes", "-Z", *opts],      # (no '=' needed before a minus)
+            "--fbx-bone-axes expects two axes, PRIMARY,SECONDARY (such as Y,X or -Z,X), got '-Z'")
         add([cmd, d / "garbage.fbx", "--fbx-scale", "0", *opts], "import scale must be between")
         add([cmd, d / "empty.blend", *opts], "cannot open")
         add([cmd, walk, "--bvh-scale", "0", *opts], "--bvh-scale must be between 0.0001 and 1e+06, got 0")
@@ -550,11 +552,11 @@ def test_good_input_next_to_the_table(tmp_path, mocap_dir):
     assert not leftovers
 
 
-def _mount_tiny_tmpfs(folder):
+def _mount_tiny_tmpfs(folder, size="200k"):
     if os.geteuid() != 0:
         pytest.skip("a full disk is simulated with a tiny tmpfs, which needs root")
     folder.mkdir()
-    proc = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=200k", "tmpfs", str(folder)], capture_output=True,
+    proc = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(folder)], capture_output=True,
                           text=True)
     if proc.returncode != 0:
         pytest.skip(f"cannot mount a tmpfs to fill up: {proc.stderr.strip()}")
@@ -585,6 +587,23 @@ def test_full_disk_is_one_error_line_and_keeps_the_old_output(tmp_path, mocap_di
         assert (full / "o.blend").read_bytes() == b"old output"
         assert (full / "p.npz").read_bytes() == b"old positions"
         assert sorted(x.name for x in full.iterdir()) == ["filler", "o.blend", "p.npz"]
+    finally:
+        subprocess.run(["umount", str(full)], check=False)
+
+
+def test_a_disk_too_small_for_the_file_is_named_full(tmp_path, mocap_dir):
+    """2 MB free, a 3.4 MB .blend to write: Blender's save fails, says only "Inappropriate ioctl for
+    device" (errno as it was) and removes what it wrote, so the disk looks free again afterwards."""
+    full = tmp_path / "full"
+    _mount_tiny_tmpfs(full, "2m")
+    try:
+        case = {"id": 0, "argv": ["resample", str(mocap_dir / "02_01.bvh"), "--fps", "120", "-o", str(full / "o.blend")],
+                "inputs": [], "outputs": [], "tmp": str(tmp_path)}
+        r = run_batch([case], workers=1)[0]
+        errors = [ln for ln in r["stderr"].splitlines() if ln.startswith("error: ")]
+        assert r["rc"] == 2 and len(errors) == 1, r["stderr"][-2000:]
+        assert "the disk is full (2048 KB free, the file needs at least" in errors[0] and "ioctl" not in errors[0]
+        assert list(full.iterdir()) == []
     finally:
         subprocess.run(["umount", str(full)], check=False)
 

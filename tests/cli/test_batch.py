@@ -325,7 +325,9 @@ def test_killed_worker_is_restarted_and_the_file_retried(library, tmp_path, moca
     slow = next(i for i in rep["items"] if i["input"].endswith("slow.bvh"))
     assert slow["status"] == "failed" and "killed by signal 9" in slow["error"] and "retried" in slow["error"]
     assert rep["counts"]["done"] == 2 and not leftovers(out)
-    assert not (out / "slow.blend.motion.json").exists()
+    # the first run's output is still there, claimed by a pending record: not up to date, not anyone else's
+    record = json.loads((out / "slow.blend.motion.json").read_text())
+    assert record["output"] == "slow.blend" and record["pending"] and "output_sha256" not in record
     rep = json.loads(batch(*args, check=0).stdout)
     assert {i["status"] for i in rep["items"] if not i["input"].endswith("slow.bvh")} == {"up-to-date"}
     assert next(i for i in rep["items"] if i["input"].endswith("slow.bvh"))["status"] == "done"

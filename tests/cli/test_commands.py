@@ -199,3 +199,51 @@ def test_freeze_pose_holds_the_pose_the_file_stores(tmp_path, bpy):
         else:
             got = blender_orientations(bpy, ob, ["LeftArm"], frames)["LeftArm"]
             assert rotation_angle(got, posed_world).max() < 1e-6
+
+
+def test_ctrl_c_and_sigterm_are_one_line_and_change_nothing(tmp_path, mocap_dir):
+    """Ctrl+C (or SIGTERM) at any moment of a run, Python's and bpy's start-up included, answers exit 130
+    with one line and no traceback, and leaves the old output as it was; a run that was not interrupted
+    writes it. (Before: KeyboardInterrupt tracebacks, crashes inside bpy's start-up with SIGSEGV.)"""
+    import signal
+    import time
+    out = tmp_path / "o.blend"
+    out.write_bytes(b"old output")
+    cmd = [sys.executable, "-m", "addon.cli", "resample", str(mocap_dir / "02_01.bvh"), "--fps", "30", "-o", str(out)]
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    outcomes = set()
+    # (from 0.6 s: the first tenth of a second is Python's own start-up, before any of the CLI runs)
+    for delay, sig in [(0.6, signal.SIGINT), (1.2, signal.SIGTERM), (2.0, signal.SIGINT), (2.8, signal.SIGTERM),
+                       (3.6, signal.SIGINT)]:
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=REPO)
+        time.sleep(delay)
+        proc.send_signal(sig)
+        _out, err = proc.communicate(timeout=120)
+        assert "Traceback" not in err, (delay, err[-2000:])
+        if out.read_bytes()[:7] == b"BLENDER":      # it had finished (the signal came as it ended, or after)
+            assert proc.returncode in (0, -sig), (delay, proc.returncode, err[-2000:])
+            outcomes.add("done")
+            out.write_bytes(b"old output")
+            continue
+        assert proc.returncode == 130, (delay, proc.returncode, err[-2000:])
+        assert [ln for ln in err.splitlines() if "interrupted" in ln] == ["error: interrupted: nothing was written"]
+        assert out.read_bytes() == b"old output"
+        outcomes.add("interrupted")
+    assert "interrupted" in outcomes
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o.blend"]
+
+
+def test_fbx_bone_axes_take_a_minus_without_equals(tmp_path, mocap_dir):
+    proc = motion("info", mocap_dir / "02_01.bvh", "--fbx-bone-axes", "-Z,X", "--json")
+    assert json.loads(proc.stdout)["armatures"][0]["name"]
+    assert "got 'Y'" in error_line(motion("info", mocap_dir / "02_01.bvh", "--fbx-bone-axes", "Y", check=False))
+
+
+def test_an_input_whose_name_starts_with_a_minus(tmp_path, mocap_dir):
+    """``motion info -take.bvh`` (before: "the following arguments are required: IN")."""
+    (tmp_path / "-take.bvh").write_bytes((mocap_dir / "02_01.bvh").read_bytes())
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.run([sys.executable, "-m", "addon.cli", "info", "-take.bvh", "--json"], capture_output=True,
+                          text=True, env=env, cwd=tmp_path, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert len(json.loads(proc.stdout)["armatures"][0]["bones"]) == 31
