@@ -14,11 +14,10 @@ import contextlib
 import json
 import os
 import sys
+import threading
 import traceback
 from collections.abc import Iterable, Iterator
 from typing import TextIO
-
-from .parser import UsageError, parse_args
 
 EXIT_USAGE = 2
 EXIT_FAILURE = 1
@@ -49,12 +48,71 @@ def _stdout_to_stderr() -> Iterator[TextIO]:
         os.close(saved)
 
 
+EXIT_INTERRUPTED = 130
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command line (default: ``sys.argv[1:]``); returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv[:1] == ["batch"]:             # its own command line: INPUT... --out-dir DIR -- COMMAND ...
-        from . import batch
-        return batch.main(argv[1:])
+    with _interrupts_deferred() as interrupted:
+        try:
+            _import_everything(interrupted)
+            if argv[:1] != ["batch"]:
+                if interrupted.is_set():
+                    raise KeyboardInterrupt
+                return _main(argv)
+        except KeyboardInterrupt:       # outputs are written atomically: none was changed
+            _flush_c_stdio()
+            print("error: interrupted: nothing was written", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        if interrupted.is_set():
+            print("batch: interrupted before any work: nothing was written", file=sys.stderr)
+            return EXIT_INTERRUPTED
+    from . import batch       # its own command line (INPUT... --out-dir DIR -- COMMAND ...) and signals
+    return batch.main(argv[1:])
+
+
+def _import_everything(interrupted: threading.Event) -> None:
+    """numpy, bpy and the add-on, once; atomic writes then stop on ``interrupted``."""
+    from . import batch, parser  # noqa: F401
+    from ..core import atomic
+    atomic.interrupted = interrupted
+    try:
+        from . import commands  # noqa: F401 - bpy and the add-on
+    except ImportError:
+        pass            # no bpy: the command says so when it needs it
+
+
+@contextlib.contextmanager
+def _interrupts_deferred() -> Iterator[threading.Event]:
+    """While a command runs, Ctrl+C and SIGTERM only set the event the block gets (``core.atomic``'s
+    ``interrupted``): the command stops where it can stop cleanly (an atomic write checks it before it
+    writes and before it replaces anything), never inside numpy's or Blender's C code, where a
+    KeyboardInterrupt is printed as a traceback and the process may crash (SIGSEGV in bpy's start-up).
+    A second signal stops at once. The main thread only (elsewhere signals are left alone)."""
+    import signal
+    flag = threading.Event()
+
+    def note(signum: int, frame: object) -> None:
+        if flag.is_set():
+            raise KeyboardInterrupt
+        flag.set()
+
+    try:
+        previous = {s: signal.signal(s, note) for s in (signal.SIGINT, signal.SIGTERM)}
+    except ValueError:
+        yield flag
+        return
+    try:
+        yield flag
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        flag.clear()
+
+
+def _main(argv: list[str]) -> int:
+    from .parser import UsageError, parse_args
     try:
         args = parse_args(argv)
     except UsageError as exc:

@@ -5,6 +5,7 @@ declaration (``addon.core.options``).
 from __future__ import annotations
 
 import argparse
+import os
 import re
 from collections.abc import Callable
 from typing import Any, NoReturn, TypeAlias
@@ -25,7 +26,7 @@ class _Parser(argparse.ArgumentParser):
 def parse_args(argv: list[str]) -> argparse.Namespace:
     """Parse a command line; a value that starts with a minus and a digit (``--range -15:-5``,
     ``--offset -3``) is the value of the flag before it, not a flag of its own."""
-    args = build_parser().parse_args(_join_negative_values([str(a) for a in argv]))
+    args = build_parser().parse_args(_join_negative_values(_dash_files([str(a) for a in argv])))
     _check_repeated_required(args)
     return args
 
@@ -42,10 +43,21 @@ def _check_repeated_required(args: argparse.Namespace) -> None:
                              f"(see motion {edit.name} --help)")
 
 
+def _dash_files(argv: list[str]) -> list[str]:
+    """A motion file whose name starts with a minus (``-take.bvh``) is a file, not a flag, when it exists:
+    given to argparse as ``./-take.bvh``."""
+    return [os.path.join(".", a) if a.startswith("-") and os.path.splitext(a)[1].lower() in _MOTION_SUFFIXES
+            and os.path.lexists(a) else a for a in argv]
+
+
+_MOTION_SUFFIXES = (".bvh", ".fbx", ".glb", ".gltf", ".blend")
+
+
 def _join_negative_values(argv: list[str]) -> list[str]:
     out: list[str] = []
     for token in argv:
-        if out and _NEGATIVE.match(token) and out[-1].startswith("--") and "=" not in out[-1]:
+        after_flag = out and out[-1].startswith("--") and "=" not in out[-1]
+        if after_flag and (_NEGATIVE.match(token) or (out[-1] in _DASH_VALUES and token.startswith("-"))):
             out[-1] = f"{out[-1]}={token}"
         else:
             out.append(token)
@@ -53,6 +65,7 @@ def _join_negative_values(argv: list[str]) -> list[str]:
 
 
 _NEGATIVE = re.compile(r"^-[0-9.]")
+_DASH_VALUES = ("--fbx-bone-axes",)     # whose value may start with a minus: --fbx-bone-axes -Z,X
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -99,9 +112,12 @@ def add_input(p: argparse.ArgumentParser) -> None:
 def import_options(args: argparse.Namespace) -> Any:
     """The ImportOptions the IN flags describe (checked when a file is imported)."""
     from ..blender.importers import ImportOptions
-    primary, _, secondary = str(args.fbx_bone_axes).upper().partition(",")
+    axes = [a.strip() for a in str(args.fbx_bone_axes).upper().split(",")]
+    if len(axes) != 2 or not all(axes):
+        raise InputError(f"--fbx-bone-axes expects two axes, PRIMARY,SECONDARY (such as Y,X or -Z,X), "
+                         f"got {args.fbx_bone_axes!r}")
     return ImportOptions(scale=float(args.fbx_scale), automatic_bone_orientation=bool(args.fbx_auto_bone_orientation),
-                         primary_bone_axis=primary.strip(), secondary_bone_axis=secondary.strip())
+                         primary_bone_axis=axes[0], secondary_bone_axis=axes[1])
 
 
 def add_armature(p: argparse.ArgumentParser) -> None:
