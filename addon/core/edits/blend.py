@@ -1,0 +1,388 @@
+"""Blend: two clips played together ("greeting + sad = sad greeting"), time-warped, or as an additive layer.
+
+Frames are motion frame indices; B (and the base) are at A's rate on A's skeleton (the
+adapter samples them so, as the transition does).
+
+Time (``timewarp``): ``auto`` registers B to A before blending, so that the same phases meet
+(foot plants with foot plants): a monotone map from A's frames to B's found by dynamic time
+warping (``core.timewarp``) over the transition's cut-search features (root-aligned joint
+positions and per-frame displacements, slow joints and feet weighted most, foot contacts),
+computed on a grid of about WARP_FPS samples per second. The map starts on both clips' first
+frames and ends on both last frames, and its slope stays within 1/3..3. ``none``: B at A's
+frame (held on its last pose past its end).
+
+Timing: ``a`` plays the result on A's timeline (output frame k shows A's frame k). ``blend``
+blends the timing too: the result advances (1 - w) + w * slope of A's frames per output
+frame, so at a constant w its duration is (1 - w) dur A + w dur B and a 1.0 s stride blended
+with a 1.4 s stride at w = 0.5 is a 1.2 s stride. A mask keeps A's timeline: the joints
+outside it are A's own keys.
+
+Mix: per joint, rotations slerped along the shorter arc (q and -q are the same rotation),
+locations and scales lerped. With ``align`` ``ground``, B is first moved rigidly on the
+ground (the transition's ``ground_alignment``) so that at the first output frame its root
+stands where A's is and faces A's way. The body's travel on the ground is then blended as
+travel: the pelvis (``body.body_root``) moves by the weighted blend of A's and B's per-frame
+ground displacements. At a constant weight that is the lerp of the two paths; where the
+weight changes it does not jump across the gap between them (lerping positions would add
+dw * (B - A) per frame: a foot planted in both clips would slide), and once the weight has
+changed the result walks on from where the blended travel took it.
+
+Add: the layer is B relative to its base per joint in local space (base^-1 B for rotations,
+B - base for locations, B / base for scales), the base sampled at B's frame or held at one
+frame; it is applied on A's local channels (A delta^w), so a constant offset O rotates each
+joint by O in its own space. The roots' locations stay A's: a layer is a pose, not a path.
+
+Weight: a number, or a curve of points (A frame, weight) with smoothstep between them (flat
+at each point, so the weight has no kink) and held beyond the first and last. A weight of 0
+throughout gives A bit for bit, and every joint's local channels are A's exactly where the
+weight is 0 and B's where it is 1 (the root's ground position follows the blended travel).
+
+Mask: only the listed joints blend; the others are A's channels, bit for bit.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import fk, quality, timewarp
+from .. import transforms as tf
+from ..body import body_root
+from ..errors import InputError
+from ..motion import Motion
+from ..options import Choice, Cli, MAX_FRAME, Options, option, parse_names
+from ..orientation import FORWARD, UP
+from ..transforms import Vector3
+from .transition import _pair_costs, features, ground_alignment, move_roots
+
+MODE_CHOICES = (Choice("mix", "Mix", "Play A and B together, weighted"),
+                Choice("add", "Add", "Add B's difference from a base onto A (an additive layer)"))
+TIMEWARP_CHOICES = (Choice("auto", "Auto", "Register B to A first, so that the same phases meet"),
+                    Choice("none", "None", "Blend frame by frame"))
+TIMING_CHOICES = (Choice("blend", "Blend", "Blend the timing too: the result's pace is between A's and B's"),
+                  Choice("a", "A", "Play the result on A's timeline"))
+ALIGN_CHOICES = (Choice("ground", "Ground", "Move B on the ground so that it starts where A is, facing A's way"),
+                 Choice("none", "None", "Keep B where it was recorded"))
+WARP_FPS = 30.0         # samples per second of the time warp's grid
+FEATURE_BLEND = 4       # frames: weighs displacements like positions in the cut-search features
+
+
+def parse_weight_curve(text: str, flag: str) -> str:
+    """``F:W,F:W,...`` (Blender frames, weights 0..1, frames increasing), returned as typed."""
+    weight_points(text, flag)
+    return text.strip()
+
+
+def weight_points(text: str, flag: str = "--weight-curve") -> tuple:
+    """((frame, weight), ...) of a weight curve's text, checked."""
+    points = []
+    for part in (p for p in text.split(",") if p.strip()):
+        try:
+            f, w = (float(x) for x in part.split(":"))
+        except ValueError:
+            raise InputError(f"{flag} expects F:W,F:W,... (frames and weights), got {part.strip()!r}") from None
+        if not (np.isfinite(f) and np.isfinite(w)) or abs(f) > MAX_FRAME:
+            raise InputError(f"{flag}: {part.strip()!r} is not a frame Blender can hold and a finite weight")
+        if not 0.0 <= w <= 1.0:
+            raise InputError(f"{flag}: the weight at frame {f:g} must be between 0 and 1, got {w:g}")
+        points.append((f, w))
+    if not points:
+        raise InputError(f"{flag} needs at least one F:W point")
+    if any(b[0] <= a[0] for a, b in zip(points, points[1:])):
+        raise InputError(f"{flag}: the frames must increase, got {text.strip()!r}")
+    return tuple(points)
+
+
+@dataclass(frozen=True)
+class BlendOptions(Options):
+    """Blend: A and B played together with a weight, time-warped, or B's difference from a base added onto A."""
+    with_action: str = option("", "action", "With", "Clip B, blended with A",
+                              cli=Cli(flags=("--with",), metavar="ACTION|FILE[:ACTION]", required=True,
+                                      help="clip B: an action, or a .blend/.bvh/.fbx file (FILE:ACTION)"))
+    action: str = option("", "action", "Action", "Clip A (default: the armature's current action)",
+                         cli=Cli(flags=("--action",), metavar="ACTION", help="clip A (default: the armature's)"))
+    weight: float = option(0.5, "float", "Weight", "How much of B (0: A, 1: B)", unit="FACTOR", min=0.0, max=1.0,
+                           shown=lambda o: not o.weight_curve, cli=Cli(metavar="W", group="weight"))
+    weight_curve: str = option("", "str", "Weight Curve", "The weight over A's frames, F:W,F:W,... (smooth "
+                               "between the points; empty: the constant weight)",
+                               cli=Cli(flags=("--weight-curve",), metavar="F:W,...", parse=parse_weight_curve,
+                                       group="weight"))
+    mode: str = option("mix", "choice", "Mode", "Mix the clips, or add B's difference from a base onto A",
+                       choices=MODE_CHOICES)
+    base_action: str = option("", "action", "Base", "What B is measured from in Add mode (e.g. a neutral walk)",
+                              shown=lambda o: o.mode == "add",
+                              cli=Cli(flags=("--base",), metavar="ACTION|FILE[:ACTION]",
+                                      help="add mode: B's base (an action or FILE[:ACTION])"))
+    base_frame: float | None = option(None, "frame", "Base Frame", "Hold the base at this frame of its own "
+                                      "(off: the base at B's frame)", shown=lambda o: o.mode == "add",
+                                      cli=Cli(metavar="F", help="add mode: the base's frame to subtract"))
+    timewarp: str = option("auto", "choice", "Time Warp", "Register B to A before blending",
+                           choices=TIMEWARP_CHOICES)
+    timing: str = option("blend", "choice", "Timing", "Whose timing the result has", choices=TIMING_CHOICES)
+    mask_bones: tuple = option((), "bones", "Bones", "Only these bones blend (empty: all)", in_panel=False,
+                               cli=Cli(flags=("--bones",), metavar="B1,B2", parse=parse_names, group="mask",
+                                       help="only these bones blend, comma-separated"))
+    root_bone: str = option("", "bone", "Root Bone", "Only this bone's subtree blends (empty: all)",
+                            cli=Cli(metavar="B", group="mask", help="only this bone's subtree blends"))
+    align: str = option("ground", "choice", "Align", "Where B is placed", choices=ALIGN_CHOICES)
+    set_scene: bool = option(True, "bool", "Set Frame Range", "Set the scene's frame range to the result",
+                             cli=Cli(flags=("--keep-frame-range",), invert=True,
+                                     help="leave the scene's frame range alone"))
+
+    def check(self) -> None:
+        if not self.with_action:
+            raise InputError("choose the clip to blend with (--with)")
+        if self.mode == "add" and not self.base_action:
+            raise InputError("add mode needs a base to measure B from (--base ACTION|FILE[:ACTION])")
+        if self.weight_curve:
+            weight_points(self.weight_curve)
+        if self.mask_bones and self.root_bone:
+            raise InputError("give the mask as bones or as a root bone, not both")
+
+
+# --------------------------------------------------------------------------- weights
+
+@dataclass(frozen=True)
+class Weight:
+    """The weight of B over A's frames: points (A frame index, weight), smoothstep between them."""
+    points: tuple
+
+    @staticmethod
+    def constant(w: float) -> Weight:
+        return Weight(((0.0, float(w)),))
+
+    def at(self, frames: np.ndarray) -> np.ndarray:
+        """Weights at (fractional) A frames."""
+        f = np.asarray(frames, float)
+        x = np.array([p[0] for p in self.points])
+        w = np.array([p[1] for p in self.points])
+        if len(x) == 1:
+            return np.full(f.shape, w[0])
+        k = np.clip(np.searchsorted(x, f, side="right") - 1, 0, len(x) - 2)
+        u = np.clip((f - x[k]) / (x[k + 1] - x[k]), 0.0, 1.0)
+        return w[k] + (w[k + 1] - w[k]) * (u * u * (3.0 - 2.0 * u))
+
+    def check(self, n_frames: int) -> None:
+        for f, _w in self.points:
+            if not -1e-6 <= f <= n_frames - 1 + 1e-6:
+                raise InputError(f"the weight curve's frame index {f:g} is outside A's {n_frames} frames")
+
+
+# --------------------------------------------------------------------------- time
+
+@dataclass(frozen=True)
+class TimeMap:
+    """B's (fractional) frame for every frame of A, and whether it was found by time warping."""
+    b_of_a: np.ndarray
+    warped: bool
+
+    def slope_range(self) -> tuple:
+        """(smallest, largest) B frames per A frame."""
+        d = np.diff(self.b_of_a)
+        return (float(d.min()), float(d.max())) if len(d) else (1.0, 1.0)
+
+    def pairs(self, count: int = 5) -> list:
+        """``count`` (A frame index, B frame index) pairs, evenly spaced over A."""
+        ks = np.unique(np.round(np.linspace(0, len(self.b_of_a) - 1, count)).astype(int))
+        return [(int(k), float(self.b_of_a[k])) for k in ks]
+
+
+def identity_map(n_a: int) -> TimeMap:
+    """B at A's frame (B's sampling holds its last pose past its end)."""
+    return TimeMap(np.arange(n_a, dtype=float), False)
+
+
+def time_map(a: Motion, b: Motion, up: Vector3 = UP, forward: Vector3 = FORWARD, floor: float = 1e-3) -> TimeMap:
+    """B registered to A by dynamic time warping on a grid of about WARP_FPS samples per second."""
+    if b.n_frames < 2:
+        return TimeMap(np.zeros(a.n_frames), True)
+    if a.n_frames < 2:
+        return TimeMap(np.zeros(1), True)
+    stride = max(1.0, a.fps / WARP_FPS)
+    grid_a, grid_b = _grid(a.n_frames, stride), _grid(b.n_frames, stride)
+    feet = quality.find_feet(a.skeleton, _positions_of(a.skeleton, a, 1), up)
+    fa = _grid_features(a, grid_a, feet, up, forward, floor)
+    fb = _grid_features(b, grid_b, feet, up, forward, floor)
+    path = timewarp.warp_path(fa, fb, _distances)
+    spacing_a, spacing_b = _spacing(grid_a), _spacing(grid_b)
+    return TimeMap(timewarp.frame_map(path, spacing_a, spacing_b, a.n_frames, b.n_frames), True)
+
+
+def _grid(n_frames: int, stride: float) -> np.ndarray:
+    """Evenly spaced fractional frames from the first to the last, at most ``stride`` apart."""
+    return np.linspace(0.0, n_frames - 1.0, int(np.ceil((n_frames - 1) / stride)) + 1)
+
+
+def _spacing(grid: np.ndarray) -> float:
+    return float(grid[1] - grid[0]) if len(grid) > 1 else 1.0
+
+
+def _grid_features(m: Motion, grid: np.ndarray, feet: list, up: Vector3, forward: Vector3, floor: float) -> tuple:
+    """The cut search's (values, weights) at fractional frames: each grid time is sampled with the
+    time one frame before it, so displacements stay per frame of the clip."""
+    times = np.stack([np.maximum(grid - 1.0, 0.0), grid], axis=1).reshape(-1)
+    p = m.sample(m.start_time + times / m.fps)
+    pairs = Motion(m.skeleton, m.fps, p.rotations, p.locations, p.scales)
+    return features(pairs, np.arange(1, 2 * len(grid), 2), feet, up, forward, floor, FEATURE_BLEND)
+
+
+def _distances(values_a: np.ndarray, weights_a: np.ndarray, values_b: np.ndarray) -> np.ndarray:
+    return _pair_costs((values_a, weights_a), (values_b, None))
+
+
+def output_times(tmap: TimeMap, weight: Weight, timing: str) -> tuple:
+    """(A frames, B frames), fractional, of every output frame.
+
+    ``a``: A's frames. ``blend``: the output advances (1 - w) + w * slope A frames per frame, so its
+    timing is the weighted blend of both clips' (a warp-free map has slope 1: A's frames)."""
+    n_a = len(tmap.b_of_a)
+    frames = np.arange(n_a, dtype=float)
+    if timing == "a" or not tmap.warped or n_a < 2:
+        t_a = frames
+    else:
+        w = weight.at(frames)
+        pace = 1.0 + 0.5 * (w[1:] + w[:-1]) * (np.diff(tmap.b_of_a) - 1.0)
+        s = np.concatenate([[0.0], np.cumsum(pace)])
+        t_a = np.interp(np.arange(int(np.floor(s[-1] + 1e-9)) + 1, dtype=float), s, frames)
+    return t_a, np.interp(t_a, frames, tmap.b_of_a)
+
+
+# --------------------------------------------------------------------------- poses
+
+def _lerp(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """a + (b - a) w, exactly a where w is 0 and b where it is 1."""
+    return np.where(w == 0.0, a, np.where(w == 1.0, b, a + (b - a) * w))
+
+
+def _replace(a: np.ndarray, joints: list, values: np.ndarray) -> np.ndarray:
+    """A new array: ``a`` (frames x joints x ...) with ``joints`` replaced by ``values``."""
+    out = np.array(a)
+    out[:, joints] = values
+    return out
+
+
+def mix(pa, pb, w: np.ndarray, joints: list) -> tuple:
+    """(rotations, locations, scales): poses ``pa`` and ``pb`` blended by w (per frame) on ``joints``."""
+    wj = np.broadcast_to(w[:, None], (len(w), len(joints)))
+    rot = tf.quat_slerp(pa.rotations[:, joints], pb.rotations[:, joints], wj)
+    loc = _lerp(pa.locations[:, joints], pb.locations[:, joints], wj[..., None])
+    scale = _lerp(pa.scales[:, joints], pb.scales[:, joints], wj[..., None])
+    return (_replace(pa.rotations, joints, rot), _replace(pa.locations, joints, loc),
+            _replace(pa.scales, joints, scale))
+
+
+def add_layer(pa, pb, pbase, w: np.ndarray, joints: list, roots: list) -> tuple:
+    """(rotations, locations, scales): A with B's difference from the base added on ``joints``, by w.
+
+    Rotations: A (base^-1 B)^w, locations: A + w (B - base) (roots' kept), scales: A (1 + w (B / base - 1))."""
+    wj = np.broadcast_to(w[:, None], (len(w), len(joints)))
+    qa = pa.rotations[:, joints]
+    delta = tf.quat_multiply(tf.quat_conjugate(pbase.rotations[:, joints]), pb.rotations[:, joints])
+    layer = tf.quat_slerp(np.broadcast_to(tf.quat_identity(), delta.shape), delta, wj)
+    rot = np.where((wj == 0.0)[..., None], qa, tf.quat_multiply(qa, layer))
+    moved = np.array([j not in roots for j in joints], float)[:, None]
+    la = pa.locations[:, joints]
+    loc = np.where((wj == 0.0)[..., None], la, la + wj[..., None] * moved * (pb.locations[:, joints]
+                                                                            - pbase.locations[:, joints]))
+    sa, sbase = pa.scales[:, joints], pbase.scales[:, joints]
+    ratio = np.divide(pb.scales[:, joints], sbase, out=np.ones(sa.shape), where=sbase != 0)
+    scale = np.where((wj == 0.0)[..., None], sa, sa * (1.0 + wj[..., None] * (ratio - 1.0)))
+    return (_replace(pa.rotations, joints, rot), _replace(pa.locations, joints, loc),
+            _replace(pa.scales, joints, scale))
+
+
+def _blend_travel(sk, channels: tuple, pa, pb, w: np.ndarray, up: Vector3) -> tuple:
+    """``channels`` with the roots moved on the ground so that the pelvis travels by the blended
+    per-frame displacements instead of lerping between the two paths.
+
+    With D = B - A (the pelvis's ground positions) the lerp is A + w D; summing the lerped steps
+    instead gives A + w D - sum_{i <= k} (w_i - w_{i-1}) D_{i-1} (summation by parts): the offset
+    is zero while the weight is constant."""
+    if len(w) < 2 or np.all(w == w[0]):
+        return channels
+    up = np.asarray(up, float) / np.linalg.norm(up)
+    pelvis = body_root(sk, _positions_of(sk, pa, 1)[0], up)
+    gap = _pelvis(sk, pb, pelvis) - _pelvis(sk, pa, pelvis)
+    gap -= (gap @ up)[:, None] * up
+    offset = np.zeros_like(gap)
+    offset[1:] = -np.cumsum(np.diff(w)[:, None] * gap[:-1], axis=0)
+    rot, loc, scale = channels
+    for r in sk.roots:
+        # A translation T of the skeleton-space transform: basis location + rest^-1 T for a location
+        # in the joint's rest axes, + T for one in its parent's (the skeleton's) axes.
+        rest_r = sk.rest_local2parent[r, :3, :3]
+        loc[:, r] += offset @ rest_r if sk.local_location[r] else offset
+    return rot, loc, scale
+
+
+def _positions_of(sk, pose, count: int | None = None) -> np.ndarray:
+    """(F, J, 3) skeleton-space joint positions of a Pose or Motion (its first ``count`` frames)."""
+    k = slice(None) if count is None else slice(0, count)
+    return fk.joint_positions(fk.local2global(sk, pose.rotations[k], pose.locations[k], pose.scales[k]))
+
+
+def _pelvis(sk, pose, pelvis: int) -> np.ndarray:
+    return fk.local2global(sk, pose.rotations, pose.locations, pose.scales, joints=[pelvis])[:, 0, :3, 3]
+
+
+# --------------------------------------------------------------------------- the edit
+
+@dataclass(frozen=True)
+class Layer:
+    """How B is applied: ``mix``, or ``add`` measured from ``base`` (held at ``base_frame`` if given)."""
+    mode: str = "mix"
+    base: Motion | None = None
+    base_frame: float | None = None
+
+
+@dataclass(frozen=True)
+class BlendResult:
+    motion: Motion
+    time_map: TimeMap
+    a_frames: np.ndarray        # A's (fractional) frame of every output frame
+    b_frames: np.ndarray        # B's
+    weights: np.ndarray         # the weight of every output frame
+    timing: str                 # the timing used ('a' when a mask keeps A's timeline)
+
+
+def blend(a: Motion, b: Motion, weight: Weight, layer: Layer = Layer(), warp: str = "auto",
+          timing: str = "blend", joints: list | None = None, align: str = "ground", up: Vector3 = UP,
+          forward: Vector3 = FORWARD, floor: float = 1e-3) -> BlendResult:
+    """A blended with B (both at A's rate, on A's skeleton): see the module's docstring."""
+    _check_inputs(a, b, layer, warp, timing, align)
+    weight.check(a.n_frames)
+    everyone = list(range(a.skeleton.n_joints))
+    joints = everyone if joints is None else sorted(set(joints))
+    if not joints:
+        raise InputError("the mask holds no bone")
+    timing = timing if joints == everyone and layer.mode == "mix" else "a"
+    tmap = time_map(a, b, up, forward, floor) if warp == "auto" else identity_map(a.n_frames)
+    t_a, t_b = output_times(tmap, weight, timing)
+    w = weight.at(t_a)
+    pa = a.sample(a.start_time + t_a / a.fps)
+    if layer.mode == "mix":
+        if align == "ground":
+            b = move_roots(b, ground_alignment(a, int(round(t_a[0])), b, int(round(t_b[0])), up, forward))
+        pb = b.sample(b.start_time + t_b / b.fps)
+        channels = mix(pa, pb, w, joints)
+        if set(a.skeleton.roots) <= set(joints):
+            channels = _blend_travel(a.skeleton, channels, pa, pb, w, up)
+    else:
+        base = layer.base
+        t_base = t_b if layer.base_frame is None else np.full(len(t_b), float(layer.base_frame))
+        channels = add_layer(pa, b.sample(b.start_time + t_b / b.fps), base.sample(base.start_time + t_base / base.fps),
+                             w, joints, list(a.skeleton.roots))
+    return BlendResult(Motion(a.skeleton, a.fps, *channels), tmap, t_a, t_b, w, timing)
+
+
+def _check_inputs(a: Motion, b: Motion, layer: Layer, warp: str, timing: str, align: str) -> None:
+    for name, value, choices in (("mode", layer.mode, MODE_CHOICES), ("time warp", warp, TIMEWARP_CHOICES),
+                                 ("timing", timing, TIMING_CHOICES), ("align", align, ALIGN_CHOICES)):
+        ids = [c.id for c in choices]
+        if value not in ids:
+            raise InputError(f"blend {name} must be one of {', '.join(ids)}, got {value!r}")
+    others = (b,) if layer.base is None else (b, layer.base)
+    if any(m.skeleton.names != a.skeleton.names or m.fps != a.fps for m in others):
+        raise ValueError("blend needs B (and the base) on A's skeleton at A's rate (transition.AtRateOn)")
+    if layer.mode == "add" and layer.base is None:
+        raise InputError("add mode needs a base to measure B from (--base ACTION|FILE[:ACTION])")
