@@ -12,10 +12,15 @@ all and long steps are neither favoured nor penalised.
 Every step advances the first clip, so a row of the dynamic programme depends only on
 the three rows before it: rows are computed in order, each one vectorised over its cells.
 
-Cost: the full grid only on the coarsest level (both sequences averaged in pairs until
-the first has at most COARSE rows), then at each finer level a band of RADIUS cells
-around the coarser path (its cells doubled), like FastDTW (Salvador & Chan, 2007). Each
-level costs its rows times the band's width, so the whole is linear in the clips' length.
+Cost: coarse to fine like FastDTW (Salvador & Chan, 2007): both sequences averaged in pairs
+``levels`` times, the path found on that coarsest level, then at each finer level only in a
+band of RADIUS cells around the coarser path (its cells doubled). Averaging stops at
+``levels`` (the caller keeps a few samples per stride) because a coarser average blurs
+every phase of a periodic motion into one and the path would lock onto the wrong cycle.
+The coarsest level is solved on the full grid when the first sequence has at most COARSE
+rows, else in a band of ``band`` rows either side of the straight line from start to end
+(the clips' mean pace). Each level costs its rows times its band's width, so the whole is
+linear in the clips' length.
 """
 from __future__ import annotations
 
@@ -36,22 +41,30 @@ CHUNK = 256         # rows whose distances are computed in one block
 PairCosts = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 
-def warp_path(a: tuple, b: tuple, pair_costs: PairCosts) -> tuple:
+def warp_path(a: tuple, b: tuple, pair_costs: PairCosts, levels: int = 2, band: int = 24) -> tuple:
     """(i, j) int arrays: the cheapest slope-limited path through sequences ``a`` = (values, weights)
     and ``b`` = (values, weights), from (0, 0) to both ends, found coarse to fine."""
     n, m = len(a[0]), len(b[0])
     _check_reachable(n, m)
     pyramid = [(a, b)]
-    while len(pyramid[-1][0][0]) > COARSE and len(pyramid[-1][1][0]) > 2:
+    while len(pyramid) <= levels and len(pyramid[-1][0][0]) > COARSE // 2 and len(pyramid[-1][1][0]) > COARSE // 2:
         pa, pb = pyramid[-1]
         pyramid.append((_pool(pa), _pool(pb)))
     (ca, cb) = pyramid[-1]
-    nc, mc = len(ca[0]), len(cb[0])
-    path = _solve(ca, cb, np.zeros(nc, np.int64), np.full(nc, mc - 1), pair_costs)
+    path = _solve(ca, cb, *_coarsest_band(len(ca[0]), len(cb[0]), band), pair_costs)
     for fa, fb in reversed(pyramid[:-1]):
         lo, hi = _band_around(path, len(fa[0]), len(fb[0]), RADIUS)
         path = _solve(fa, fb, lo, hi, pair_costs)
     return path
+
+
+def _coarsest_band(n: int, m: int, band: int) -> tuple:
+    """(lo, hi) of the coarsest level: every column, or ``band`` either side of the straight line."""
+    if n <= COARSE:
+        return np.zeros(n, np.int64), np.full(n, m - 1, np.int64)
+    line = np.arange(n) * ((m - 1) / (n - 1))
+    lo = np.clip(np.floor(line - band), 0, m - 1).astype(np.int64)
+    return lo, np.clip(np.ceil(line + band), 0, m - 1).astype(np.int64)
 
 
 def _check_reachable(n: int, m: int) -> None:
@@ -160,13 +173,14 @@ def _backtrack(pointer: np.ndarray, lo: np.ndarray, m: int) -> tuple:
 
 # --------------------------------------------------------------------------- from a path to a time map
 
-def frame_map(path: tuple, spacing_a: float, spacing_b: float, n_a: int, n_b: int) -> np.ndarray:
-    """(n_a,) fractional frame of B for every frame of A: the grid path (grid points ``spacing`` frames
-    apart) as a line through its cells, smoothed over about four grid steps, its slope kept in
-    [SLOPE_MIN, SLOPE_MAX] and its ends on both clips' ends."""
+def frame_map(path: tuple, grid_a: np.ndarray, grid_b: np.ndarray, n_a: int, n_b: int,
+              smoothing: int) -> np.ndarray:
+    """(n_a,) fractional frame of B for every frame of A: the grid path (grid points at frames
+    ``grid_a`` and ``grid_b``) as a line through its cells, smoothed over ``smoothing`` frames either
+    side, its slope kept in [SLOPE_MIN, SLOPE_MAX] and its ends on both clips' ends."""
     pi, pj = path
-    x = np.interp(np.arange(n_a, dtype=float), pi * spacing_a, pj * spacing_b)
-    x = _smooth(x, max(1, int(round(2 * spacing_a))))
+    x = np.interp(np.arange(n_a, dtype=float), grid_a[pi], grid_b[pj])
+    x = _smooth(x, max(1, smoothing))
     x[0], x[-1] = 0.0, float(n_b - 1)
     return limit_slopes(x)
 

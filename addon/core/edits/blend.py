@@ -7,7 +7,8 @@ Time (``timewarp``): ``auto`` registers B to A before blending, so that the same
 (foot plants with foot plants): a monotone map from A's frames to B's found by dynamic time
 warping (``core.timewarp``) over the transition's cut-search features (root-aligned joint
 positions and per-frame displacements, slow joints and feet weighted most, foot contacts),
-computed on a grid of about WARP_FPS samples per second. The map starts on both clips' first
+computed on a grid of about WARP_FPS samples per second, without the displacements (they
+scale with each clip's pace, and two paces of one motion must match). The map starts on both clips' first
 frames and ends on both last frames, and its slope stays within 1/3..3. ``none``: B at A's
 frame (held on its last pose past its end).
 
@@ -63,7 +64,9 @@ TIMING_CHOICES = (Choice("blend", "Blend", "Blend the timing too: the result's p
                   Choice("a", "A", "Play the result on A's timeline"))
 ALIGN_CHOICES = (Choice("ground", "Ground", "Move B on the ground so that it starts where A is, facing A's way"),
                  Choice("none", "None", "Keep B where it was recorded"))
-WARP_FPS = 30.0         # samples per second of the time warp's grid
+WARP_FPS = 20.0         # samples per second of the time warp's grid (about: a whole number of frames apart)
+WARP_LEVELS = 1         # halvings of the grid on the way to the coarsest level (10 samples per second)
+WARP_BAND_SECONDS = 5.0  # on long clips the coarsest path stays this close to the clips' mean pace
 FEATURE_BLEND = 4       # frames: weighs displacements like positions in the cut-search features
 
 
@@ -198,32 +201,33 @@ def time_map(a: Motion, b: Motion, up: Vector3 = UP, forward: Vector3 = FORWARD,
         return TimeMap(np.zeros(a.n_frames), True)
     if a.n_frames < 2:
         return TimeMap(np.zeros(1), True)
-    stride = max(1.0, a.fps / WARP_FPS)
-    grid_a, grid_b = _grid(a.n_frames, stride), _grid(b.n_frames, stride)
+    stride = max(1, int(round(a.fps / WARP_FPS)))
+    grid_a, grid_b = grid_frames(a.n_frames, stride), grid_frames(b.n_frames, stride)
     feet = quality.find_feet(a.skeleton, _positions_of(a.skeleton, a, 1), up)
-    fa = _grid_features(a, grid_a, feet, up, forward, floor)
-    fb = _grid_features(b, grid_b, feet, up, forward, floor)
-    path = timewarp.warp_path(fa, fb, _distances)
-    spacing_a, spacing_b = _spacing(grid_a), _spacing(grid_b)
-    return TimeMap(timewarp.frame_map(path, spacing_a, spacing_b, a.n_frames, b.n_frames), True)
+    fa = _grid_features(a, grid_a, feet, up, forward, floor, stride)
+    fb = _grid_features(b, grid_b, feet, up, forward, floor, stride)
+    band = int(np.ceil(WARP_BAND_SECONDS * a.fps / stride / 2 ** WARP_LEVELS))
+    path = timewarp.warp_path(fa, fb, _distances, WARP_LEVELS, band)
+    return TimeMap(timewarp.frame_map(path, grid_a, grid_b, a.n_frames, b.n_frames, 2 * stride), True)
 
 
-def _grid(n_frames: int, stride: float) -> np.ndarray:
-    """Evenly spaced fractional frames from the first to the last, at most ``stride`` apart."""
-    return np.linspace(0.0, n_frames - 1.0, int(np.ceil((n_frames - 1) / stride)) + 1)
+def grid_frames(n_frames: int, stride: int) -> np.ndarray:
+    """Every ``stride``-th frame from the first, and the last (the poses are then the clip's own)."""
+    grid = np.arange(0, n_frames, stride)
+    return grid if grid[-1] == n_frames - 1 else np.append(grid, n_frames - 1)
 
 
-def _spacing(grid: np.ndarray) -> float:
-    return float(grid[1] - grid[0]) if len(grid) > 1 else 1.0
-
-
-def _grid_features(m: Motion, grid: np.ndarray, feet: list, up: Vector3, forward: Vector3, floor: float) -> tuple:
-    """The cut search's (values, weights) at fractional frames: each grid time is sampled with the
-    time one frame before it, so displacements stay per frame of the clip."""
-    times = np.stack([np.maximum(grid - 1.0, 0.0), grid], axis=1).reshape(-1)
-    p = m.sample(m.start_time + times / m.fps)
-    pairs = Motion(m.skeleton, m.fps, p.rotations, p.locations, p.scales)
-    return features(pairs, np.arange(1, 2 * len(grid), 2), feet, up, forward, floor, FEATURE_BLEND)
+def _grid_features(m: Motion, grid: np.ndarray, feet: list, up: Vector3, forward: Vector3, floor: float,
+                   stride: int) -> tuple:
+    """The cut search's (values, weights) at the grid's frames, as a motion at the grid's rate
+    (speeds are then per grid step, the same on both clips' grids)."""
+    taken = m.take(grid)
+    on_grid = Motion(m.skeleton, m.fps / stride, taken.rotations, taken.locations, taken.scales)
+    values, weights = features(on_grid, np.arange(len(grid)), feet, up, forward, floor, FEATURE_BLEND)
+    # Displacements (values 3J..6J) scale with each clip's pace: two paces of one motion must match.
+    n = 3 * m.skeleton.n_joints
+    weights[:, n:2 * n] = 0.0
+    return values, weights
 
 
 def _distances(values_a: np.ndarray, weights_a: np.ndarray, values_b: np.ndarray) -> np.ndarray:

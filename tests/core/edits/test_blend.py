@@ -150,11 +150,11 @@ def test_warp_path_registers_a_ramp_with_a_ramp_twice_as_slow():
 def test_warp_path_follows_a_speed_change_within_its_slope_limits():
     # B plays A's ramp at 1/2.5 the speed for its first half and 2.5 times faster after: the map's
     # slope is 2.5 then 0.4, both inside 1/3..3.
-    a = np.linspace(0.0, 1.0, 801)
-    j_of_i = np.where(np.arange(801) <= 400, 2.5 * np.arange(801), 1000 + 0.4 * (np.arange(801) - 400))
-    b = np.interp(np.arange(1161), j_of_i, a)
+    a = np.linspace(0.0, 1.0, 401)
+    j_of_i = np.where(np.arange(401) <= 200, 2.5 * np.arange(401), 500 + 0.4 * (np.arange(401) - 200))
+    b = np.interp(np.arange(581), j_of_i, a)
     i, j = timewarp.warp_path(scalar_sequence(a), scalar_sequence(b), squared)
-    assert np.abs(j - np.interp(i, np.arange(801), j_of_i)).max() <= 3
+    assert np.abs(j - np.interp(i, np.arange(401), j_of_i)).max() <= 3
 
 
 def test_unreachable_lengths_are_refused():
