@@ -7,10 +7,10 @@ operator, its sidebar panel, the menu entry and the JSON come from the entry.
 """
 from __future__ import annotations
 
-from . import freeze, resample, splice, transition
+from . import blend, freeze, resample, splice, transition
 from .base import ActionRef, Edit, EditContext, EditResult  # noqa: F401
 
-EDITS = (resample.EDIT, freeze.EDIT, splice.EDIT, transition.EDIT)
+EDITS = (resample.EDIT, freeze.EDIT, splice.EDIT, transition.EDIT, blend.EDIT)
 
 
 def edit_named(name: str) -> Edit:

@@ -344,7 +344,8 @@ class BlendResult:
     motion: Motion
     time_map: TimeMap
     a_frames: np.ndarray        # A's (fractional) frame of every output frame
-    b_frames: np.ndarray        # B's
+    b: Motion                   # B as it was blended (aligned on the ground in a mix)
+    b_frames: np.ndarray        # B's (fractional) frame of every output frame
     weights: np.ndarray         # the weight of every output frame
     timing: str                 # the timing used ('a' when a mask keeps A's timeline)
 
@@ -376,7 +377,7 @@ def blend(a: Motion, b: Motion, weight: Weight, layer: Layer = Layer(), warp: st
         t_base = t_b if layer.base_frame is None else np.full(len(t_b), float(layer.base_frame))
         channels = add_layer(pa, b.sample(b.start_time + t_b / b.fps), base.sample(base.start_time + t_base / base.fps),
                              w, joints, list(a.skeleton.roots))
-    return BlendResult(Motion(a.skeleton, a.fps, *channels), tmap, t_a, t_b, w, timing)
+    return BlendResult(Motion(a.skeleton, a.fps, *channels), tmap, t_a, b, t_b, w, timing)
 
 
 def _check_inputs(a: Motion, b: Motion, layer: Layer, warp: str, timing: str, align: str) -> None:

@@ -1,0 +1,123 @@
+"""Blend on Blender data, checked with Blender's own evaluation (frame_set + pose bones).
+
+Clips: the CMU 12_01 walk (real mocap from ../shared/mocap) and its ``resample --factor 0.8``
+result (the same walk at 0.8 times the speed: 655 frames for 524), made by the resample edit.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from tests.builders import blender_basis_matrices, curves_by_path, run_edit
+from tests.conftest import CMU_METRES
+
+
+@pytest.fixture
+def walk_and_slow(bpy, walk):
+    """(armature, the walk, the walk at 0.8 times the speed); the walk assigned."""
+    source = walk.animation_data.action
+    slow = run_edit("resample", walk, target="FACTOR", factor=0.8).action
+    run_edit_assign(walk, source)
+    return walk, source, slow
+
+
+def run_edit_assign(ob, action):
+    from addon.blender import compat
+    compat.assign_action(ob, action)
+
+
+def basis_quats(bpy, ob, frames):
+    """(F, J, 4) the rotation of every pose bone's matrix_basis as Blender plays each (sub-)frame."""
+    from addon.core import transforms as tf
+    m = blender_basis_matrices(bpy, ob, frames)[..., :3, :3]
+    return tf.rotation_to_quat(m / np.linalg.norm(m, axis=-2, keepdims=True))
+
+
+def worst_nearest_degrees(poses, clip):
+    """The largest, over the frames of ``poses`` (F, J, 4), of the largest joint angle (degrees) to the
+    closest pose of ``clip`` (S, J, 4)."""
+    worst = 0.0
+    for q in poses:
+        dots = np.abs(np.einsum("sjc,jc->sj", clip, q))
+        worst = max(worst, float(np.degrees(2 * np.arccos(np.clip(dots, 0, 1))).max(axis=1).min()))
+    return worst
+
+
+def test_weight_zero_is_a_as_played_and_its_curves_bit_for_bit(bpy, walk_and_slow):
+    walk, source, slow = walk_and_slow
+    frames = np.arange(1, 525, 3)
+    before = blender_basis_matrices(bpy, walk, frames)
+    result = run_edit("blend", walk, with_action=slow.name, weight=0.0)
+    assert walk.animation_data.action == result.action != source
+    np.testing.assert_allclose(blender_basis_matrices(bpy, walk, frames), before, atol=1e-6)
+    src, out = curves_by_path(walk, source), curves_by_path(walk, result.action)
+    assert src.keys() == out.keys()
+    assert all(np.array_equal(src[k], out[k]) for k in src)
+    assert result.data["timewarp"]["mode"] == "auto" and result.data["weight"] == 0.0
+
+
+def test_bones_outside_the_mask_keep_their_curves_bit_for_bit(bpy, walk_and_slow):
+    walk, source, slow = walk_and_slow
+    result = run_edit("blend", walk, with_action=slow.name, weight=0.7, root_bone="LeftArm")
+    arm = {b.name for b in walk.data.bones["LeftArm"].children_recursive} | {"LeftArm"}
+    src, out = curves_by_path(walk, source), curves_by_path(walk, result.action)
+    assert src.keys() == out.keys()
+    inside = {k for k in src if k[0].split('"')[1] in arm}
+    assert inside and all(np.array_equal(src[k], out[k]) for k in src if k not in inside)
+    assert any(not np.array_equal(src[k], out[k]) for k in inside)
+    assert result.data["timing"] == "a"                 # a mask keeps A's timeline
+
+
+@pytest.mark.slow
+def test_the_walk_blended_with_its_slow_copy_plays_only_poses_of_the_walk(bpy, walk_and_slow):
+    walk, source, slow = walk_and_slow
+    # The walk as Blender plays it, every 1/16 frame: the result's poses fall between its frames, and
+    # a toe turns up to 8 degrees a frame at toe-off. Its first frame is CMU's T-pose, one frame from
+    # the walk: the clip's poses from frame 2 on.
+    clip = basis_quats(bpy, walk, np.arange(2, 524.01, 1 / 16))
+    for weight in (0.3, 0.6):
+        run_edit_assign(walk, source)
+        result = run_edit("blend", walk, with_action=slow.name, weight=weight)
+        first, last = result.data["frame_start"], result.data["frame_end"]
+        assert 523 <= last - first <= 654                # the duration between the two clips'
+        out = basis_quats(bpy, walk, np.arange(first + 3, last + 1))
+        assert worst_nearest_degrees(out, clip) <= 1.0, weight
+        low, high = result.data["timewarp"]["slope_range"]
+        assert 1 / 3 <= low <= 1.25 <= high <= 3
+    # Frame by frame (no time warp) the two clips drift out of phase: poses no clip has.
+    run_edit_assign(walk, source)
+    result = run_edit("blend", walk, with_action=slow.name, weight=0.6, timewarp="none")
+    out = basis_quats(bpy, walk, np.arange(result.data["frame_start"] + 3, result.data["frame_end"] + 1))
+    assert worst_nearest_degrees(out, clip) > 5.0
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"mask_bones": ("NoSuchBone",)}, "no bone named 'NoSuchBone'"),
+    ({"root_bone": "NoSuchBone"}, "no bone named 'NoSuchBone'"),
+    ({"weight_curve": "1:0,900:1"}, "weight curve's frame \\(900\\) is outside"),
+    ({"mode": "add"}, "add mode needs a base"),
+    ({"weight": 1.5}, "between 0 and 1"),
+])
+def test_bad_input_is_one_line_errors_and_changes_nothing(bpy, walk_and_slow, options, message):
+    from addon.core.errors import InputError
+    walk, source, slow = walk_and_slow
+    actions = {a.name for a in bpy.data.actions}
+    with pytest.raises(InputError, match=message):
+        run_edit("blend", walk, with_action=slow.name, **options)
+    assert {a.name for a in bpy.data.actions} == actions and walk.animation_data.action == source
+
+
+def test_no_bones_in_common(bpy, walk, mocap_dir):
+    from addon.blender.files import import_bvh
+    from addon.core.errors import InputError
+    daz = import_bvh(mocap_dir / "14_37.bvh", update_scene=False)
+    with pytest.raises(InputError, match="no bones in common"):
+        run_edit("blend", walk, with_action=daz.animation_data.action.name)
+
+
+def test_add_of_the_walk_onto_itself_from_itself_is_the_walk(bpy, walk_and_slow):
+    walk, source, slow = walk_and_slow
+    frames = np.arange(1, 525, 7)
+    before = blender_basis_matrices(bpy, walk, frames)
+    run_edit("blend", walk, with_action=slow.name, mode="add", base_action=slow.name, weight=0.8)
+    np.testing.assert_allclose(blender_basis_matrices(bpy, walk, frames), before, atol=1e-6)
