@@ -78,7 +78,7 @@ def store_retimed(w, b):
     ob = w.walk
     keep = ob.animation_data.action
     action = write_action(ob, b, "walk_0.8", 1.0 + np.arange(b.n_frames))
-    ob.animation_data.action = keep
+    compat.assign_action(ob, keep)
     return action
 
 
@@ -94,13 +94,16 @@ def baseline_nla(w, with_action, n_out):
     ad = ob.animation_data
     walk_action = ad.action
     ad.action = None
-    lower = ad.nla_tracks.new().strips.new("walk", 1, walk_action)
-    upper = ad.nla_tracks.new(prev=ad.nla_tracks[0]).strips.new("walk_0.8", 1, with_action)
-    upper.use_animated_influence = False
-    upper.influence = 0.5
-    for strip, act in ((lower, walk_action), (upper, with_action)):
-        if compat.HAS_SLOTS and getattr(strip, "action_slot", None) is None and len(act.slots):
-            strip.action_slot = act.slots[0]
+    lower_track = ad.nla_tracks.new()
+    upper_track = ad.nla_tracks.new(prev=lower_track)
+    strips = [lower_track.strips.new("walk", 1, walk_action), upper_track.strips.new("walk_0.8", 1, with_action)]
+    for strip in strips:
+        if compat.HAS_SLOTS and getattr(strip, "action_slot", None) is None and len(strip.action.slots):
+            strip.action_slot = strip.action.slots[0]
+    # A strip's influence counts only when animated: one key at 0.5 on the upper strip.
+    strips[1].use_animated_influence = True
+    strips[1].influence = 0.5
+    strips[1].keyframe_insert("influence", frame=1)
     t = time.perf_counter()
     nla_bake(ob, n_out, 1)
     dt = time.perf_counter() - t
@@ -117,6 +120,9 @@ def bench_size(label, seconds, args):
     row = {"frames_a": a.n_frames, "frames_b": b.n_frames}
     row.update(time_warp_only(a, b, up, forward, args.repeat))
     row.update(core_blend(a, b, up, forward, args.repeat))
+    print(f"   time warp {row['warp_s']:.3f} s (grid {row['grid']}, slopes {row['slope_range'][0]:.2f}.."
+          f"{row['slope_range'][1]:.2f}, largest error against the retiming {row['map_error_frames']:.2f} "
+          f"frames); core blend {row['core_s']:.3f} s, {row['frames_out']} frames out", flush=True)
     if any(e.name == "blend" for e in EDITS):
         row.update(edit_and_baseline(w, b, seconds, args))
     return row
@@ -167,26 +173,19 @@ def judge(rows: dict) -> list:
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--sizes", default="10s,1m,10m")
-    p.add_argument("--repeat", type=int, default=3)
-    p.add_argument("--skip-baselines-over", default="10m", help="no NLA baseline for longer takes")
-    p.add_argument("--json", default=str(HERE / "results" / "blend.json"))
+    for flag, default, kind in (("--sizes", "10s,1m,10m", str), ("--repeat", 3, int),
+                                ("--skip-baselines-over", "10m", parse_duration),
+                                ("--json", str(HERE / "results" / "blend.json"), str)):
+        p.add_argument(flag, default=default, type=kind)
     args = p.parse_args(argv)
-    args.skip_baselines_over = parse_duration(args.skip_baselines_over)
-    rows = {}
-    for size in [s.strip() for s in args.sizes.split(",") if s.strip()]:
-        rows[size] = bench_size(size, parse_duration(size), args)
-        r = rows[size]
-        print(f"   time warp {r['warp_s']:.3f} s (grid {r['grid']}, slopes {r['slope_range'][0]:.2f}.."
-              f"{r['slope_range'][1]:.2f}, largest error against the retiming {r['map_error_frames']:.2f} "
-              f"frames); core blend {r['core_s']:.3f} s, {r['frames_out']} frames out", flush=True)
+    rows = {size: bench_size(size, parse_duration(size), args) for size in args.sizes.split(",") if size}
     judged = judge(rows)
-    for line in judged:
-        print(line)
-    out = {"machine": machine_info(), "rows": rows, "targets": TARGETS, "judged": judged}
-    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.json).write_text(json.dumps(out, indent=1))
-    print(f"wrote {args.json}")
+    print("\n".join(judged))
+    path = Path(args.json)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"machine": machine_info(), "rows": rows, "targets": TARGETS, "judged": judged},
+                               indent=1))
+    print(f"wrote {path}")
     return 0
 
 

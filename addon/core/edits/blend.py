@@ -54,7 +54,7 @@ from ..motion import Motion
 from ..options import Choice, Cli, MAX_FRAME, Options, option, parse_names
 from ..orientation import FORWARD, UP
 from ..transforms import Vector3
-from .transition import _pair_costs, features, ground_alignment, move_roots
+from .transition import ALIGN_CHOICES, _pair_costs, features, ground_alignment, move_roots
 
 MODE_CHOICES = (Choice("mix", "Mix", "Play A and B together, weighted"),
                 Choice("add", "Add", "Add B's difference from a base onto A (an additive layer)"))
@@ -62,8 +62,6 @@ TIMEWARP_CHOICES = (Choice("auto", "Auto", "Register B to A first, so that the s
                     Choice("none", "None", "Blend frame by frame"))
 TIMING_CHOICES = (Choice("blend", "Blend", "Blend the timing too: the result's pace is between A's and B's"),
                   Choice("a", "A", "Play the result on A's timeline"))
-ALIGN_CHOICES = (Choice("ground", "Ground", "Move B on the ground so that it starts where A is, facing A's way"),
-                 Choice("none", "None", "Keep B where it was recorded"))
 WARP_FPS = 20.0         # samples per second of the time warp's grid (about: a whole number of frames apart)
 WARP_LEVELS = 1         # halvings of the grid on the way to the coarsest level (10 samples per second)
 WARP_BAND_SECONDS = 5.0  # on long clips the coarsest path stays this close to the clips' mean pace
