@@ -121,3 +121,40 @@ def test_add_of_the_walk_onto_itself_from_itself_is_the_walk(bpy, walk_and_slow)
     before = blender_basis_matrices(bpy, walk, frames)
     run_edit("blend", walk, with_action=slow.name, mode="add", base_action=slow.name, weight=0.8)
     np.testing.assert_allclose(blender_basis_matrices(bpy, walk, frames), before, atol=1e-6)
+
+
+def test_weight_one_without_warp_is_b_with_its_path_moved_onto_a(bpy, walk_and_slow):
+    from addon.blender import compat
+    walk, source, slow = walk_and_slow
+    # B recorded elsewhere: its root's location keys shifted (in the root's rest axes) by 1.5 units.
+    for fc in compat.channels_for(walk, slow).fcurves:
+        if fc.data_path == 'pose.bones["Hips"].location' and fc.array_index in (0, 2):
+            for kp in fc.keyframe_points:
+                kp.co[1] += 1.5
+                kp.handle_left[1] += 1.5
+                kp.handle_right[1] += 1.5
+    frames = np.arange(1, 525, 4)
+    run_edit_assign(walk, slow)
+    want = blender_basis_matrices(bpy, walk, frames)
+    want_hips = world_hips(bpy, walk, frames)
+    run_edit_assign(walk, source)
+    a_start = world_hips(bpy, walk, [1])[0]
+    result = run_edit("blend", walk, with_action=slow.name, weight=1.0, timewarp="none")
+    assert result.data["frame_end"] == 524.0                # no warp: A's timeline, B at A's frames
+    got = blender_basis_matrices(bpy, walk, frames)
+    np.testing.assert_allclose(got[:, 1:, :3, :3], want[:, 1:, :3, :3], atol=1e-6)   # every joint's rotation
+    np.testing.assert_allclose(got[:, 0, :3, :3], want[:, 0, :3, :3], atol=1e-6)     # the root's: no turn
+    # The root's path: B's, moved on the ground (world XY) so that it starts where A's does.
+    shift = want_hips[0] - a_start
+    shift[2] = 0.0
+    np.testing.assert_allclose(world_hips(bpy, walk, frames), want_hips - shift, atol=1e-5)
+    assert np.linalg.norm(shift) > 0.05
+
+
+def world_hips(bpy, ob, frames):
+    scene = bpy.context.scene
+    out = []
+    for f in frames:
+        scene.frame_set(int(f))
+        out.append(np.array(ob.matrix_world) @ np.array(ob.pose.bones["Hips"].matrix) @ [0, 0, 0, 1.0])
+    return np.array(out)[:, :3]
