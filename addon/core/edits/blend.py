@@ -50,10 +50,11 @@ from .. import fk, quality, timewarp
 from .. import transforms as tf
 from ..body import body_root
 from ..errors import InputError
-from ..motion import Motion
+from ..motion import Motion, constant_channel, is_constant
 from ..options import Choice, Cli, MAX_FRAME, Options, option, parse_names
 from ..orientation import FORWARD, UP
 from ..transforms import Vector3
+from .splice import _columns
 from .transition import ALIGN_CHOICES, _pair_costs, features, ground_alignment, move_roots
 
 MODE_CHOICES = (Choice("mix", "Mix", "Play A and B together, weighted"),
@@ -252,12 +253,26 @@ def output_times(tmap: TimeMap, weight: Weight, timing: str) -> tuple:
 # --------------------------------------------------------------------------- poses
 
 def _lerp(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """a + (b - a) w, exactly a where w is 0 and b where it is 1."""
+    """a + (b - a) w, exactly a where w is 0 and b where it is 1; one pose repeated (a constant channel)
+    when a, b and w all are."""
+    if len(a) > 1 and is_constant(a) and is_constant(b) and np.all(w == w[:1]):
+        return constant_channel(_blend_values(a[0], b[0], w[0]), len(a))
+    return _blend_values(a, b, w)
+
+
+def _blend_values(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
     return np.where(w == 0.0, a, np.where(w == 1.0, b, a + (b - a) * w))
 
 
 def _replace(a: np.ndarray, joints: list, values: np.ndarray) -> np.ndarray:
-    """A new array: ``a`` (frames x joints x ...) with ``joints`` replaced by ``values``."""
+    """``a`` (frames x joints x ...) with ``joints`` replaced by ``values`` (a new array, or ``values``
+    itself when it replaces every joint)."""
+    if len(joints) == a.shape[1]:
+        return values
+    if is_constant(a) and is_constant(values):
+        row = np.array(a[0])
+        row[joints] = values[0]
+        return constant_channel(row, len(a))
     out = np.array(a)
     out[:, joints] = values
     return out
@@ -266,9 +281,9 @@ def _replace(a: np.ndarray, joints: list, values: np.ndarray) -> np.ndarray:
 def mix(pa, pb, w: np.ndarray, joints: list) -> tuple:
     """(rotations, locations, scales): poses ``pa`` and ``pb`` blended by w (per frame) on ``joints``."""
     wj = np.broadcast_to(w[:, None], (len(w), len(joints)))
-    rot = tf.quat_slerp(pa.rotations[:, joints], pb.rotations[:, joints], wj)
-    loc = _lerp(pa.locations[:, joints], pb.locations[:, joints], wj[..., None])
-    scale = _lerp(pa.scales[:, joints], pb.scales[:, joints], wj[..., None])
+    rot = tf.quat_slerp(_columns(pa.rotations, joints), _columns(pb.rotations, joints), wj)
+    loc = _lerp(_columns(pa.locations, joints), _columns(pb.locations, joints), wj[..., None])
+    scale = _lerp(_columns(pa.scales, joints), _columns(pb.scales, joints), wj[..., None])
     return (_replace(pa.rotations, joints, rot), _replace(pa.locations, joints, loc),
             _replace(pa.scales, joints, scale))
 
@@ -309,6 +324,7 @@ def _blend_travel(sk, channels: tuple, pa, pb, w: np.ndarray, up: Vector3) -> tu
     offset = np.zeros_like(gap)
     offset[1:] = -np.cumsum(np.diff(w)[:, None] * gap[:-1], axis=0)
     rot, loc, scale = channels
+    loc = np.array(loc)
     for r in sk.roots:
         # A translation T of the skeleton-space transform: basis location + rest^-1 T for a location
         # in the joint's rest axes, + T for one in its parent's (the skeleton's) axes.
