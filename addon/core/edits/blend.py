@@ -196,10 +196,8 @@ def identity_map(n_a: int) -> TimeMap:
 
 def time_map(a: Motion, b: Motion, up: Vector3 = UP, forward: Vector3 = FORWARD, floor: float = 1e-3) -> TimeMap:
     """B registered to A by dynamic time warping on a grid of about WARP_FPS samples per second."""
-    if b.n_frames < 2:
-        return TimeMap(np.zeros(a.n_frames), True)
-    if a.n_frames < 2:
-        return TimeMap(np.zeros(1), True)
+    if b.n_frames < 2 or a.n_frames < 2:        # a single pose: nothing to register
+        return TimeMap(np.zeros(a.n_frames), False)
     stride = max(1, int(round(a.fps / WARP_FPS)))
     grid_a, grid_b = grid_frames(a.n_frames, stride), grid_frames(b.n_frames, stride)
     feet = quality.find_feet(a.skeleton, _positions_of(a.skeleton, a, 1), up)

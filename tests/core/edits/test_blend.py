@@ -157,6 +157,13 @@ def test_warp_path_follows_a_speed_change_within_its_slope_limits():
     assert np.abs(j - np.interp(i, np.arange(401), j_of_i)).max() <= 3
 
 
+def test_a_single_pose_b_is_held_on_a_s_timeline():
+    a, pose = walk(2.0), walk(0.0, arm=0.8)
+    r = bl.blend(a, pose, half(0.5))
+    assert r.motion.n_frames == a.n_frames and not r.time_map.warped
+    np.testing.assert_array_equal(r.b_frames, 0.0)
+
+
 def test_unreachable_lengths_are_refused():
     with pytest.raises(InputError, match="1/3..3"):
         timewarp.warp_path(scalar_sequence(np.arange(10)), scalar_sequence(np.arange(40)), squared)
