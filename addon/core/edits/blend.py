@@ -54,7 +54,7 @@ from ..motion import Motion, constant_channel, is_constant
 from ..options import Choice, Cli, MAX_FRAME, Options, option, parse_names
 from ..orientation import FORWARD, UP
 from ..transforms import Vector3
-from .splice import _columns
+from .splice import _columns, _with_columns
 from .transition import ALIGN_CHOICES, _pair_costs, features, ground_alignment, move_roots
 
 MODE_CHOICES = (Choice("mix", "Mix", "Play A and B together, weighted"),
@@ -265,15 +265,7 @@ def _blend_values(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
 def _replace(a: np.ndarray, joints: list, values: np.ndarray) -> np.ndarray:
     """``a`` (frames x joints x ...) with ``joints`` replaced by ``values`` (a new array, or ``values``
     itself when it replaces every joint)."""
-    if len(joints) == a.shape[1]:
-        return values
-    if is_constant(a) and is_constant(values):
-        row = np.array(a[0])
-        row[joints] = values[0]
-        return constant_channel(row, len(a))
-    out = np.array(a)
-    out[:, joints] = values
-    return out
+    return values if len(joints) == a.shape[1] else _with_columns(a, joints, values)
 
 
 def mix(pa, pb, w: np.ndarray, joints: list) -> tuple:
