@@ -50,7 +50,7 @@ from .. import fk, quality, timewarp
 from .. import transforms as tf
 from ..body import body_root
 from ..errors import InputError
-from ..motion import Motion, constant_channel, is_constant
+from ..motion import Motion, Pose, constant_channel, is_constant
 from ..options import Choice, Cli, MAX_FRAME, Options, option, parse_names
 from ..orientation import FORWARD, UP
 from ..transforms import Vector3
@@ -368,20 +368,38 @@ def blend(a: Motion, b: Motion, weight: Weight, layer: Layer = Layer(), warp: st
     tmap = time_map(a, b, up, forward, floor) if warp == "auto" else identity_map(a.n_frames)
     t_a, t_b = output_times(tmap, weight, timing)
     w = weight.at(t_a)
-    pa = a.sample(a.start_time + t_a / a.fps)
+    pa = played(a, t_a)
     if layer.mode == "mix":
         if align == "ground":
             b = move_roots(b, ground_alignment(a, int(round(t_a[0])), b, int(round(t_b[0])), up, forward))
-        pb = b.sample(b.start_time + t_b / b.fps)
+        pb = played(b, t_b)
         channels = mix(pa, pb, w, joints)
         if set(a.skeleton.roots) <= set(joints):
             channels = _blend_travel(a.skeleton, channels, pa, pb, w, up)
     else:
         base = layer.base
         t_base = t_b if layer.base_frame is None else np.full(len(t_b), float(layer.base_frame))
-        channels = add_layer(pa, b.sample(b.start_time + t_b / b.fps), base.sample(base.start_time + t_base / base.fps),
+        channels = add_layer(pa, played(b, t_b), played(base, t_base),
                              w, joints, list(a.skeleton.roots))
     return BlendResult(Motion(a.skeleton, a.fps, *channels), tmap, t_a, b, t_b, w, timing)
+
+
+def played(m: Motion, frames: np.ndarray) -> Pose:
+    """Poses at fractional ``frames``, rotations normalised-lerped between neighbouring frames (the
+    stored poses exactly on whole frames). Between two mocap frames a rotation turns a few degrees,
+    where nlerp and slerp differ by under 1e-4 degrees (and Blender itself lerps Euler angles there),
+    at a quarter of slerp's cost: sampling both clips at a blend's times is most of its work."""
+    seg, u = m.segment(m.start_time + np.asarray(frames, float) / m.fps)
+    if m.n_frames == 1 or not np.any(u):
+        return m.pose(seg)
+    p0, p1 = m.pose(seg), m.pose(seg + 1)
+    q0, q1 = p0.rotations, p1.rotations
+    uu = u[:, None, None]
+    q = q0 + (np.where(np.sum(q0 * q1, axis=-1, keepdims=True) < 0, -q1, q1) - q0) * uu
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    q = np.where((u == 0.0)[:, None, None], q0, np.where((u == 1.0)[:, None, None], q1, q))
+    return Pose(q, _lerp(p0.locations, p1.locations, np.broadcast_to(uu, (len(u), 1, 1))),
+                _lerp(p0.scales, p1.scales, np.broadcast_to(uu, (len(u), 1, 1))))
 
 
 def _check_inputs(a: Motion, b: Motion, layer: Layer, warp: str, timing: str, align: str) -> None:
