@@ -24,7 +24,7 @@ MODULE = f"bl_ext.{REPO_MODULE}.{PKG_ID}"
 SAMPLE = REPO / "sample_blends" / "humanoid_walk_wave.blend"
 MENUS = ("VIEW3D_MT_pose", "VIEW3D_MT_object_animation")
 PANELS = ("VIEW3D_PT_motion_resample", "VIEW3D_PT_motion_freeze", "VIEW3D_PT_motion_splice")
-OPERATORS = ["freeze_joints", "resample", "splice_upper_body", "transition"]
+OPERATORS = ["blend", "freeze_joints", "resample", "splice_upper_body", "transition"]
 FORBIDDEN_TOP = ("tests", "sample_blends", "scripts", "bench", ".ci", "docs", "dist", "out", "README.md",
                  "pyproject.toml", ".gitignore", ".git")
 

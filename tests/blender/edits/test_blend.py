@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
+from tests.blender.edits.test_transition import two_walks  # noqa: F401  (a fixture)
 from tests.builders import blender_basis_matrices, curves_by_path, run_edit
-from tests.conftest import CMU_METRES
 
 
 @pytest.fixture
@@ -158,3 +158,47 @@ def world_hips(bpy, ob, frames):
         scene.frame_set(int(f))
         out.append(np.array(ob.matrix_world) @ np.array(ob.pose.bones["Hips"].matrix) @ [0, 0, 0, 1.0])
     return np.array(out)[:, :3]
+
+
+def local_rotations(pose, ob, names):
+    """{bone: (F, 3, 3)} each bone's rotation relative to its parent in armature axes, from pose matrices
+    (rest orientations taken out, so two armatures with other rests compare)."""
+    order = [b.name for b in ob.data.bones]
+    rest = {b.name: np.array(b.matrix_local)[:3, :3] for b in ob.data.bones}
+    out = {}
+    for name in names:
+        parent = ob.data.bones[name].parent.name
+        own = pose[:, order.index(name), :3, :3] @ rest[name].T
+        up = pose[:, order.index(parent), :3, :3] @ rest[parent].T
+        out[name] = up.swapaxes(-1, -2) @ own
+    return out
+
+
+def test_b_from_another_subject_at_another_rate_is_played_by_a_s_rests(bpy, two_walks):
+    """The 02_01 walk (another subject: other rests, 120.0048 fps against 120.00048) at weight 1 without
+    the warp: every bone's rotation relative to its parent, in armature axes, is B's at the same time."""
+    from tests.builders import blender_pose_matrices, rotation_angle
+    walk, other = two_walks
+    result = run_edit("blend", walk, with_action=other.animation_data.action.name, weight=1.0, timewarp="none")
+    k = np.arange(2, result.data["frame_end"] + 1, 9)
+    names = [b.name for b in walk.data.bones if b.parent is not None]
+    out = local_rotations(blender_pose_matrices(bpy, walk, k), walk, names)
+    fps_a, fps_b = 120.00047922325778, 1 / 0.008333
+    theirs = local_rotations(blender_pose_matrices(bpy, other, 1 + (k - 1) * fps_b / fps_a), other, names)
+    worst = max(math.degrees(rotation_angle(out[n], theirs[n]).max()) for n in names)
+    assert worst < 0.5, worst
+    assert result.data["fps"] == pytest.approx(fps_a) and result.data["quality"]["sign_flips"] == 0
+
+
+def test_a_weight_curve_is_reported_and_its_zero_frames_are_a(bpy, walk_and_slow):
+    walk, source, slow = walk_and_slow
+    frames = np.arange(1, 100, 5)
+    before = blender_basis_matrices(bpy, walk, frames)
+    result = run_edit("blend", walk, with_action=slow.name, weight_curve="100:0,300:1,400:0.5", timing="a")
+    assert result.data["weight"] == [[100.0, 0.0], [300.0, 1.0], [400.0, 0.5]]
+    # Before the first point the weight is held at 0: A's local channels there (the root's travel too,
+    # since the weight has not changed yet).
+    np.testing.assert_allclose(blender_basis_matrices(bpy, walk, frames), before, atol=1e-6)
+    changed = blender_basis_matrices(bpy, walk, [350])[0]
+    run_edit_assign(walk, source)
+    assert np.abs(changed - blender_basis_matrices(bpy, walk, [350])[0]).max() > 1e-3
