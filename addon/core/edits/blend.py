@@ -6,17 +6,18 @@ adapter samples them so, as the transition does).
 Time (``timewarp``): ``auto`` registers B to A before blending, so that the same phases meet
 (foot plants with foot plants): a monotone map from A's frames to B's found by dynamic time
 warping (``core.timewarp``) over the transition's cut-search features (root-aligned joint
-positions and per-frame displacements, slow joints and feet weighted most, foot contacts),
-computed on a grid of about WARP_FPS samples per second, without the displacements (they
-scale with each clip's pace, and two paces of one motion must match). The map starts on both clips' first
+positions, slow joints and feet weighted most, foot contacts; not its per-frame
+displacements, which scale with each clip's pace), on every few frames (about WARP_FPS a
+second), coarse to fine from WARP_LEVELS halvings, the coarsest path kept within
+WARP_BAND_SECONDS of the clips' mean pace on long clips. The map starts on both clips' first
 frames and ends on both last frames, and its slope stays within 1/3..3. ``none``: B at A's
 frame (held on its last pose past its end).
 
 Timing: ``a`` plays the result on A's timeline (output frame k shows A's frame k). ``blend``
 blends the timing too: the result advances (1 - w) + w * slope of A's frames per output
 frame, so at a constant w its duration is (1 - w) dur A + w dur B and a 1.0 s stride blended
-with a 1.4 s stride at w = 0.5 is a 1.2 s stride. A mask keeps A's timeline: the joints
-outside it are A's own keys.
+with a 1.4 s stride at w = 0.5 is a 1.2 s stride. A mask keeps A's timeline (the joints
+outside it are A's own keys), and so does an additive layer (it is registered onto A).
 
 Mix: per joint, rotations slerped along the shorter arc (q and -q are the same rotation),
 locations and scales lerped. With ``align`` ``ground``, B is first moved rigidly on the
