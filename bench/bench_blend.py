@@ -142,10 +142,13 @@ def edit_and_baseline(w, b, seconds, args):
     best, runs, result = best_of(once, args.repeat)
     row = {"edit_s": best, "edit_runs_s": runs, **{k + "_s": v for k, v in splits[int(np.argmin(runs))].items()},
            "quality": result.data.get("quality")}
+    print(f"   edit {best:.2f} s (" + ", ".join(f"{k} {v:.2f}" for k, v in splits[int(np.argmin(runs))].items())
+          + ")", flush=True)
     if seconds <= args.skip_baselines_over:
         print("   NLA + bake ...", flush=True)
         row["nla_s"] = baseline_nla(w, with_action, int(result.data["frame_end"]))
         row["vs_nla"] = row["nla_s"] / best
+        print(f"   NLA + bake {row['nla_s']:.1f} s: the edit is {row['vs_nla']:.0f}x faster", flush=True)
     return row
 
 
