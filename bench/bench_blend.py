@@ -140,7 +140,7 @@ def edit_and_baseline(w, b, seconds, args):
         restore()
         return result
     best, runs, result = best_of(once, args.repeat)
-    row = {"edit_s": best, "edit_runs_s": runs, **{k + "_s": v for k, v in splits[int(np.argmin(runs))].items()},
+    row = {"edit_s": best, "edit_runs_s": runs, **{f"edit_{k}_s": v for k, v in splits[int(np.argmin(runs))].items()},
            "quality": result.data.get("quality")}
     print(f"   edit {best:.2f} s (" + ", ".join(f"{k} {v:.2f}" for k, v in splits[int(np.argmin(runs))].items())
           + ")", flush=True)
