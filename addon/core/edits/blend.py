@@ -260,7 +260,21 @@ def _lerp(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
 
 
 def _blend_values(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
-    return np.where(w == 0.0, a, np.where(w == 1.0, b, a + (b - a) * w))
+    out = b - a
+    out *= w
+    out += a
+    _exact_at_ends(out, a, b, w)
+    return out
+
+
+def _exact_at_ends(out: np.ndarray, a: np.ndarray, b: np.ndarray, w: np.ndarray) -> None:
+    """``out`` set to ``a`` where the weight is 0 and to ``b`` where it is 1 (frames on axis 0), so a
+    weight of 0 or 1 gives an input bit for bit."""
+    wf = np.broadcast_to(w, out.shape[:w.ndim] if w.ndim <= out.ndim else w.shape)
+    for value, src in ((0.0, a), (1.0, b)):
+        hit = np.all(wf.reshape(len(wf), -1) == value, axis=1) if wf.ndim > 1 else wf == value
+        if hit.any():
+            out[hit] = np.broadcast_to(src, out.shape)[hit]
 
 
 def _replace(a: np.ndarray, joints: list, values: np.ndarray) -> np.ndarray:
@@ -396,11 +410,13 @@ def played(m: Motion, frames: np.ndarray) -> Pose:
     p0, p1 = m.pose(seg), m.pose(seg + 1)
     q0, q1 = p0.rotations, p1.rotations
     uu = u[:, None, None]
-    q = q0 + (np.where(np.sum(q0 * q1, axis=-1, keepdims=True) < 0, -q1, q1) - q0) * uu
-    q /= np.linalg.norm(q, axis=-1, keepdims=True)
-    q = np.where((u == 0.0)[:, None, None], q0, np.where((u == 1.0)[:, None, None], q1, q))
-    return Pose(q, _lerp(p0.locations, p1.locations, np.broadcast_to(uu, (len(u), 1, 1))),
-                _lerp(p0.scales, p1.scales, np.broadcast_to(uu, (len(u), 1, 1))))
+    q = np.where(np.einsum("fjc,fjc->fj", q0, q1)[..., None] < 0, -q1, q1)
+    q -= q0
+    q *= uu
+    q += q0
+    q /= np.sqrt(np.einsum("fjc,fjc->fj", q, q))[..., None]
+    _exact_at_ends(q, q0, q1, u)
+    return Pose(q, _lerp(p0.locations, p1.locations, uu), _lerp(p0.scales, p1.scales, uu))
 
 
 def _check_inputs(a: Motion, b: Motion, layer: Layer, warp: str, timing: str, align: str) -> None:
