@@ -204,22 +204,21 @@ def test_a_weight_curve_is_reported_and_its_zero_frames_are_a(bpy, walk_and_slow
     assert np.abs(changed - blender_basis_matrices(bpy, walk, [350])[0]).max() > 1e-3
 
 
-def test_y_up_armature_gives_the_same_world_motion(bpy, mocap_dir):
+def test_y_up_armature_gives_the_same_world_motion(bpy, two_walks):
     """Mixamo-style: the object rotated 90 deg about X and scaled 0.01, the armature data Y-up; the
     walk blended with the 02_01 walk (time-warped, B turned and moved on the world's ground) moves
     in the world as the Z-up one does."""
-    from addon.blender.files import import_bvh
+    from addon.blender import compat
     from tests.blender.edits.test_transition import world_pose
     from tests.builders import make_y_up
-    from tests.conftest import CMU_METRES
-    results = []
-    for y_up in (False, True):
-        bpy.ops.wm.read_factory_settings(use_empty=True)
-        walk = import_bvh(mocap_dir / "cmu_12_01_walk.bvh", scale=CMU_METRES)
-        other = import_bvh(mocap_dir / "02_01.bvh", scale=CMU_METRES, update_scene=False)
-        if y_up:
-            for ob in (walk, other):
-                make_y_up(bpy, ob)
+    walk, other = two_walks
+    source = walk.animation_data.action
+
+    def blended_world_heads():
         result = run_edit("blend", walk, with_action=other.animation_data.action.name, weight=0.5)
-        results.append(world_pose(bpy, walk, np.arange(1, result.data["frame_end"], 11))[..., :3, 3])
-    np.testing.assert_allclose(results[1], results[0], atol=1e-5 * 1.7)
+        return world_pose(bpy, walk, np.arange(1, result.data["frame_end"], 11))[..., :3, 3]
+    z_up = blended_world_heads()
+    compat.assign_action(walk, source)
+    for ob in (walk, other):
+        make_y_up(bpy, ob)                   # the actions' root keys are scaled with the armatures
+    np.testing.assert_allclose(blended_world_heads(), z_up, atol=1e-5 * 1.7)
