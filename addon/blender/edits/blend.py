@@ -25,6 +25,7 @@ from ...core.motion import Motion
 from .. import other_curves, quality, write
 from ..armature import armature_axes, owner_armature, require_armature
 from ..positions import motion_world_positions
+from .. import read
 from ..read import ActionRead
 from .base import Edit, EditContext, EditResult, Steps, common_data
 from .transition import MILLIMETRE, _channels, _Clip, _metres_per_unit
@@ -50,7 +51,7 @@ def blend_action(obj: bpy.types.Object, options: BlendOptions, context: EditCont
     if options.set_scene:
         scene.frame_start, scene.frame_end = int(np.floor(frames[0])), int(np.ceil(frames[-1]))
     context.mark("write", 0.9)
-    report = _quality(obj, a, result, new)
+    report = _quality(obj, scene, clip_a, result, new, frames)
     context.mark("core", 1.0)
     return _result(obj, new, (clip_a, clip_b, clip_base), options, result, frames, report, dropped)
 
@@ -126,16 +127,20 @@ def _write(obj: bpy.types.Object, clip_a: _Clip, clip_b: _Clip, result: core.Ble
     return new, frames, dropped
 
 
-def _quality(obj: bpy.types.Object, a: Motion, result: core.BlendResult, new: bpy.types.Action) -> dict:
-    """The common numbers (foot slide of A and of the result, sign flips) over a window in the middle, and
-    the largest per-frame joint step of the result against A's and B's at the same (warped) times."""
-    out = result.motion
-    win = quality.window(out.n_frames, out.fps)
-    before = a.take(np.clip(np.round(result.a_frames[win]).astype(int), 0, a.n_frames - 1))
-    report = quality.measure(obj, before, out.take(win), new)
+def _quality(obj: bpy.types.Object, scene: bpy.types.Scene, clip_a: _Clip, result: core.BlendResult,
+             new: bpy.types.Action, frames: np.ndarray) -> dict:
+    """The common numbers (foot slide of A and of the result, sign flips, Euler jumps) on A's time base:
+    the analysis grid over A's frames, the result read at the output frames that show those instants
+    of A; and the largest per-frame joint step of the result against A's and B's at the same times."""
+    out, a = result.motion, clip_a.motion
+    shown = clip_a.grid[0] + np.asarray(result.a_frames, float) * _step(clip_a)    # A's frame at each output frame
+    at = quality.analysis_frames(float(clip_a.grid[0]), float(clip_a.grid[-1]), read.effective_fps(scene))
+    at = at[(at >= shown[0]) & (at <= shown[-1])]
+    report = quality.measure(obj, scene, clip_a.action, new, at, np.interp(at, shown, frames))
+    win = np.arange(out.n_frames)[np.searchsorted(frames, at[0]):np.searchsorted(frames, at[-1], "right")]
     steps = {}
-    for key, motion, frames in (("a", a, result.a_frames), ("b", result.b, result.b_frames), ("result", out, None)):
-        played = motion.take(win) if frames is None else _played(motion, frames[win])
+    for key, motion, times in (("a", a, result.a_frames), ("b", result.b, result.b_frames), ("result", out, None)):
+        played = motion.take(win) if times is None else _played(motion, times[win])
         steps[key] = float(core_quality.steps(motion_world_positions(obj, played))[1:].max(initial=0.0)
                            * core_quality.CM)
     report["step_cm"] = steps

@@ -47,7 +47,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import fk, quality, timewarp
+from .. import contacts, fk, timewarp
 from .. import transforms as tf
 from ..body import body_root
 from ..errors import InputError
@@ -201,7 +201,7 @@ def time_map(a: Motion, b: Motion, up: Vector3 = UP, forward: Vector3 = FORWARD,
         return TimeMap(np.zeros(a.n_frames), False)
     stride = max(1, int(round(a.fps / WARP_FPS)))
     grid_a, grid_b = grid_frames(a.n_frames, stride), grid_frames(b.n_frames, stride)
-    feet = quality.find_feet(a.skeleton, _positions_of(a.skeleton, a, 1), up)
+    feet = contacts.find_feet(a.skeleton, _positions_of(a.skeleton, a, 1), up)
     fa = _grid_features(a, grid_a, feet, up, forward, floor, stride)
     fb = _grid_features(b, grid_b, feet, up, forward, floor, stride)
     band = int(np.ceil(WARP_BAND_SECONDS * a.fps / stride / 2 ** WARP_LEVELS))
