@@ -203,9 +203,22 @@ WORLD_UP = np.array([0.0, 0.0, 1.0])
 WORLD_FORWARD = np.array([0.0, -1.0, 0.0])   # Blender characters face -Y
 
 
+def require_not_flat(obj: bpy.types.Object) -> bpy.types.Object:
+    """``obj``, checked to have a world matrix that keeps three dimensions (else an InputError): an
+    armature scaled to zero on an axis has no up or forward in its space, nor a height to find legs by."""
+    m = np.array(obj.matrix_world)[:3, :3]
+    lengths = np.linalg.norm(m, axis=0)
+    if not np.all(np.isfinite(m)) or abs(np.linalg.det(m)) <= 1e-12 * max(float(lengths.max()), 1e-30) ** 3:
+        scale = ", ".join(f"{x:g}" for x in obj.matrix_world.to_scale())
+        raise InputError(f"armature {obj.name!r} is flattened: its world matrix scales an axis to zero "
+                         f"(scale {scale}); give it a scale that is not zero on any axis")
+    return obj
+
+
 def armature_axes(obj: bpy.types.Object) -> tuple:
     """(up, forward) unit vectors in the armature's space: the world's +Z and -Y through the object's
     matrix, so a Y-up (FBX, Mixamo) armature's up is its +Y."""
+    require_not_flat(obj)
     inv = np.linalg.inv(np.array(obj.matrix_world)[:3, :3])
     up = inv @ WORLD_UP
     forward = inv @ WORLD_FORWARD

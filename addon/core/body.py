@@ -46,3 +46,24 @@ def common_ancestor(skeleton: Skeleton, joints: list[int]) -> int:
         raise ValueError("the joints are in different trees")
     return max(common, key=skeleton.depth)
 
+
+
+def placement_joint(skeleton: Skeleton, body: int) -> int:
+    """The joint that places the body in its skeleton: ``body`` (the pelvis), or the nearest joint above
+    it that is not connected, when the pelvis's own location is ignored (a connected bone). Edits move
+    the body through that joint's channels and leave the joints above it (a static reference root,
+    glTF's ``_rootJoint``) as they are."""
+    j = body
+    while skeleton.connected[j] and skeleton.parents[j] >= 0:
+        j = int(skeleton.parents[j])
+    return j
+
+
+def chain_length(skeleton: Skeleton, top: int, bottom: int) -> float:
+    """The rest length of the chain from ``top`` down to ``bottom`` (the sum of its bones' offsets):
+    a leg's length, whatever pose the rest is in."""
+    path = [bottom] + skeleton.ancestors(bottom)
+    if top not in path:
+        raise ValueError(f"joint {skeleton.names[bottom]!r} is not below {skeleton.names[top]!r}")
+    below = path[:path.index(top)]
+    return float(sum(np.linalg.norm(skeleton.rest_local2parent[j, :3, 3]) for j in below))

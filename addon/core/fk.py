@@ -260,6 +260,21 @@ def rotscale_from_parent(skeleton: Skeleton, j: int, parent_pose: Matrix4 | None
                              skeleton.inherit_scale[j], bool(skeleton.local_location[j]))[0]
 
 
+def location_frame(skeleton: Skeleton, j: int, parent_pose: Matrix4 | None) -> Matrix4:
+    """Blender's location matrix of joint j: its skeleton-space position is ``L[:3, :3] @ location + L[:3, 3]``.
+
+    ``parent_pose`` (..., 4, 4) is the parent's skeleton-space pose (ignored for roots). Solving that
+    for the location places a joint at a chosen position through parents that stay as they are.
+    """
+    p = skeleton.parents[j]
+    offs = skeleton.rest_local2parent[j]
+    if p < 0:
+        frame = offs if skeleton.local_location[j] else tf.make_transform(None, offs[:3, 3])
+        return np.broadcast_to(frame, np.shape(parent_pose)[:-2] + (4, 4)) if parent_pose is not None else frame
+    return _parent_transform(parent_pose, skeleton.rest_global[p], offs, bool(skeleton.inherit_rotation[j]),
+                             skeleton.inherit_scale[j], bool(skeleton.local_location[j]))[1]
+
+
 def _parent_transform(parent_pose: Matrix4, parent_rest: Matrix4, offs: Matrix4, use_rotation: bool,
                       scale_mode: str, local_location: bool) -> tuple[Matrix4, Matrix4, Vector3 | None]:
     """Blender's rotscale and location matrices for a child bone (and its post-scale)."""

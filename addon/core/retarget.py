@@ -53,10 +53,50 @@ def onto_skeleton(motion: Motion, skeleton: Skeleton) -> Motion:
     src = [motion.skeleton.index(skeleton.names[j]) for j in shared]
     rot, loc = convert(_gather(motion.rotations, src), _gather(motion.locations, src),
                        rest_change(skeleton, shared, motion.skeleton, src))
+    loc = _located_as_played(loc, skeleton, shared, motion, src)
     n, jn = motion.n_frames, skeleton.n_joints
     return Motion(skeleton, motion.fps, _place(rot, shared, n, jn, (1.0, 0.0, 0.0, 0.0)),
                   _place(loc, shared, n, jn, (0.0, 0.0, 0.0)),
                   _place(_gather(motion.scales, src), shared, n, jn, (1.0, 1.0, 1.0)), motion.start_time)
+
+
+def _located_as_played(loc: Vector3, sk_to: Skeleton, ids_to: list, motion: Motion, ids_from: list) -> Vector3:
+    """``loc`` with the located joints' (a location channel not zero on every frame, not connected) put
+    where ``motion`` plays them: the same offset from the parent, in the parent's rest axes (skeleton
+    axes), whatever each skeleton's rest offset (two BVH takes whose pelvis OFFSET differs play the same
+    pelvis position; carried relative to their own rests they would differ by the OFFSETs' difference)."""
+    sk_from = motion.skeleton
+    located = [k for k, jf in enumerate(ids_from) if not sk_from.connected[jf]
+               and not sk_to.connected[ids_to[k]] and np.any(_gather(motion.locations, [jf]) != 0.0)]
+    if not located:
+        return loc
+    loc = np.array(loc)
+    for k in located:
+        parent_offset = _offset_in_parent_axes(sk_from, ids_from[k], motion.locations[:, ids_from[k]])
+        loc[:, k] = _location_for_offset(sk_to, ids_to[k], parent_offset)
+    return loc
+
+
+def _location_frame(sk: Skeleton, j: int) -> tuple:
+    """(A, b, P): a joint's offset from its parent in the parent's local axes is ``A @ location + b``;
+    P (3x3) turns the parent's local axes into skeleton axes (its rest rotation; identity for a root)."""
+    offs = sk.rest_local2parent[j]
+    a = offs[:3, :3] if sk.local_location[j] else np.eye(3)
+    p = sk.parents[j]
+    turn = sk.rest_global[p, :3, :3] if p >= 0 else np.eye(3)
+    return a, offs[:3, 3], turn
+
+
+def _offset_in_parent_axes(sk: Skeleton, j: int, locations: Vector3) -> Vector3:
+    """(F, 3) joint j's offset from its parent, in skeleton axes turned by the parent's rest."""
+    a, b, turn = _location_frame(sk, j)
+    return (np.asarray(locations, float) @ a.T + b) @ turn.T
+
+
+def _location_for_offset(sk: Skeleton, j: int, offset: Vector3) -> Vector3:
+    """(F, 3) the locations of joint j that give it ``offset`` (``_offset_in_parent_axes``)."""
+    a, b, turn = _location_frame(sk, j)
+    return (offset @ turn - b) @ np.linalg.inv(a).T
 
 
 def _gather(a: np.ndarray, ids: list) -> np.ndarray:

@@ -22,13 +22,14 @@ from ...core.edits.splice import SpliceOptions
 from ...core.errors import InputError
 from .. import other_curves, quality, read, write
 from ..positions import motion_world_positions
-from ..armature import WORLD_UP, armature_axes, owner_armature, require_armature, skeleton_from_armature
+from ..armature import (WORLD_UP, armature_axes, owner_armature, require_armature, require_not_flat,
+                        skeleton_from_armature)
 from .base import Edit, EditContext, EditResult, Steps, common_data
 
 
 def splice_action(obj: bpy.types.Object, options: SpliceOptions, context: EditContext) -> Steps:
     """Splice the upper action onto a copy of the lower one, assigned to ``obj``."""
-    require_armature(obj)
+    require_not_flat(require_armature(obj))
     scene = context.scene
     lower_ref = context.resolve(options.lower_action)
     lower_src = read.open_action(obj, lower_ref.action, scene)

@@ -15,6 +15,7 @@ import bpy
 import numpy as np
 
 from ...core import fk, quality
+from ...core.body import body_root, placement_joint
 from ...core.edits import transition as core
 from ...core.edits.transition import Cut, TransitionOptions
 from ...core.errors import InputError
@@ -24,7 +25,7 @@ from .. import quality as quality_io
 from .. import other_curves, read, write
 from ..channels import rotation_prop
 from ..positions import motion_world_positions
-from ..armature import WORLD_UP, armature_axes, owner_armature, require_armature
+from ..armature import WORLD_UP, armature_axes, owner_armature, require_armature, require_not_flat
 from .base import Edit, EditContext, EditResult, Steps, common_data
 
 MILLIMETRE = 0.001                            # metres: the smallest per-frame motion the cut search counts
@@ -55,12 +56,12 @@ class _Clip:
 
 
 def transition_action(obj: bpy.types.Object, options: TransitionOptions, context: EditContext) -> Steps:
-    require_armature(obj)
+    require_not_flat(require_armature(obj))
     scene = context.scene
     clip_a = _Clip(obj, context.resolve(options.from_action).action, scene, keep_keys=True)
     ref_b = context.resolve(options.to_action)
     owner_b = ref_b.owner or owner_armature(ref_b.action, obj)
-    require_armature(owner_b)
+    require_not_flat(require_armature(owner_b))
     clip_b = _Clip(owner_b, ref_b.action, scene, ref_b.fps)
     yield context.mark("read", 0.2)
     a = clip_a.motion
@@ -68,17 +69,19 @@ def transition_action(obj: bpy.types.Object, options: TransitionOptions, context
     step_a = float(clip_a.grid[1] - clip_a.grid[0]) if len(clip_a.grid) > 1 else 1.0
     blend = core.blend_frames(None if options.blend is None else options.blend / step_a, a.fps)
     up, forward = armature_axes(obj)
-    cut = _choose_cut(obj, a, b_all, clip_a, clip_b, options, blend, up, forward, step_a)
+    body = body_root(a.skeleton, motion_world_positions(obj, a.take([0]))[0], WORLD_UP)
+    cut = _choose_cut(obj, a, b_all, clip_a, clip_b, options, blend, (up, forward, body), step_a)
     # Only B's frames from a second before its cut on are made (the quality numbers look there).
     start = max(0, cut.b - int(round(QUALITY_SECONDS * a.fps)))
     b, local = b_all.take(np.arange(start, b_all.n_frames)), Cut(cut.a, cut.b - start)
     core.check_cut(a, b, local, blend)
+    placed = placement_joint(a.skeleton, body)
     if options.align == "ground":
-        b = core.move_roots(b, core.ground_alignment(a, local.a, b, local.b, up, forward))
+        b = core.move_body(b, placed, core.ground_alignment(a, local.a, b, local.b, up, forward, body))
     out = core.transition(a, b, local, blend, options.method)
     yield context.mark("core", 0.6)
     frames = clip_a.grid[0] + np.arange(out.n_frames) * step_a
-    channels = _channels(a.skeleton, clip_a.animated, clip_b.animated)
+    channels = _channels(a.skeleton, clip_a.animated, clip_b.animated, placed)
     name = f"{clip_a.action.name}>{clip_b.action.name}"
     new = write.write_channels(obj, name, frames, _output_values(clip_a, out, cut.a, channels))
     clip_a.source.release()
@@ -116,8 +119,9 @@ def _output_values(clip_a: _Clip, out: Motion, cut_a: int, channels: dict) -> di
 
 
 def _choose_cut(obj: bpy.types.Object, a: Motion, b: core.AtRateOn, clip_a: _Clip, clip_b: _Clip,
-                options: TransitionOptions, blend: int, up: np.ndarray, forward: np.ndarray, step_a: float) -> Cut:
-    """The cut as motion frame indices: given (Blender frames of each clip) or searched."""
+                options: TransitionOptions, blend: int, axes: tuple, step_a: float) -> Cut:
+    """The cut as motion frame indices: given (Blender frames of each clip) or searched, comparing
+    frames aligned on the body's root (``axes``: up, forward and that joint)."""
     if options.cut is not None:
         return Cut(_index_a(clip_a, options.cut[0], step_a, "the cut in A"),
                    _index_b(clip_b, options.cut[1], a.fps, b.n_frames, "the cut in B"))
@@ -131,10 +135,11 @@ def _choose_cut(obj: bpy.types.Object, a: Motion, b: core.AtRateOn, clip_a: _Cli
     wb = (wb[0], min(wb[1], b.n_frames - 1 - blend))
     if wb[1] < wb[0]:
         raise InputError(f"window B leaves no room for the blend ({blend} frames) before B's end")
+    up, forward, body = axes
     feet = _feet(a, up)
     floor = MILLIMETRE / _metres_per_unit(obj)
-    return core.search_cut(lambda f: core.features(a, f, feet, up, forward, floor, blend),
-                           lambda f: core.features(b, f, feet, up, forward, floor, blend), wa, wb)
+    return core.search_cut(lambda f: core.features(a, f, feet, up, forward, floor, blend, body),
+                           lambda f: core.features(b, f, feet, up, forward, floor, blend, body), wa, wb)
 
 
 def _metres_per_unit(obj: bpy.types.Object) -> float:
@@ -169,12 +174,13 @@ def _feet(motion: Motion, up: np.ndarray) -> list:
     return quality.find_feet(motion.skeleton, _positions(motion, slice(0, 1)), up)
 
 
-def _channels(skeleton: Skeleton, animated_a: dict, animated_b: dict) -> dict:
-    """Channels to key: what either clip animates, and the roots' rotation and location (alignment)."""
+def _channels(skeleton: Skeleton, animated_a: dict, animated_b: dict, placed: int) -> dict:
+    """Channels to key: what either clip animates, and the rotation and location of the joint that
+    places the body (the alignment moves it)."""
     out = {}
     for j, name in enumerate(skeleton.names):
         kinds = set(animated_a.get(name, ())) | set(animated_b.get(name, ()))
-        if skeleton.parents[j] < 0:
+        if j == placed:
             kinds |= {"rotation", "location"}
         if skeleton.connected[j]:
             kinds.discard("location")

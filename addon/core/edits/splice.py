@@ -10,7 +10,7 @@ Root space:
 * LOCAL: the splice root's L is copied (the torso rides on the lower pelvis).
 * WORLD: the root keeps the upper motion's skeleton-space orientation W.
 * HEADING: the upper root orientation relative to its own heading (yaw of the
-  skeleton root about ``up``) is applied on the lower motion's heading. ``up`` and
+  body's root, the pelvis, about ``up``; a static top joint above it has none) is applied on the lower motion's heading. ``up`` and
   ``forward`` are in skeleton space: the adapter takes them from the world (a Y-up
   FBX armature's up is its +Y).
 
@@ -26,7 +26,7 @@ import numpy as np
 
 from .. import fk, retarget
 from .. import transforms as tf
-from ..body import common_ancestor
+from ..body import body_root, common_ancestor
 from ..errors import InputError
 from ..motion import Motion, constant_channel, is_constant
 from ..options import Choice, Cli, Options, option
@@ -68,7 +68,8 @@ class SpliceOptions(Options):
             raise InputError("choose the upper-body action")
 
 
-LEG_BAND = 0.25   # legs end in the lowest quarter of the body's height, that far below the root
+LEG_BAND = 0.25   # legs end in the lowest quarter of the body's height,
+LEG_DROP = 0.4    # and this much of it below the pelvis (a standing human's: about 0.55)
 
 
 def default_splice_root(skeleton: Skeleton, up: Vector3 = UP, positions: Vector3 | None = None) -> str:
@@ -78,8 +79,8 @@ def default_splice_root(skeleton: Skeleton, up: Vector3 = UP, positions: Vector3
     positions in a space where ``up`` is up (the first frame in world space, as the adapter gives
     them; default: the rest pose in skeleton space). The pelvis is where the chain to the head
     and the chain to the lowest end effector part. Legs are the pelvis's subtrees that do not
-    hold the head and end in the lowest LEG_BAND of the body, at least LEG_BAND of it below the
-    skeleton's root (so hanging hands are not legs). The upper body is the end effectors of the
+    hold the head and end in the lowest LEG_BAND of the body, at least LEG_DROP of it below the
+    pelvis (so hanging hands are not legs; a static top joint on the floor does not count). The upper body is the end effectors of the
     pelvis's subtree that holds the head; their deepest common joint is the root. Refused, naming the candidates, when no leg
     is found, or a leg's subtree also holds an end effector above the root (an arm hanging
     with a leg), or nothing separates the upper body from the legs.
@@ -92,7 +93,7 @@ def default_splice_root(skeleton: Skeleton, up: Vector3 = UP, positions: Vector3
     head = max(ends, key=lambda e: h[e])
     pelvis = common_ancestor(skeleton, [head, min(ends, key=lambda e: h[e])])
     head_side = _child_towards(skeleton, pelvis, head)
-    legs = [c for c in skeleton.children(pelvis) if c != head_side and _is_leg(skeleton, c, h, body)]
+    legs = [c for c in skeleton.children(pelvis) if c != head_side and _is_leg(skeleton, c, h, body, pelvis)]
     leg_ends = {e for c in legs for e in skeleton.subtree(c) if e in ends}
     # The upper body is the pelvis's subtree that holds the head (stubs beside the legs, such as
     # hip bones that end at the pelvis, belong to neither).
@@ -101,9 +102,9 @@ def default_splice_root(skeleton: Skeleton, up: Vector3 = UP, positions: Vector3
     root = common_ancestor(skeleton, upper)
     candidates = ", ".join(skeleton.names[j] for j in [pelvis] + _path_down(skeleton, pelvis, head)[:4])
     if not legs:
-        raise InputError(f"no legs found below {skeleton.names[skeleton.roots[0]]!r} in the first frame: "
+        raise InputError(f"no legs found below {skeleton.names[pelvis]!r} in the first frame: "
                          f"choose the splice root bone (candidates: {candidates})")
-    tangled = [skeleton.names[e] for e in leg_ends if h[e] > h[skeleton.roots[0]]]
+    tangled = [skeleton.names[e] for e in leg_ends if h[e] > h[pelvis]]
     if tangled or skeleton.subtree_mask(root)[list(leg_ends)].any():
         raise InputError("no joint separates the upper body from the legs"
                          + (f" ({', '.join(sorted(tangled))} hang(s) with a leg)" if tangled else "")
@@ -123,9 +124,11 @@ def _path_down(skeleton: Skeleton, joint: int, descendant: int) -> list:
     return list(reversed(chain[:chain.index(joint)])) if joint in chain else []
 
 
-def _is_leg(skeleton: Skeleton, child: int, h: np.ndarray, body: float) -> bool:
+def _is_leg(skeleton: Skeleton, child: int, h: np.ndarray, body: float, pelvis: int) -> bool:
+    """Whether ``child``'s subtree ends low (in the lowest LEG_BAND of the body) and LEG_DROP of the body
+    below the pelvis (measured from the pelvis, not from a static top joint on the floor)."""
     lowest = h[skeleton.subtree(child)].min()
-    return bool(lowest <= h.min() + LEG_BAND * body and lowest <= h[skeleton.roots[0]] - LEG_BAND * body)
+    return bool(lowest <= h.min() + LEG_BAND * body and lowest <= h[pelvis] - LEG_DROP * body)
 
 
 def upper_times(lower: Motion, upper: Motion, timing: str, offset_frames: float) -> np.ndarray:
@@ -142,8 +145,12 @@ def upper_times(lower: Motion, upper: Motion, timing: str, offset_frames: float)
 
 
 def splice(lower: Motion, upper: Motion, root: str | None = None, weight: float = 1.0, space: str = "LOCAL",
-           timing: str = "hold", offset: float = 0.0, up: Vector3 = UP, forward: Vector3 = FORWARD) -> Motion:
-    """A new Motion: ``lower`` with ``upper``'s subtree of ``root`` spliced in, blended by ``weight``."""
+           timing: str = "hold", offset: float = 0.0, up: Vector3 = UP, forward: Vector3 = FORWARD,
+           body: str | None = None) -> Motion:
+    """A new Motion: ``lower`` with ``upper``'s subtree of ``root`` spliced in, blended by ``weight``.
+
+    HEADING turns about the heading of ``body``, the body's root (default: the pelvis of the lower
+    motion's first frame, ``core.body.body_root``), not of a static joint above it."""
     space = space.upper()
     if space not in SPACES:
         raise InputError(f"splice space must be one of {', '.join(SPACES)}, got {space!r}")
@@ -168,8 +175,9 @@ def splice(lower: Motion, upper: Motion, root: str | None = None, weight: float 
     rid = sk_l.index(root)
     if space != "LOCAL":
         rot_u = np.array(rot_u)
-        rot_u[:, 0] = _root_in_space(lower, upper, t, timing, rid, sk_u.index(root), rot_u[:, 0], space,
-                                     np.asarray(up, float) / np.linalg.norm(up), forward)
+        unit_up = np.asarray(up, float) / np.linalg.norm(up)
+        ids = (rid, sk_u.index(root)) + _body_ids(lower, upper, body, unit_up)
+        rot_u[:, 0] = _root_in_space(lower, upper, t, timing, ids, rot_u[:, 0], space, unit_up, forward)
     rot = _blend_rotations(_columns(lower.rotations, subtree), rot_u, weight)
     loc = _lerp(_columns(lower.locations, subtree), loc_u, weight)
     scale = _lerp(_columns(lower.scales, subtree), scale_u, weight)
@@ -216,15 +224,30 @@ def _blend_rotations(a, b, w):
     return tf.quat_slerp(a, b, np.full(a.shape[:-1], w))
 
 
-def _root_in_space(lower, upper, t, timing, rid_l, rid_u, fallback, space, up, forward):
-    """Basis rotation of the splice root that gives it the WORLD/HEADING orientation."""
+def _body_ids(lower: Motion, upper: Motion, body: str | None, up: Vector3) -> tuple:
+    """(lower's, upper's) ids of the body's root: ``body``, or the lower motion's pelvis in its first
+    frame; the upper motion's joint of that name, or its own pelvis."""
+    if body is None:
+        first = fk.local2global(lower.skeleton, *(np.asarray(a[:1]) for a in (lower.rotations, lower.locations,
+                                                                              lower.scales)))[0]
+        body = lower.skeleton.names[body_root(lower.skeleton, fk.joint_positions(first), up)]
+    if body not in upper.skeleton:
+        first = fk.local2global(upper.skeleton, *(np.asarray(a[:1]) for a in (upper.rotations, upper.locations,
+                                                                              upper.scales)))[0]
+        return lower.skeleton.index(body), body_root(upper.skeleton, fk.joint_positions(first), up)
+    return lower.skeleton.index(body), upper.skeleton.index(body)
+
+
+def _root_in_space(lower, upper, t, timing, ids, fallback, space, up, forward):
+    """Basis rotation of the splice root that gives it the WORLD/HEADING orientation; ``ids``: the splice
+    root's and the body's root's ids (lower, upper, lower, upper)."""
     sk_l = lower.skeleton
-    root_u = upper.skeleton.roots[0]
-    w_up = world_rotations(upper, [rid_u, root_u])  # (F_u, 2, 4)
+    rid_l, rid_u, body_l, body_u = ids
+    w_up = world_rotations(upper, [rid_u, body_u])  # (F_u, 2, 4)
     w_up_t = _sample_quats(upper, w_up[:, 0], t, timing == "loop")
     if space == "HEADING":
         h_u = heading_quat(_sample_quats(upper, w_up[:, 1], t, timing == "loop"), up, forward)
-        h_l = heading_quat(world_rotations(lower, [sk_l.roots[0]])[:, 0], up, forward)
+        h_l = heading_quat(world_rotations(lower, [body_l])[:, 0], up, forward)
         w_up_t = tf.quat_multiply(tf.quat_multiply(h_l, tf.quat_conjugate(h_u)), w_up_t)
     p = sk_l.parents[rid_l]
     parent_pose = None if p < 0 else fk.local2global(sk_l, lower.rotations, lower.locations, lower.scales,

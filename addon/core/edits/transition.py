@@ -108,12 +108,14 @@ class Cut:
 
 # --------------------------------------------------------------------------- root frames
 
-def root_ground_frames(motion: Motion, up: Vector3 = UP, forward: Vector3 = FORWARD) -> tuple:
-    """(positions (F, 3), headings (F, 4)) of the first root: its skeleton-space position and its
-    rotation about ``up`` (from rest facing ``forward``)."""
-    root = motion.skeleton.roots[0]
-    g = fk.local2global(motion.skeleton, motion.rotations, motion.locations, motion.scales, joints=[root])[:, 0]
-    rest = tf.rotation_to_quat(motion.skeleton.rest_global[root, :3, :3])
+def root_ground_frames(motion: Motion, up: Vector3 = UP, forward: Vector3 = FORWARD,
+                       joint: int | None = None) -> tuple:
+    """(positions (F, 3), headings (F, 4)) of ``joint`` (default: the first root): its skeleton-space
+    position and its rotation about ``up`` (from rest facing ``forward``)."""
+    sk = motion.skeleton
+    j = sk.roots[0] if joint is None else int(joint)
+    g = fk.local2global(sk, motion.rotations, motion.locations, motion.scales, joints=[j])[:, 0]
+    rest = tf.rotation_to_quat(sk.rest_global[j, :3, :3])
     w = tf.quat_multiply(tf.rotation_to_quat(g[:, :3, :3]), tf.quat_conjugate(rest))
     return g[:, :3, 3].copy(), heading_quat(w, up, forward)
 
@@ -123,16 +125,17 @@ def _on_ground(p: Vector3, up: Vector3) -> Vector3:
 
 
 def ground_alignment(a: Motion, cut_a: int, b: Motion, cut_b: int, up: Vector3 = UP,
-                     forward: Vector3 = FORWARD) -> np.ndarray:
-    """The rigid 4x4 (skeleton space) that puts B's root at ``cut_b`` on A's at ``cut_a``: same ground
-    position and heading, B's own height."""
+                     forward: Vector3 = FORWARD, joint: int | None = None, lift: float = 0.0) -> np.ndarray:
+    """The rigid 4x4 (skeleton space) that puts B's ``joint`` (the body's root; default: the first
+    root) at ``cut_b`` on A's at ``cut_a``: same ground position and heading, B's own height raised
+    by ``lift`` along ``up`` (what puts B's feet on A's floor)."""
     up = np.asarray(up, float) / np.linalg.norm(up)
-    pa, ha = root_ground_frames(Motion(a.skeleton, a.fps, *_frame(a, cut_a)), up, forward)
-    pb, hb = root_ground_frames(Motion(b.skeleton, b.fps, *_frame(b, cut_b)), up, forward)
+    pa, ha = root_ground_frames(Motion(a.skeleton, a.fps, *_frame(a, cut_a)), up, forward, joint)
+    pb, hb = root_ground_frames(Motion(b.skeleton, b.fps, *_frame(b, cut_b)), up, forward, joint)
     turn = tf.quat_to_matrix(tf.quat_multiply(ha[0], tf.quat_conjugate(hb[0])))
     m = np.eye(4)
     m[:3, :3] = turn
-    m[:3, 3] = _on_ground(pa[0], up) - turn @ _on_ground(pb[0], up)
+    m[:3, 3] = _on_ground(pa[0], up) - turn @ _on_ground(pb[0], up) + float(lift) * up
     return m
 
 
@@ -142,22 +145,29 @@ def _frame(m: Motion, k: int) -> tuple:
 
 def move_roots(motion: Motion, transform: np.ndarray) -> Motion:
     """``motion`` with every root's skeleton-space transform premultiplied by the rigid ``transform``."""
+    for r in motion.skeleton.roots:
+        motion = move_body(motion, r, transform)
+    return motion
+
+
+def move_body(motion: Motion, joint: int, transform: np.ndarray, scale: float = 1.0) -> Motion:
+    """``motion`` with ``joint``'s skeleton-space transform premultiplied by the rigid ``transform``
+    (its position first scaled by ``scale`` about the skeleton's origin), written back through its
+    parents, whose channels stay as they are: the joint's subtree (the body) moves rigidly and a
+    static reference root above it stays where it is, so blending never has two compensating
+    offsets (root and pelvis) to decay."""
     sk = motion.skeleton
-    rot = np.array(motion.rotations)
-    loc = np.array(motion.locations)
-    for r in sk.roots:
-        rest = sk.rest_local2parent[r]
-        rest_r, rest_t = rest[:3, :3], rest[:3, 3]
-        if sk.local_location[r]:
-            # G = rest @ basis, so basis' = (rest^-1 M rest) basis.
-            c = tf.affine_inverse(rest) @ transform @ rest
-            loc[:, r] = loc[:, r] @ c[:3, :3].T + c[:3, 3]
-        else:
-            # Location in the parent's (skeleton's) axes: G = [rest_R R S, rest_t + loc].
-            c = np.eye(4)
-            c[:3, :3] = rest_r.T @ transform[:3, :3] @ rest_r
-            loc[:, r] = (rest_t + loc[:, r]) @ transform[:3, :3].T + transform[:3, 3] - rest_t
-        rot[:, r] = tf.quat_multiply(tf.rotation_to_quat(c[:3, :3]), rot[:, r])
+    p = int(sk.parents[joint])
+    g = fk.local2global(sk, motion.rotations, motion.locations, motion.scales,
+                        joints=[joint] if p < 0 else [p, joint])
+    parent = None if p < 0 else g[:, 0]
+    rot, loc = np.array(motion.rotations), np.array(motion.locations)
+    rotscale = tf.polar_rotation(np.asarray(fk.rotscale_from_parent(sk, joint, parent), float)[..., :3, :3])
+    turn = np.swapaxes(rotscale, -1, -2) @ transform[:3, :3] @ rotscale
+    rot[:, joint] = tf.quat_multiply(tf.rotation_to_quat(np.broadcast_to(turn, (len(rot), 3, 3))), rot[:, joint])
+    target = tf.transform_points(transform, float(scale) * g[:, -1, :3, 3])
+    frame = np.broadcast_to(fk.location_frame(sk, joint, parent), (len(loc), 4, 4))
+    loc[:, joint] = np.linalg.solve(frame[:, :3, :3], (target - frame[:, :3, 3])[..., None])[..., 0]
     return Motion(sk, motion.fps, rot, loc, motion.scales, motion.start_time)
 
 
@@ -270,12 +280,12 @@ def check_cut(a: Motion, b: Motion, cut: Cut, blend: int) -> None:
 # --------------------------------------------------------------------------- the cut search
 
 def features(motion: Motion, frames: np.ndarray, feet: list, up: Vector3 = UP, forward: Vector3 = FORWARD,
-             floor: float = 1e-3, blend: int = 24) -> tuple:
+             floor: float = 1e-3, blend: int = 24, root: int | None = None) -> tuple:
     """(values, weights), both (len(frames), D): what the cut search compares, and how much each
     dimension counts at each frame.
 
-    Values: joint positions and per-frame displacements in root-aligned space (the root's
-    ground position at the origin, its heading turned to the rest's, so two clips compare
+    Values: joint positions and per-frame displacements in root-aligned space (the ground position
+    of ``root``, the body's root, at the origin, its heading turned to the rest's, so two clips compare
     however they are placed), then one 0/1 contact value per foot. Weights: a difference
     in a joint's position costs in proportion to how far it would move the joint per frame
     over the blend against how far the joint moves on its own (1 / (1.5 speed + floor),
@@ -288,7 +298,7 @@ def features(motion: Motion, frames: np.ndarray, feet: list, up: Vector3 = UP, f
     frames = np.asarray(frames, np.int64)
     before = np.maximum(frames - 1, 0)
     needed, where = np.unique(np.concatenate([before, frames]), return_inverse=True)
-    local, skeleton_p = _root_aligned_positions(motion.take(needed), up, forward)
+    local, skeleton_p = _root_aligned_positions(motion.take(needed), up, forward, root)
     k = len(frames)
     at, prev = where[k:], where[:k]
     span = np.maximum(frames - before, 1)[:, None]
@@ -306,11 +316,12 @@ def features(motion: Motion, frames: np.ndarray, feet: list, up: Vector3 = UP, f
     return np.concatenate(values, axis=1), np.concatenate(weights, axis=1)
 
 
-def _root_aligned_positions(sub: Motion, up: Vector3, forward: Vector3) -> tuple:
+def _root_aligned_positions(sub: Motion, up: Vector3, forward: Vector3, root: int | None = None) -> tuple:
     """(root-aligned, skeleton-space) (F, J, 3) joint positions of every frame of ``sub``: the first
-    with the root's ground position at the origin and its heading removed."""
+    with the ground position of ``root`` (the body's root, the pelvis; default: the first root) at the
+    origin and its heading removed."""
     p = fk.local2global(sub.skeleton, sub.rotations, sub.locations, sub.scales)[:, :, :3, 3]
-    root_p, heading = root_ground_frames(sub, up, forward)
+    root_p, heading = root_ground_frames(sub, up, forward, root)
     inv = tf.quat_to_matrix(tf.quat_conjugate(heading))
     return np.einsum("fab,fjb->fja", inv, p - _on_ground(root_p, up)[:, None]), p
 

@@ -95,3 +95,45 @@ def test_heading_splice_and_its_root_do_not_depend_on_the_armatures_up(bpy, moca
         results.append((result.data["root_bone"], pose[..., :3, 3]))
     assert results[0][0] == results[1][0] == "Spine1"
     np.testing.assert_allclose(results[1][1], results[0][1], atol=1e-5 * 1.7)
+
+
+def _take(bpy, tmp_path, name, **kwargs):
+    from addon.blender.files import import_bvh
+    from tests.bvh_takes import walk_bvh
+    return import_bvh(walk_bvh(tmp_path / f"{name}.bvh", **kwargs), update_scene=False)
+
+
+def _yaw_of(bpy, ob, bone, frames):
+    """Yaw (degrees about world Z) of a bone's rest-relative world rotation applied to -Y."""
+    _, w = world_heads_and_rotations(bpy, ob, frames)
+    fwd = w[:, [b.name for b in ob.data.bones].index(bone)] @ np.array([0.0, -1.0, 0.0])
+    return np.degrees(np.arctan2(fwd[:, 0], -fwd[:, 1]))
+
+
+def test_static_top_joint_default_root_and_heading_on_the_pelvis(bpy, tmp_path):
+    """A static all-zero top joint above the pelvis (a BVH 'Reference'): the default root is found
+    (it said "no legs found below 'Reference'"), and HEADING turns the upper chest with the
+    pelvis's heading: the upper walk faces 90 degrees away, its chest lands facing the lower
+    walk's way (on the static joint, which has no heading, HEADING was WORLD: 90 degrees off)."""
+    lower = _take(bpy, tmp_path, "lower", fps=30, frames=40, static_top=True)
+    upper = _take(bpy, tmp_path, "upper", fps=30, frames=40, static_top=True, yaw=90.0)
+    bpy.context.view_layer.objects.active = lower
+    frames = np.arange(1, 41, 3)
+    want = _yaw_of(bpy, lower, "Chest", frames)
+    result = run_edit("splice", lower, upper_action=upper.animation_data.action.name, space="HEADING")
+    assert result.data["root_bone"] == "Chest"
+    np.testing.assert_allclose(_yaw_of(bpy, lower, "Chest", frames), want, atol=1e-3)
+    run_edit("splice", lower, lower_action=result.data["lower_action"],
+             upper_action=upper.animation_data.action.name, space="WORLD")
+    assert np.abs(_yaw_of(bpy, lower, "Chest", frames) - want - 90.0).max() < 1e-3
+
+
+def test_a_flattened_armature_is_refused_in_one_line(bpy, tmp_path):
+    from addon.core.errors import InputError
+    ob = _take(bpy, tmp_path, "flat", fps=30, frames=10)
+    ob.scale = (1.0, 0.0, 1.0)
+    bpy.context.view_layer.update()
+    actions = set(bpy.data.actions)
+    with pytest.raises(InputError, match=r"is flattened: its world matrix scales an axis to zero \(scale 1, 0, 1\)"):
+        run_edit("splice", ob, upper_action=ob.animation_data.action.name)
+    assert set(bpy.data.actions) == actions

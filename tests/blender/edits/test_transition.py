@@ -187,3 +187,69 @@ def test_same_rate_clips_b_exactly_after_the_blend(bpy, mocap_dir, walk):
     d = lambda p: np.linalg.norm(p[:, None, :2] - p[None, :, :2], axis=-1)
     np.testing.assert_allclose(d(p_out), d(p_b), atol=1e-6 * 1.7)
     np.testing.assert_allclose(p_out[:, 2], p_b[:, 2], atol=1e-6 * 1.7)
+
+
+# --------------------------------------------------------------------------- generated takes
+# BVH walks written by tests/bvh_takes.py, imported as a user would: a static all-zero top joint
+# above the pelvis, pelvis OFFSETs that differ, bodies of other sizes, other rates.
+
+def _take(bpy, tmp_path, name, active=False, **kwargs):
+    from addon.blender.files import import_bvh
+    from tests.bvh_takes import walk_bvh
+    ob = import_bvh(walk_bvh(tmp_path / f"{name}.bvh", **kwargs), update_scene=active)
+    if active:
+        bpy.context.view_layer.objects.active = ob
+    return ob
+
+
+def _hips_world(bpy, ob, frames):
+    names = [pb.name for pb in ob.pose.bones]
+    return world_pose(bpy, ob, frames)[:, names.index("Hips"), :3, 3]
+
+
+@pytest.mark.parametrize("static_top", [True, False])
+def test_a_static_top_joint_aligns_the_pelvis_without_a_slide(bpy, tmp_path, static_top):
+    """B starts 2 m away, turned 90 degrees. Aligned on a static top joint (it never moves) B stayed
+    there and the blend slid the body 2 m in 6 frames: 30.3 m/s. Aligned on the pelvis, the pelvis
+    moves at the walk's own speed (1.2 m/s) through the blend, and after it B's path is rigid."""
+    a = _take(bpy, tmp_path, "a", active=True, fps=30, frames=60, static_top=static_top)
+    b = _take(bpy, tmp_path, "b", fps=30, frames=60, static_top=static_top, start=(2.0, 0.0), yaw=90)
+    at_cut = _hips_world(bpy, a, [40])[0]
+    result = run_edit("transition", a, to_action=b.animation_data.action.name, cut=(40.0, 10.0), blend=6.0)
+    p = _hips_world(bpy, a, np.arange(30, 61))
+    speed = np.linalg.norm(np.diff(p, axis=0), axis=-1) * 30
+    assert speed.max() < 1.3, speed.max()
+    np.testing.assert_allclose(p[10, :2], at_cut[:2], atol=1e-6)
+    k = np.arange(47, 61)
+    d = lambda q: np.linalg.norm(q[:, None, :2] - q[None, :, :2], axis=-1)
+    p_out, p_b = _hips_world(bpy, a, k), _hips_world(bpy, b, 10 + k - 40)
+    np.testing.assert_allclose(d(p_out), d(p_b), atol=1e-5)
+    np.testing.assert_allclose(p_out[:, 2], p_b[:, 2], atol=1e-5)
+    if static_top:              # the static joint keeps its zero channels: nothing above the pelvis moves
+        ref = world_pose(bpy, a, [30, 45, 60])[:, [pb.name for pb in a.pose.bones].index("Reference")]
+        np.testing.assert_allclose(ref[:, :3, 3], 0.0, atol=1e-6)
+    assert result.data["frame_end"] == 40 + 50
+
+
+@pytest.mark.parametrize("static_top", [True, False])
+def test_a_pelvis_offset_that_differs_plays_where_b_plays(bpy, tmp_path, static_top):
+    """Two takes of one walk whose pelvis OFFSETs differ by (5, 30, -20) cm: every joint after the
+    blend is where B plays it (carried relative to B's own rest it was 30-36 cm off)."""
+    a = _take(bpy, tmp_path, "a", active=True, fps=30, frames=60, static_top=static_top)
+    b = _take(bpy, tmp_path, "b", fps=30, frames=60, static_top=static_top, hips_offset=(0.05, 0.3, -0.2))
+    run_edit("transition", a, to_action=b.animation_data.action.name, cut=(30.0, 30.0), blend=6.0)
+    k = np.arange(37, 61)
+    out, played = world_pose(bpy, a, k)[..., :3, 3], world_pose(bpy, b, k)[..., :3, 3]
+    assert np.linalg.norm(out - played, axis=-1).max() < 1e-5
+
+
+def test_a_flattened_armature_is_refused_in_one_line(bpy, tmp_path):
+    """Scaled to zero on an axis it has no up to align on (it was numpy's LinAlgError)."""
+    from addon.core.errors import InputError
+    a = _take(bpy, tmp_path, "a", active=True, fps=30, frames=20)
+    a.scale = (0.0, 1.0, 1.0)
+    bpy.context.view_layer.update()
+    actions = set(bpy.data.actions)
+    with pytest.raises(InputError, match="is flattened"):
+        run_edit("transition", a, to_action=a.animation_data.action.name, cut=(10.0, 5.0))
+    assert set(bpy.data.actions) == actions
