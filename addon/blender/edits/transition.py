@@ -15,6 +15,7 @@ import bpy
 import numpy as np
 
 from ...core import fk, quality
+from ...core import transforms as tf
 from ...core.body import body_root, placement_joint
 from ...core.edits import transition as core
 from ...core.edits.transition import Cut, TransitionOptions
@@ -65,6 +66,8 @@ def transition_action(obj: bpy.types.Object, options: TransitionOptions, context
     clip_b = _Clip(owner_b, ref_b.action, scene, ref_b.fps)
     yield context.mark("read", 0.2)
     a = clip_a.motion
+    clip_a.warnings += [w for w in [core.shared_bones(a.skeleton, clip_b.motion.skeleton,
+                                                      options.allow_few_bones)] if w]
     b_all = core.AtRateOn(clip_b.motion, a.fps, a.skeleton)
     step_a = float(clip_a.grid[1] - clip_a.grid[0]) if len(clip_a.grid) > 1 else 1.0
     blend = core.blend_frames(None if options.blend is None else options.blend / step_a, a.fps)
@@ -75,9 +78,7 @@ def transition_action(obj: bpy.types.Object, options: TransitionOptions, context
     start = max(0, cut.b - int(round(QUALITY_SECONDS * a.fps)))
     b, local = b_all.take(np.arange(start, b_all.n_frames)), Cut(cut.a, cut.b - start)
     core.check_cut(a, b, local, blend)
-    placed = placement_joint(a.skeleton, body)
-    if options.align == "ground":
-        b = core.move_body(b, placed, core.ground_alignment(a, local.a, b, local.b, up, forward, body))
+    b, placed, placing = _placed(obj, a, b, clip_b, local, body, options, (up, forward))
     out = core.transition(a, b, local, blend, options.method)
     yield context.mark("core", 0.6)
     frames = clip_a.grid[0] + np.arange(out.n_frames) * step_a
@@ -89,8 +90,48 @@ def transition_action(obj: bpy.types.Object, options: TransitionOptions, context
         scene.frame_start, scene.frame_end = int(np.floor(frames[0])), int(np.ceil(frames[-1]))
     context.mark("write", 0.9)
     report = _quality(obj, a, b, out, local, blend, new)
+    clip_a.warnings += placing
     context.mark("core", 1.0)
     return _result(obj, new, clip_a, clip_b, cut, blend * step_a, options, frames, report)
+
+
+def _placed(obj: bpy.types.Object, a: Motion, b: Motion, clip_b: _Clip, cut: Cut, body: int,
+            options: TransitionOptions, axes: tuple) -> tuple:
+    """(B placed, the joint that places it, warnings): B's body scaled to A's size and its feet put on
+    A's floor (``--scale-root auto``, when the leg lengths differ by more than SIZE_TOLERANCE), then
+    moved on the ground onto A's at the cut (``--align ground``), through the joint that places the
+    body (the pelvis, below any static joint)."""
+    up, forward = axes
+    placed = placement_joint(a.skeleton, body)
+    ratio, metres = _size_ratio(obj, a, clip_b, body)
+    lift, warnings = 0.0, []
+    if abs(ratio - 1.0) > core.SIZE_TOLERANCE:
+        scaled = options.scale_root == "auto"
+        warnings.append(f"the bodies differ in size: legs {metres[0]:.3f} m in A, {metres[1]:.3f} m in B "
+                        f"(ratio {ratio:.3f}): " + (f"B's root translation is scaled by {ratio:.3f} and its feet "
+                                                     "put on A's floor (--scale-root none keeps it)" if scaled else
+                                                     "B keeps its root translation, its feet may float or sink "
+                                                     "(--scale-root auto scales it)"))
+        if scaled:
+            b = core.move_body(b, placed, np.eye(4), ratio)
+            lift = core.floor_height(a, up) - core.floor_height(b, up)
+    if options.align == "ground":
+        b = core.move_body(b, placed, core.ground_alignment(a, cut.a, b, cut.b, up, forward, body, lift))
+    elif lift:
+        b = core.move_body(b, placed, tf.make_transform(None, lift * up))
+    return b, placed, warnings
+
+
+def _size_ratio(obj: bpy.types.Object, a: Motion, clip_b: _Clip, body: int) -> tuple:
+    """(A's leg length over B's, both in their armature's units; (A's, B's) in metres of the world)."""
+    sk_b = clip_b.motion.skeleton
+    name = a.skeleton.names[body]
+    first_b = motion_world_positions(clip_b.owner, clip_b.motion.take([0]))[0]
+    body_b = sk_b.index(name) if name in sk_b else body_root(sk_b, first_b, WORLD_UP)
+    length_a = core.leg_length(a.skeleton, body, motion_world_positions(obj, a.take([0]))[0], WORLD_UP)
+    length_b = core.leg_length(sk_b, body_b, first_b, WORLD_UP)
+    return (core.size_ratio(length_a, length_b),
+            (length_a * _metres_per_unit(obj), length_b * _metres_per_unit(clip_b.owner)))
 
 
 def _output_values(clip_a: _Clip, out: Motion, cut_a: int, channels: dict) -> dict:

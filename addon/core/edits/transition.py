@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import fk, retarget
+from ..body import chain_length
 from .. import transforms as tf
 from ..errors import InputError
 from ..motion import Motion
@@ -48,7 +49,12 @@ METHOD_CHOICES = (Choice("inertialize", "Inertialize",
                   Choice("crossfade", "Crossfade", "Keep playing A past the cut and fade it into B"))
 ALIGN_CHOICES = (Choice("ground", "Ground", "Move B on the ground so that it starts where A is, facing A's way"),
                  Choice("none", "None", "Keep B where it was recorded"))
+SCALE_ROOT_CHOICES = (Choice("auto", "Auto", "Scale B's root translation by the ratio of the leg lengths and put "
+                                             "its feet on A's floor when the bodies' sizes differ"),
+                      Choice("none", "None", "Keep B's root translation as it is"))
 DEFAULT_BLEND_SECONDS = 0.2
+SIZE_TOLERANCE = 0.03   # bodies whose leg lengths differ by less than this share are one size
+MIN_SHARED = 0.5        # B must have at least this share of A's bones, unless allowed
 COARSE = 256            # candidates per window on the coarse grid of the cut search
 KEEP = 8                # best pairs refined at every level
 FOOT_WEIGHT = 2.0       # feet count this much more than other joints in the cut distance
@@ -89,6 +95,13 @@ class TransitionOptions(Options):
                                  unit="FRAMES", min=0.0, cli=Cli(metavar="FRAMES"))
     method: str = option("inertialize", "choice", "Method", "How A turns into B", choices=METHOD_CHOICES)
     align: str = option("ground", "choice", "Align", "Where B is placed", choices=ALIGN_CHOICES)
+    scale_root: str = option("auto", "choice", "Scale Root", "When B's body is of another size: scale its "
+                             "root translation by the leg lengths' ratio, its feet on A's floor (auto), or not",
+                             choices=SCALE_ROOT_CHOICES)
+    allow_few_bones: bool = option(False, "bool", "Allow Few Bones", "Run even when B's armature has fewer than "
+                                   "half of A's bones (the others hold their rest pose after the cut)",
+                                   cli=Cli(flags=("--allow-few-bones",),
+                                           help="run even when B has fewer than half of A's bones"))
     set_scene: bool = option(True, "bool", "Set Frame Range", "Set the scene's frame range to the result",
                              cli=Cli(flags=("--keep-frame-range",), invert=True,
                                      help="leave the scene's frame range alone"))
@@ -169,6 +182,45 @@ def move_body(motion: Motion, joint: int, transform: np.ndarray, scale: float = 
     frame = np.broadcast_to(fk.location_frame(sk, joint, parent), (len(loc), 4, 4))
     loc[:, joint] = np.linalg.solve(frame[:, :3, :3], (target - frame[:, :3, 3])[..., None])[..., 0]
     return Motion(sk, motion.fps, rot, loc, motion.scales, motion.start_time)
+
+
+# --------------------------------------------------------------------------- bodies of two sizes
+
+def leg_length(skeleton: Skeleton, body: int, positions: Vector3, up: Vector3) -> float:
+    """The rest length of the chain from the body's root (``body``) down to its lowest end effector in
+    ``positions`` (a pose where ``up`` is up): the body's size, whatever pose its rest is in."""
+    h = np.asarray(positions, float) @ np.asarray(up, float)
+    below = [e for e in skeleton.end_effectors if body in skeleton.ancestors(e)]
+    if not below:
+        return 0.0
+    return chain_length(skeleton, body, min(below, key=lambda e: h[e]))
+
+
+def size_ratio(length_a: float, length_b: float) -> float:
+    """How much larger A's body is than B's (1 when either has no leg to measure)."""
+    return length_a / length_b if length_a > 0 and length_b > 0 else 1.0
+
+
+def floor_height(motion: Motion, up: Vector3) -> float:
+    """The height along ``up`` of the floor the motion stands on: the median over frames of the lowest joint."""
+    p = fk.joint_positions(fk.local2global(motion.skeleton, motion.rotations, motion.locations, motion.scales))
+    return float(np.median((p @ (np.asarray(up, float) / np.linalg.norm(up))).min(axis=1)))
+
+
+def shared_bones(a: Skeleton, b: Skeleton, allow_few: bool) -> str | None:
+    """A warning naming how many of A's bones B lacks (they hold their rest pose after the cut), or None;
+    refused when B has fewer than MIN_SHARED of them, unless ``allow_few``."""
+    missing = [name for name in a.names if name not in b]
+    shared = a.n_joints - len(missing)
+    if not missing:
+        return None
+    if not shared:
+        raise InputError("the two armatures have no bones in common")
+    what = (f"clip B's armature has {shared} of A's {a.n_joints} bones: the other {len(missing)} "
+            f"({', '.join(missing[:5])}{', ...' if len(missing) > 5 else ''}) hold their rest pose after the cut")
+    if shared < MIN_SHARED * a.n_joints and not allow_few:
+        raise InputError(what + " (fewer than half: choose clips of one skeleton, or allow it with --allow-few-bones)")
+    return what
 
 
 # --------------------------------------------------------------------------- blending

@@ -253,3 +253,66 @@ def test_a_flattened_armature_is_refused_in_one_line(bpy, tmp_path):
     with pytest.raises(InputError, match="is flattened"):
         run_edit("transition", a, to_action=a.animation_data.action.name, cut=(10.0, 5.0))
     assert set(bpy.data.actions) == actions
+
+
+def _lowest_heights(bpy, ob, frames):
+    """(F,) the lowest bone head or tail (head + bone axis * length) in the world at each frame: the toes."""
+    pose = world_pose(bpy, ob, frames)
+    lengths = np.array([b.length for b in ob.data.bones])
+    heads = pose[..., 2, 3]
+    return np.minimum(heads, heads + pose[..., 2, 1] * lengths).min(axis=1)
+
+
+@pytest.mark.parametrize("scale_root", ["auto", "none"])
+def test_a_smaller_body_walks_on_a_s_floor_at_a_s_scale(bpy, tmp_path, scale_root):
+    """B is the walk of a body 0.8 times A's. Auto: its root translation is scaled by 1.25, so after
+    the blend its feet are on A's floor (the toes' lowest height A's, within 1 mm; with B's own root
+    height they sank 19 cm) and the pelvis travels 1.25 times B's speed; a warning gives the numbers."""
+    a = _take(bpy, tmp_path, "a", active=True, fps=30, frames=60)
+    b = _take(bpy, tmp_path, "b", fps=30, frames=60, size=0.8)
+    floor_a = np.median(_lowest_heights(bpy, a, np.arange(1, 61)))
+    speed_b = np.linalg.norm(np.diff(_hips_world(bpy, b, [20, 50]), axis=0)[0, :2]) / 1.0
+    result = run_edit("transition", a, to_action=b.animation_data.action.name, cut=(30.0, 10.0), blend=6.0,
+                      scale_root=scale_root)
+    (warning,) = [w for w in result.warnings if "differ in size" in w]
+    assert "legs 0.962 m in A, 0.769 m in B (ratio 1.250)" in warning
+    k = np.arange(37, 61)
+    floor_out = np.median(_lowest_heights(bpy, a, k))
+    speed_out = np.linalg.norm(np.diff(_hips_world(bpy, a, [40, 55]), axis=0)[0, :2]) / 0.5
+    if scale_root == "auto":
+        assert "scaled by 1.250" in warning
+        assert abs(floor_out - floor_a) < 1e-3, (floor_out, floor_a)
+        assert speed_out == pytest.approx(1.25 * speed_b, rel=1e-4)
+    else:
+        assert "--scale-root auto scales it" in warning
+        assert floor_out - floor_a == pytest.approx(-0.19, abs=0.01)
+        assert speed_out == pytest.approx(speed_b, rel=1e-4)
+
+
+def test_one_size_has_no_size_warning(bpy, tmp_path):
+    a = _take(bpy, tmp_path, "a", active=True, fps=30, frames=60)
+    b = _take(bpy, tmp_path, "b", fps=30, frames=60, size=1.02)
+    result = run_edit("transition", a, to_action=b.animation_data.action.name, cut=(30.0, 10.0), blend=6.0)
+    assert not [w for w in result.warnings if "differ in size" in w]
+
+
+@pytest.mark.parametrize("renamed, refused", [(3, False), (12, True)])
+def test_few_bones_in_common_warn_and_below_half_refuse(bpy, tmp_path, renamed, refused):
+    """B's armature has only some of A's bones (the others renamed): the missing ones would hold their
+    rest pose after the cut. A warning counts them; below half the transition is refused unless
+    allowed (--allow-few-bones), and nothing is changed."""
+    from addon.core.errors import InputError
+    a = _take(bpy, tmp_path, "a", active=True, fps=30, frames=40)
+    b = _take(bpy, tmp_path, "b", fps=30, frames=40)
+    for bone in list(b.data.bones)[-renamed:]:
+        bone.name = "other_" + bone.name
+    to = b.animation_data.action.name
+    kept = 17 - renamed
+    if refused:
+        actions = set(bpy.data.actions)
+        with pytest.raises(InputError, match=f"has {kept} of A's 17 bones.*fewer than half.*--allow-few-bones"):
+            run_edit("transition", a, to_action=to, cut=(20.0, 10.0))
+        assert set(bpy.data.actions) == actions
+    result = run_edit("transition", a, to_action=to, cut=(20.0, 10.0), allow_few_bones=refused)
+    (warning,) = [w for w in result.warnings if "bones" in w]
+    assert f"clip B's armature has {kept} of A's 17 bones: the other {renamed}" in warning
