@@ -422,7 +422,13 @@ def _rate_from_frame_time(name: str, line: str) -> float:
         dt = float("nan")
     if not math.isfinite(dt) or dt <= 0 or not math.isfinite(1.0 / dt):
         raise InputError(f"cannot import {name}: the frame time must be a positive number of seconds, got {line!r}")
+    if 1.0 / dt > BVH_MAX_FPS:      # Blender's importer crashes on such rates: refused before importing
+        raise InputError(f"cannot import {name}: the frame time {dt:g} s is {1.0 / dt:g} frames per second, "
+                         f"more than {BVH_MAX_FPS:g}")
     return 1.0 / dt
+
+
+BVH_MAX_FPS = 32767.0       # Blender's highest scene frame rate
 
 
 def load_action_file(path: Path, action_name: str | None, bvh_scale: float,
@@ -480,13 +486,31 @@ def _import_action(path: Path, action_name: str | None, options: ImportOptions) 
     finally:
         scene.render.fps, scene.render.fps_base, scene.frame_start, scene.frame_end = kept
     new_actions = [a for a in bpy.data.actions if a not in before_actions]
-    named = [a for a in new_actions if a.name == action_name]
+    named = _named_as_in_file(new_actions, action_name)
     if action_name and not named:
+        names = ", ".join(_as_in_file(a.name) for a in new_actions) or "none"   # before they are removed
         remove_temporary(made)
-        raise InputError(f"{path.name} has no action named {action_name!r} "
-                         f"(it has {', '.join(a.name for a in new_actions) or 'none'})")
+        raise InputError(f"{path.name} has no action named {action_name!r} (it has {names})")
     action, owner = _appended_action_and_owner(path, action_name, named, made, list(made))
     return action, owner, fps, list(made)
+
+
+_RENAMED = re.compile(r"\.\d{3}(?=\||$)")    # Blender's ".001" when a name is taken (object or action)
+
+
+def _as_in_file(name: str) -> str:
+    """An imported action's name as the file has it (what ``info`` prints): without the ".001" Blender adds
+    when the open file already has an action of that name, or an object of the armature's (FBX names its
+    actions ``OBJECT|TAKE``)."""
+    return _RENAMED.sub("", name)
+
+
+def _named_as_in_file(actions: list[bpy.types.Action], name: str | None) -> list[bpy.types.Action]:
+    """The imported action called ``name``: by its name here, else by the name the file has."""
+    if not name:
+        return []
+    exact = [a for a in actions if a.name == name]
+    return exact or [a for a in actions if _as_in_file(a.name) == _as_in_file(name)][:1]
 
 
 def _append_blend_action(path: Path, action_name: str | None) -> LoadedAction:

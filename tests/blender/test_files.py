@@ -599,3 +599,14 @@ def test_file_actions_closes_on_error(bpy, tmp_path):
             raise RuntimeError("edit failed")
     assert [o.name for o in bpy.data.objects] == ["Tgt"]
     assert bpy.data.actions["Upper"].use_fake_user
+
+
+def test_a_bvh_rate_blender_cannot_play_is_refused_before_importing(bpy, tmp_path):
+    """A frame time of 1e-300 s (1e300 fps) crashed Blender's importer: refused, nothing imported."""
+    files = _files()
+    path = _write_bvh(tmp_path / "tiny.bvh", SMALL_BVH.replace("Frame Time: 0.04", "Frame Time: 1e-300"))
+    objects = set(bpy.data.objects)
+    with pytest.raises(_input_error()) as exc:
+        files.load_action_file(path, None, 1.0)
+    assert "the frame time 1e-300 s is 1e+300 frames per second, more than 32767" in _one_line(exc)
+    assert set(bpy.data.objects) == objects

@@ -38,6 +38,7 @@ from .. import fk, retarget
 from ..body import chain_length
 from .. import transforms as tf
 from ..errors import InputError
+from .resample import MAX_KEYS
 from ..motion import Motion
 from ..options import Choice, Cli, Options, option, parse_frame_range
 from ..orientation import FORWARD, UP, heading_quat
@@ -55,6 +56,7 @@ SCALE_ROOT_CHOICES = (Choice("auto", "Auto", "Scale B's root translation by the 
 DEFAULT_BLEND_SECONDS = 0.2
 SIZE_TOLERANCE = 0.03   # bodies whose leg lengths differ by less than this share are one size
 MIN_SHARED = 0.5        # B must have at least this share of A's bones, unless allowed
+CHANNELS_PER_BONE = 10  # F-curves a bone's transform may take (quaternion, location, scale)
 COARSE = 256            # candidates per window on the coarse grid of the cut search
 KEEP = 8                # best pairs refined at every level
 FOOT_WEIGHT = 2.0       # feet count this much more than other joints in the cut distance
@@ -447,7 +449,7 @@ class _FeatureCache:
 
 def default_windows(n_a: int, n_b: int, blend: int) -> tuple:
     """A's last half (not its first frame) and B's first half (leaving room for the blend)."""
-    wa = (max(1, (n_a - 1) // 2), n_a - 1)
+    wa = (min(max(1, (n_a - 1) // 2), n_a - 1), n_a - 1)      # a one-frame A: its only frame
     wb = (0, max(0, min((n_b - 1) // 2, n_b - 1 - blend)))
     return wa, wb
 
@@ -472,7 +474,12 @@ class AtRateOn:
         if not any(name in motion.skeleton for name in skeleton.names):
             raise InputError("the two armatures have no bones in common")
         self.source, self.fps, self.skeleton = motion, float(fps), skeleton
-        self.n_frames = motion.n_frames if self.fps == motion.fps else int(np.floor(motion.duration * fps + 1e-9)) + 1
+        frames = motion.n_frames if self.fps == motion.fps else np.floor(motion.duration * fps + 1e-9) + 1
+        keys = frames * CHANNELS_PER_BONE * skeleton.n_joints
+        if keys > MAX_KEYS:
+            raise InputError(f"clip B lasts {motion.duration:g} s: at {self.fps:g} fps that is {frames:,.0f} frames "
+                             f"of {skeleton.n_joints} bones, {keys:,.0f} keys: more than the {MAX_KEYS:,} an edit writes")
+        self.n_frames = int(frames)
 
     def take(self, frames: np.ndarray) -> Motion:
         frames = np.asarray(frames, np.int64)

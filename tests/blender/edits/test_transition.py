@@ -316,3 +316,37 @@ def test_few_bones_in_common_warn_and_below_half_refuse(bpy, tmp_path, renamed, 
     result = run_edit("transition", a, to_action=to, cut=(20.0, 10.0), allow_few_bones=refused)
     (warning,) = [w for w in result.warnings if "bones" in w]
     assert f"clip B's armature has {kept} of A's 17 bones: the other {renamed}" in warning
+
+
+def _with_files(name, ob, **options):
+    """Run edit ``name`` resolving FILE[:ACTION] options as the command line does."""
+    from addon.blender.edits import edit_named
+    from addon.blender.edits.base import EditContext
+    from addon.blender.files import FileActions
+    edit = edit_named(name)
+    with FileActions() as files:
+        return edit(ob, edit.options(**options), EditContext(resolve=files))
+
+
+def test_a_one_frame_clip_a_with_the_automatic_cut(bpy, tmp_path):
+    """A holds one pose (a one-frame BVH): the automatic cut is at that frame (it was numpy's
+    ValueError 'need at least one array to stack'); the output is A's pose, then B."""
+    from tests.bvh_takes import walk_bvh
+    a = _take(bpy, tmp_path, "a", active=True, fps=30, frames=1)
+    result = _with_files("transition", a, to_action=str(walk_bvh(tmp_path / "b.bvh", fps=30, frames=40)))
+    assert result.data["cut_a"] == 1.0
+    assert result.data["frame_end"] == 1 + 40 - 1 - result.data["cut_b"] + 1
+
+
+def test_a_clip_b_of_more_keys_than_an_edit_writes_is_refused(bpy, tmp_path):
+    """B's frame time is 10000 s: 40 frames last 390000 s, 11.7 million frames at A's 30 fps
+    (it was a 43 GiB MemoryError). Refused before anything is made."""
+    from addon.core.errors import InputError
+    from tests.bvh_takes import walk_bvh
+    a = _take(bpy, tmp_path, "a", active=True, fps=30, frames=40)
+    slow = walk_bvh(tmp_path / "slow.bvh", fps=1e-4, frames=40)
+    source = a.animation_data.action
+    with pytest.raises(InputError, match=r"clip B lasts 390000 s: at 30 fps that is 11,700,001 frames .* "
+                                         r"more than the 100,000,000 an edit writes"):
+        _with_files("transition", a, to_action=str(slow))
+    assert a.animation_data.action == source and not [x for x in bpy.data.actions if ">" in x.name]
