@@ -34,19 +34,18 @@ QUALITY_SECONDS = 1.0                         # the quality numbers look this fa
 
 
 class _Clip:
-    """An action read into a Motion, with what maps its motion frames to Blender frames."""
+    """An action read into a Motion on its own key grid, with what maps its motion frames to Blender
+    frames; its keys stay read (``source``) to sample it at other times until ``release``."""
 
     def __init__(self, obj: bpy.types.Object, action: bpy.types.Action | None, scene: bpy.types.Scene,
-                 fps: float | None = None, keep_keys: bool = False):
+                 fps: float | None = None):
         src = read.open_action(obj, action, scene, fps)
-        self.owner = obj
+        self.owner, self.source = obj, src
         self.grid = src.grid()
         self.scene_fps = src.fps
-        self.motion, self.animated = src.sample(self.grid, src.grid_fps(self.grid))
+        self.rate = src.grid_fps(self.grid)
+        self.motion, self.animated = src.sample(self.grid, self.rate)
         self.action, self.modes, self.warnings = src.action, src.modes, list(src.warnings)
-        self.source = src if keep_keys else None     # A's keys give its values before the cut as stored
-        if not keep_keys:
-            src.release()
 
     def frame_of(self, seconds: float) -> float:
         """The Blender frame at ``seconds`` after the clip's first frame."""
@@ -55,36 +54,56 @@ class _Clip:
     def seconds_of(self, frame: float) -> float:
         return (float(frame) - float(self.grid[0])) / self.scene_fps
 
+    def at_rate(self, rate: float) -> tuple:
+        """(Blender frames, Motion): the clip as Blender plays it every 1/rate s from its first frame."""
+        if rate == self.rate:
+            return self.grid, self.motion
+        n = core.check_keys(self.motion.duration, rate, self.motion.skeleton.n_joints, f"{self.action.name!r}")
+        grid = self.grid[0] + np.arange(n) * (self.scene_fps / rate)
+        return grid, self.source.sample(grid, rate)[0]
+
+    def played(self, seconds: np.ndarray) -> Motion:
+        """The clip as Blender plays it ``seconds`` after its first frame."""
+        return self.source.sample(self.grid[0] + np.asarray(seconds, float) * self.scene_fps, self.rate)[0]
+
+    def key_frames(self, before: float) -> np.ndarray:
+        """The frames of the clip's own keys (every curve's), from its first key up to ``before``."""
+        keys = np.unique(np.concatenate([c.co[:, 0].astype(np.float64) for c in self.source.curves if len(c.co)]))
+        return keys[keys < before - _SAME_FRAME]
+
+
+_SAME_FRAME = 1e-4        # Blender frames: keys this close are on one frame (float32 keys)
+
 
 def transition_action(obj: bpy.types.Object, options: TransitionOptions, context: EditContext) -> Steps:
     require_not_flat(require_armature(obj))
     scene = context.scene
-    clip_a = _Clip(obj, context.resolve(options.from_action).action, scene, keep_keys=True)
+    clip_a = _Clip(obj, context.resolve(options.from_action).action, scene)
     ref_b = context.resolve(options.to_action)
     owner_b = ref_b.owner or owner_armature(ref_b.action, obj)
     require_not_flat(require_armature(owner_b))
     clip_b = _Clip(owner_b, ref_b.action, scene, ref_b.fps)
     yield context.mark("read", 0.2)
-    a = clip_a.motion
-    clip_a.warnings += [w for w in [core.shared_bones(a.skeleton, clip_b.motion.skeleton,
+    clip_a.warnings += [w for w in [core.shared_bones(clip_a.motion.skeleton, clip_b.motion.skeleton,
                                                       options.allow_few_bones)] if w]
-    b_all = core.AtRateOn(clip_b.motion, a.fps, a.skeleton)
-    step_a = float(clip_a.grid[1] - clip_a.grid[0]) if len(clip_a.grid) > 1 else 1.0
-    blend = core.blend_frames(None if options.blend is None else options.blend / step_a, a.fps)
+    grid_a, a = clip_a.at_rate(options.fps or max(clip_a.rate, clip_b.rate))
+    b_all = core.AtRateOn(clip_b.motion, a.fps, a.skeleton, clip_b.played)
+    step = read.grid_step(grid_a) if len(grid_a) > 1 else clip_a.scene_fps / a.fps
+    blend = core.blend_frames(None if options.blend is None else options.blend / step, a.fps)
     up, forward = armature_axes(obj)
     body = body_root(a.skeleton, motion_world_positions(obj, a.take([0]))[0], WORLD_UP)
-    cut = _choose_cut(obj, a, b_all, clip_a, clip_b, options, blend, (up, forward, body), step_a)
+    cut = _choose_cut(obj, a, b_all, (clip_a, grid_a, clip_b), options, blend, (up, forward, body))
     # Only B's frames from a second before its cut on are made (the quality numbers look there).
     start = max(0, cut.b - int(round(QUALITY_SECONDS * a.fps)))
     b, local = b_all.take(np.arange(start, b_all.n_frames)), Cut(cut.a, cut.b - start)
+    clip_b.source.release()
     core.check_cut(a, b, local, blend)
     b, placed, placing = _placed(obj, a, b, clip_b, local, body, options, (up, forward))
     out = core.transition(a, b, local, blend, options.method)
     yield context.mark("core", 0.6)
-    frames = clip_a.grid[0] + np.arange(out.n_frames) * step_a
-    channels = _channels(a.skeleton, clip_a.animated, clip_b.animated, placed)
-    name = f"{clip_a.action.name}>{clip_b.action.name}"
-    new = write.write_channels(obj, name, frames, _output_values(clip_a, out, cut.a, channels))
+    frames, values = _output(clip_a, grid_a, out, cut.a, _channels(a.skeleton, clip_a.animated, clip_b.animated,
+                                                                   placed))
+    new = write.write_channels(obj, f"{clip_a.action.name}>{clip_b.action.name}", frames, values)
     clip_a.source.release()
     if options.set_scene:
         scene.frame_start, scene.frame_end = int(np.floor(frames[0])), int(np.ceil(frames[-1]))
@@ -92,7 +111,8 @@ def transition_action(obj: bpy.types.Object, options: TransitionOptions, context
     report = _quality(obj, a, b, out, local, blend, new)
     clip_a.warnings += placing
     context.mark("core", 1.0)
-    return _result(obj, new, clip_a, clip_b, cut, blend * step_a, options, frames, report)
+    return _result(obj, new, (clip_a, clip_b, float(grid_a[cut.a]), a.fps), cut, blend * step, options, frames,
+                   report)
 
 
 def _placed(obj: bpy.types.Object, a: Motion, b: Motion, clip_b: _Clip, cut: Cut, body: int,
@@ -134,42 +154,57 @@ def _size_ratio(obj: bpy.types.Object, a: Motion, clip_b: _Clip, body: int) -> t
             (length_a * _metres_per_unit(obj), length_b * _metres_per_unit(clip_b.owner)))
 
 
-def _output_values(clip_a: _Clip, out: Motion, cut_a: int, channels: dict) -> dict:
-    """{bone: {data property: (N, k) key values}}: before the cut A's own values as Blender plays
-    them (no rotation converted back), from the cut on the output's, continuing A's Euler branch
-    and quaternion sign."""
-    head = clip_a.source.evaluate(clip_a.grid[:cut_a])
+def _output(clip_a: _Clip, grid_a: np.ndarray, out: Motion, cut_a: int, channels: dict) -> tuple:
+    """(Blender frames, {bone: {data property: (N, k) key values}}): before the cut A as Blender plays
+    it on its own frames and keys (sub-frame keys stay where they are; no rotation converted back),
+    from the cut on the output's every 1/rate s, continuing A's Euler branch and quaternion sign."""
+    cut_frame = float(grid_a[cut_a]) if cut_a < len(grid_a) else float(grid_a[-1]) + (cut_a - len(grid_a) + 1) * (
+        read.grid_step(grid_a) if len(grid_a) > 1 else 1.0)
+    first = min(float(clip_a.grid[0]), cut_frame)
+    head_frames = np.union1d(clip_a.grid[(clip_a.grid < cut_frame - _SAME_FRAME)], clip_a.key_frames(cut_frame))
+    head_frames = _distinct(head_frames[head_frames >= first - _SAME_FRAME])
+    tail_frames = cut_frame + np.arange(out.n_frames - cut_a) * (clip_a.scene_fps / out.fps)
+    head = clip_a.source.evaluate(head_frames)
+    played = clip_a.source.sample(head_frames, out.fps)[0] if len(head_frames) else None
     names = out.skeleton.names
     values = {}
     for bone, kinds in channels.items():
         j, mode = names.index(bone), clip_a.modes[bone]
-        before = head.get(bone, {})
         arrays = {}
         for kind in kinds:
             prop = rotation_prop(mode) if kind == "rotation" else kind
-            h = before.get(prop)
+            h = head.get(bone, {}).get(prop)
             if h is None:
-                h = write.joint_channel_arrays(clip_a.motion.take(np.arange(cut_a)), j, mode, {kind})[prop]
+                h = (write.joint_channel_arrays(played, j, mode, {kind})[prop] if played is not None
+                     else np.zeros((0, 4 if prop in ("rotation_quaternion", "rotation_axis_angle") else 3)))
             if kind == "rotation":
                 t = write.channel_values(out.rotations[cut_a:, j], mode, h[-1] if len(h) else None)
             else:
                 t = (out.locations if kind == "location" else out.scales)[cut_a:, j]
             arrays[prop] = np.concatenate([h, t], axis=0)
         values[bone] = arrays
-    return values
+    return np.concatenate([head_frames, tail_frames]), values
 
 
-def _choose_cut(obj: bpy.types.Object, a: Motion, b: core.AtRateOn, clip_a: _Clip, clip_b: _Clip,
-                options: TransitionOptions, blend: int, axes: tuple, step_a: float) -> Cut:
+def _distinct(frames: np.ndarray) -> np.ndarray:
+    """Sorted frames with those within _SAME_FRAME of the previous one dropped."""
+    frames = np.sort(frames)
+    return frames[np.concatenate([[True], np.diff(frames) > _SAME_FRAME])] if len(frames) else frames
+
+
+def _choose_cut(obj: bpy.types.Object, a: Motion, b: core.AtRateOn, clips: tuple,
+                options: TransitionOptions, blend: int, axes: tuple) -> Cut:
     """The cut as motion frame indices: given (Blender frames of each clip) or searched, comparing
-    frames aligned on the body's root (``axes``: up, forward and that joint)."""
+    frames aligned on the body's root (``axes``: up, forward and that joint). ``clips``: clip A,
+    the Blender frames of ``a``, clip B."""
+    clip_a, grid_a, clip_b = clips
     if options.cut is not None:
-        return Cut(_index_a(clip_a, options.cut[0], step_a, "the cut in A"),
+        return Cut(_index_a(clip_a, grid_a, options.cut[0], "the cut in A"),
                    _index_b(clip_b, options.cut[1], a.fps, b.n_frames, "the cut in B"))
     wa, wb = core.default_windows(a.n_frames, b.n_frames, blend)
     if options.window_a is not None:
-        wa = (_index_a(clip_a, options.window_a[0], step_a, "window A's start"),
-              _index_a(clip_a, options.window_a[1], step_a, "window A's end"))
+        wa = (_index_a(clip_a, grid_a, options.window_a[0], "window A's start"),
+              _index_a(clip_a, grid_a, options.window_a[1], "window A's end"))
     if options.window_b is not None:
         wb = (_index_b(clip_b, options.window_b[0], a.fps, b.n_frames, "window B's start"),
               _index_b(clip_b, options.window_b[1], a.fps, b.n_frames, "window B's end"))
@@ -188,11 +223,12 @@ def _metres_per_unit(obj: bpy.types.Object) -> float:
     return float(np.cbrt(abs(np.linalg.det(np.array(obj.matrix_world)[:3, :3]))))
 
 
-def _index_a(clip: _Clip, frame: float, step: float, what: str) -> int:
-    k = (float(frame) - float(clip.grid[0])) / step
-    if not -1e-6 <= k <= len(clip.grid) - 1 + 1e-6:
+def _index_a(clip: _Clip, grid: np.ndarray, frame: float, what: str) -> int:
+    step = read.grid_step(grid) if len(grid) > 1 else 1.0
+    k = (float(frame) - float(grid[0])) / step
+    if not -1e-6 <= k <= len(grid) - 1 + 1e-6:
         raise InputError(f"{what} ({frame:g}) is outside {clip.action.name}'s frames "
-                         f"{clip.grid[0]:g}..{clip.grid[-1]:g}")
+                         f"{grid[0]:g}..{grid[-1]:g}")
     return int(round(k))
 
 
@@ -258,18 +294,20 @@ def _quality(obj: bpy.types.Object, a: Motion, b: Motion, out: Motion, cut: Cut,
             "sign_flips": quality_io.written_quaternion_flips(obj, action)}
 
 
-def _result(obj: bpy.types.Object, new: bpy.types.Action, clip_a: _Clip, clip_b: _Clip, cut: Cut,
+def _result(obj: bpy.types.Object, new: bpy.types.Action, clips: tuple, cut: Cut,
             blend_frames: float, options: TransitionOptions, frames: np.ndarray, report: dict) -> EditResult:
-    cut_a = float(clip_a.grid[cut.a]) if cut.a < len(clip_a.grid) else float(frames[cut.a])
-    cut_b = round(clip_b.frame_of(cut.b / clip_a.motion.fps), 6)   # B's own frames: not whole when rates differ
+    """The edit's result; ``clips``: clip A, clip B, the cut's Blender frame in A and the output's rate."""
+    clip_a, clip_b, cut_a, rate = clips
+    cut_b = round(clip_b.frame_of(cut.b / rate), 6)   # B's own frames: not whole when rates differ
     seam = report["seam"]
     slide = report["foot_slide_cm_s"]
     message = (f"Transition {clip_a.action.name} to {clip_b.action.name} at {cut_a:g}/{cut_b:g} "
                f"({options.method}, {blend_frames:g} frames) as {new.name}: seam {seam['step_cm']:.1f} cm/frame, "
                f"A {seam['a_step_cm']:.1f}, B {seam['b_step_cm']:.1f}; foot slide {slide['result']:.1f} cm/s")
-    data = common_data(obj, new, [clip_a.action, clip_b.action], frames, clip_a.motion.fps)
+    data = common_data(obj, new, [clip_a.action, clip_b.action], frames, rate)
     data.update(from_action=clip_a.action.name, to_action=clip_b.action.name, cut_a=cut_a, cut_b=cut_b,
-                blend_frames=blend_frames, method=options.method, align=options.align, quality=report)
+                blend_frames=blend_frames, method=options.method, align=options.align, quality=report,
+                scale_root=options.scale_root)
     return EditResult(new, message, data, clip_a.warnings + clip_b.warnings + _not_carried(clip_a, clip_b))
 
 

@@ -95,6 +95,11 @@ class TransitionOptions(Options):
                                     cli=Cli(flags=("--window-b",), metavar="B0:B1", parse=parse_frame_range))
     blend: float | None = option(None, "frames", "Blend", "Blend length in frames of A (default: about 0.2 s)",
                                  unit="FRAMES", min=0.0, cli=Cli(metavar="FRAMES"))
+    fps: float | None = option(None, "float", "Rate", "Frames per second of the result from the cut on "
+                               "(default: the higher of the two clips' rates; A keeps its own keys before the cut)",
+                               min=0.0, min_exclusive=True,
+                               cli=Cli(flags=("--fps",), metavar="FPS",
+                                       help="rate of the result (default: the higher of the two clips')"))
     method: str = option("inertialize", "choice", "Method", "How A turns into B", choices=METHOD_CHOICES)
     align: str = option("ground", "choice", "Align", "Where B is placed", choices=ALIGN_CHOICES)
     scale_root: str = option("auto", "choice", "Scale Root", "When B's body is of another size: scale its "
@@ -464,27 +469,42 @@ def onto(b: Motion, skeleton: Skeleton) -> Motion:
     return b if b.skeleton is skeleton else retarget.onto_skeleton(b, skeleton)
 
 
+def check_keys(duration: float, fps: float, n_joints: int, what: str) -> int:
+    """The number of frames of a clip lasting ``duration`` s at ``fps``, refused (InputError) when its
+    bones' keys would be more than MAX_KEYS."""
+    frames = np.floor(duration * fps + 1e-9) + 1
+    keys = frames * CHANNELS_PER_BONE * n_joints
+    if not np.isfinite(keys) or keys > MAX_KEYS:
+        raise InputError(f"{what} lasts {duration:g} s: at {fps:g} fps that is {frames:,.0f} frames of {n_joints} "
+                         f"bones, {keys:,.0f} keys: more than the {MAX_KEYS:,} an edit writes")
+    return int(frames)
+
+
 class AtRateOn:
-    """Clip B as the transition plays it, sampled by time at ``fps`` (A's rate) and played by
+    """Clip B as the transition plays it, sampled by time at ``fps`` (the output's rate) and played by
     ``skeleton`` (A's), made only for the frames asked for (``take``): the cut search needs a few
     hundred frames of B and the output only B's frames from the cut on.
+
+    ``played(seconds)`` gives B's Motion (on its own skeleton) at those times after its first frame
+    as its player evaluates it (the adapter: Blender's F-curves); without it, B's frames are
+    interpolated (slerp and lerp), which between keys of a curve that is not linear is not B.
     """
 
-    def __init__(self, motion: Motion, fps: float, skeleton: Skeleton):
+    def __init__(self, motion: Motion, fps: float, skeleton: Skeleton,
+                 played: Callable[[np.ndarray], Motion] | None = None):
         if not any(name in motion.skeleton for name in skeleton.names):
             raise InputError("the two armatures have no bones in common")
-        self.source, self.fps, self.skeleton = motion, float(fps), skeleton
-        frames = motion.n_frames if self.fps == motion.fps else np.floor(motion.duration * fps + 1e-9) + 1
-        keys = frames * CHANNELS_PER_BONE * skeleton.n_joints
-        if keys > MAX_KEYS:
-            raise InputError(f"clip B lasts {motion.duration:g} s: at {self.fps:g} fps that is {frames:,.0f} frames "
-                             f"of {skeleton.n_joints} bones, {keys:,.0f} keys: more than the {MAX_KEYS:,} an edit writes")
-        self.n_frames = int(frames)
+        self.source, self.fps, self.skeleton, self.played = motion, float(fps), skeleton, played
+        self.n_frames = (motion.n_frames if self.fps == motion.fps
+                         else check_keys(motion.duration, self.fps, skeleton.n_joints, "clip B"))
 
     def take(self, frames: np.ndarray) -> Motion:
         frames = np.asarray(frames, np.int64)
         if self.fps == self.source.fps:
             m = self.source.take(frames)
+        elif self.played is not None:
+            m = self.played(np.minimum(frames / self.fps, self.source.duration))
+            m = Motion(m.skeleton, self.fps, m.rotations, m.locations, m.scales)
         else:
             p = self.source.sample(frames / self.fps)
             m = Motion(self.source.skeleton, self.fps, p.rotations, p.locations, p.scales)

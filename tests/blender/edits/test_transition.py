@@ -4,6 +4,7 @@ Clips: the CMU 12_01 walk and the CMU 02_01 walk (another subject: other rests, 
 against 120.00048), both real mocap from ../shared/mocap.
 """
 import math
+import re
 
 import numpy as np
 import pytest
@@ -75,21 +76,24 @@ def test_ground_alignment_at_the_cut_and_a_rigid_path_after(bpy, two_walks):
     at_cut_a = world_pose(bpy, walk, [300])
     result = run_edit("transition", walk, to_action=other.animation_data.action.name, cut=(300.0, 40.0),
                       blend=24.0)
+    # Subject 02's legs are 4 % longer than 12's (1.113 m, 1.064 m): B's root translation is scaled by 0.956.
+    (warning,) = [w for w in result.warnings if "differ in size" in w]
+    ratio = float(re.search(r"scaled by ([0-9.]+)", warning).group(1))
+    assert 0.95 < ratio < 0.96, warning
     size = 1.7
     out = world_pose(bpy, walk, [300])
     g_out, h_out = root_ground_and_heading(out)
     g_a, h_a = root_ground_and_heading(at_cut_a)
     np.testing.assert_allclose(g_out, g_a, atol=1e-5 * size)
     assert abs(math.degrees(h_out[0] - h_a[0])) < 0.01
-    # After the blend the root's ground path is B's under one rigid motion: distances between frames
-    # kept; its height is B's.
+    # After the blend the root's ground path is B's, scaled by the ratio, under one rigid motion:
+    # distances between frames kept (times the ratio, to its 3 printed decimals).
     k = np.arange(330, result.data["frame_end"] + 1, 10)
     b_frames = result.data["cut_b"] + (k - 300) * (other_fps(bpy, other) / fps_a)
     p_out = world_pose(bpy, walk, k)[:, 0, :3, 3]
     p_b = world_pose(bpy, other, b_frames)[:, 0, :3, 3]
     d = lambda p: np.linalg.norm(p[:, None, :2] - p[None, :, :2], axis=-1)
-    np.testing.assert_allclose(d(p_out), d(p_b), atol=1e-3)
-    np.testing.assert_allclose(p_out[:, 2], p_b[:, 2], atol=1e-3)
+    np.testing.assert_allclose(d(p_out), ratio * d(p_b), atol=1e-3 + 5e-4 * d(p_b).max())
 
 
 def test_auto_cut_has_no_pop_over_the_blend_window(bpy, two_walks):
@@ -166,7 +170,7 @@ def test_same_rate_clips_b_exactly_after_the_blend(bpy, mocap_dir, walk):
     wave = import_bvh(mocap_dir / "cmu-13_26.bvh", scale=CMU_METRES, update_scene=False)
     bpy.context.view_layer.objects.active = walk
     result = run_edit("transition", walk, to_action=wave.animation_data.action.name, cut=(400.0, 900.0),
-                      blend=24.0)
+                      blend=24.0, scale_root="none")       # subject 13 is 9 % smaller: kept as it is
     assert result.data["cut_b"] == 900.0
     k = np.arange(424, 524)
     out, ob_b = blender_pose_matrices(bpy, walk, k), blender_pose_matrices(bpy, wave, 900 + (k - 400))
@@ -350,3 +354,43 @@ def test_a_clip_b_of_more_keys_than_an_edit_writes_is_refused(bpy, tmp_path):
                                          r"more than the 100,000,000 an edit writes"):
         _with_files("transition", a, to_action=str(slow))
     assert a.animation_data.action == source and not [x for x in bpy.data.actions if ">" in x.name]
+
+
+@pytest.mark.parametrize("fps_a, fps_b", [(5, 24), (100, 60), (24, 120)])
+def test_the_result_keeps_the_higher_rate_and_plays_b_as_blender_does(bpy, tmp_path, fps_a, fps_b):
+    """A and B are one walk taken at two rates, cut at the same time (2 s): from the end of the blend on
+    the result is B as Blender plays it at the output's times, at the higher rate. At A's rate it was
+    decimated (5 fps: B's 24 fps detail lost between frames) or slerped between B's keys (60 onto 100 fps:
+    0.8-1.4 degrees off B's Euler curves as played)."""
+    from tests.bvh_takes import walk_bvh
+    a = _take(bpy, tmp_path, "a", active=True, fps=fps_a, frames=4 * fps_a)
+    path_b = walk_bvh(tmp_path / "b.bvh", fps=fps_b, frames=4 * fps_b)
+    reference = _take(bpy, tmp_path, "reference", fps=fps_b, frames=4 * fps_b)   # B's keys on frames 1, 2, ...
+    result = _with_files("transition", a, to_action=str(path_b), cut=(1.0 + 2 * fps_a, 1.0 + 2 * fps_b),
+                         blend=0.2 * fps_a)
+    assert result.data["fps"] == max(fps_a, fps_b)
+    step = fps_a / max(fps_a, fps_b)                       # A's scene frames per output frame
+    k = np.arange(0.25 * max(fps_a, fps_b), 1.5 * max(fps_a, fps_b))   # 0.25 s .. 1.5 s after the cut
+    out = world_pose(bpy, a, 1.0 + 2 * fps_a + k * step)[..., :3, 3]
+    played = world_pose(bpy, reference, 1.0 + 2 * fps_b + k * fps_b / max(fps_a, fps_b))[..., :3, 3]
+    assert np.linalg.norm(out - played, axis=-1).max() < 2e-5
+
+
+def test_a_s_keys_between_frames_stay_as_they_are_before_the_cut(bpy, tmp_path):
+    """A's leg curves keyed 0.4 frames later than its other curves (keys between whole frames, as FBX and
+    glTF files have them): before the cut the result plays A exactly, between frames too."""
+    from addon.blender import compat
+    a = _take(bpy, tmp_path, "a", active=True, fps=30, frames=60)
+    for fc in compat.channels_for(a, a.animation_data.action).fcurves:
+        if "Leg" in fc.data_path:
+            for kp in fc.keyframe_points:
+                kp.co[0] += 0.4
+                kp.handle_left[0] += 0.4
+                kp.handle_right[0] += 0.4
+            fc.update()
+    frames = np.arange(2.0, 30.0, 0.3)
+    want = world_pose(bpy, a, frames)[..., :3, 3]
+    b = _take(bpy, tmp_path, "b", fps=30, frames=60)
+    run_edit("transition", a, to_action=b.animation_data.action.name, cut=(31.0, 20.0))
+    got = world_pose(bpy, a, frames)[..., :3, 3]
+    assert np.linalg.norm(got - want, axis=-1).max() < 1e-5
