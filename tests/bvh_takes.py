@@ -3,7 +3,7 @@ pelvis ("Hips") with position channels holding its absolute position, and option
 top joint ("Reference", all six channels zero on every frame) above it, a pelvis OFFSET other
 than its rest position, bodies of any size, any frame rate.
 
-The walk: legs swinging 25 degrees at ``steps`` per second with the knee bending on the swing,
+The walk: legs swinging ``swing`` degrees (25) at ``steps`` per second with the knee bending on the swing,
 the pelvis bobbing 2 % of the height, arms swinging against the legs, travelling ``speed`` body
 sizes per second along the heading ``yaw`` (degrees about up, 0 = +Z) from ``start`` (x, z).
 """
@@ -34,7 +34,7 @@ HIPS_HEIGHT = 0.95     # body sizes: the toes' end sites are on the floor
 
 
 def walk_bvh(path, fps=30.0, frames=60, size=1.0, static_top=False, hips_offset=(0.0, 0.0, 0.0),
-             start=(0.0, 0.0), yaw=0.0, speed=1.2, steps=1.0, phase=0.0):
+             start=(0.0, 0.0), yaw=0.0, speed=1.2, steps=1.0, phase=0.0, swing=25.0):
     """Write the walk to ``path`` (returns it); lengths in metres times ``size``."""
     lines = ["HIERARCHY"]
     depth = 0
@@ -46,7 +46,7 @@ def walk_bvh(path, fps=30.0, frames=60, size=1.0, static_top=False, hips_offset=
     if static_top:
         lines.append("}")
     t = np.arange(frames) / fps
-    rows = _rows(t, size, start, yaw, speed, steps, phase, static_top)
+    rows = _rows(t, size, start, yaw, (speed, steps, phase, swing), static_top)
     lines += ["MOTION", f"Frames: {frames}", f"Frame Time: {1.0 / fps!r}"]
     lines += [" ".join(f"{v:.6f}" for v in row) for row in rows]
     path.write_text("\n".join(lines) + "\n")
@@ -81,21 +81,22 @@ def _joints(size, hips_offset, depth, under_top):
     return out
 
 
-def _rows(t, size, start, yaw, speed, steps, phase, static_top):
+def _rows(t, size, start, yaw, gait, static_top):
     """(F, channels) values: [Reference's six zeros], Hips' position and Z X Y rotation, then each joint's."""
+    speed, steps, phase, swing_degrees = gait
     swing = 2.0 * math.pi * steps / 2.0 * t + phase           # one stride (two steps) per 2 / steps s
     heading = math.radians(yaw)
     travel = speed * size * t
     x = start[0] + travel * math.sin(heading)
     z = start[1] + travel * math.cos(heading)
     y = HIPS_HEIGHT * size * (1.0 + 0.02 * np.cos(2.0 * swing))
-    leg = 25.0 * np.sin(swing)
-    knee_l = 30.0 * np.clip(np.sin(swing - 1.0), 0.0, None)
-    knee_r = 30.0 * np.clip(-np.sin(swing - 1.0), 0.0, None)
+    leg = swing_degrees * np.sin(swing)
+    knee_l = 1.2 * swing_degrees * np.clip(np.sin(swing - 1.0), 0.0, None)
+    knee_r = 1.2 * swing_degrees * np.clip(-np.sin(swing - 1.0), 0.0, None)
     zero = np.zeros_like(t)
+    arm = 0.8 * swing_degrees * np.sin(swing)
     angles = {"Hips": (zero, zero, np.full_like(t, yaw)), "Spine": (zero, 2.0 * np.sin(2 * swing), zero),
-              "LeftArm": (np.full_like(t, -70.0), -20.0 * np.sin(swing), zero),
-              "RightArm": (np.full_like(t, 70.0), 20.0 * np.sin(swing), zero),
+              "LeftArm": (np.full_like(t, -70.0), -arm, zero), "RightArm": (np.full_like(t, 70.0), arm, zero),
               "LeftUpLeg": (zero, -leg, zero), "RightUpLeg": (zero, leg, zero),
               "LeftLeg": (zero, knee_l, zero), "RightLeg": (zero, knee_r, zero)}
     columns = [zero] * 6 if static_top else []

@@ -31,6 +31,7 @@ from .base import Edit, EditContext, EditResult, Steps, common_data
 
 MILLIMETRE = 0.001                            # metres: the smallest per-frame motion the cut search counts
 QUALITY_SECONDS = 1.0                         # the quality numbers look this far before and after the blend
+IDLE_SPEED = 0.05                             # metres per second: the default blend treats slower joints as this
 
 
 class _Clip:
@@ -99,6 +100,9 @@ def transition_action(obj: bpy.types.Object, options: TransitionOptions, context
     clip_b.source.release()
     core.check_cut(a, b, local, blend)
     b, placed, placing = _placed(obj, a, b, clip_b, local, body, options, (up, forward))
+    if options.blend is None:
+        blend = min(core.blend_for_offset(a, local.a, b, local.b, IDLE_SPEED / _metres_per_unit(obj)),
+                    b.n_frames - 1 - local.b)
     out = core.transition(a, b, local, blend, options.method)
     yield context.mark("core", 0.6)
     frames, values = _output(clip_a, grid_a, out, cut.a, _channels(a.skeleton, clip_a.animated, clip_b.animated,
@@ -109,10 +113,21 @@ def transition_action(obj: bpy.types.Object, options: TransitionOptions, context
         scene.frame_start, scene.frame_end = int(np.floor(frames[0])), int(np.ceil(frames[-1]))
     context.mark("write", 0.9)
     report = _quality(obj, a, b, out, local, blend, new)
-    clip_a.warnings += placing
+    clip_a.warnings += placing + _seam_warning(report["seam"])
     context.mark("core", 1.0)
     return _result(obj, new, (clip_a, clip_b, float(grid_a[cut.a]), a.fps), cut, blend * step, options, frames,
                    report)
+
+
+def _seam_warning(seam: dict) -> list[str]:
+    """A warning when the seam moves a joint faster than both clips move it around the cut (by more
+    than half again, and a millimetre): the transition shows there."""
+    own = max(seam["a_step_cm"], seam["b_step_cm"])
+    if seam["step_cm"] <= 1.5 * own + 0.1:
+        return []
+    return [f"the seam moves a joint {seam['step_cm']:.2f} cm per frame, {seam['step_cm'] / max(own, 1e-9):.1f} "
+            f"times the clips' own steps there (A {seam['a_step_cm']:.2f}, B {seam['b_step_cm']:.2f} cm): "
+            "another cut or a longer blend (--blend) may hide it"]
 
 
 def _placed(obj: bpy.types.Object, a: Motion, b: Motion, clip_b: _Clip, cut: Cut, body: int,

@@ -54,6 +54,8 @@ SCALE_ROOT_CHOICES = (Choice("auto", "Auto", "Scale B's root translation by the 
                                              "its feet on A's floor when the bodies' sizes differ"),
                       Choice("none", "None", "Keep B's root translation as it is"))
 DEFAULT_BLEND_SECONDS = 0.2
+MAX_BLEND_SECONDS = 1.0  # the longest blend chosen from the offset at the cut
+DECAY_PEAK = 15.0 / 8.0  # the quintic decay's peak speed, times x0 / T, when it starts at rest
 SIZE_TOLERANCE = 0.03   # bodies whose leg lengths differ by less than this share are one size
 MIN_SHARED = 0.5        # B must have at least this share of A's bones, unless allowed
 CHANNELS_PER_BONE = 10  # F-curves a bone's transform may take (quaternion, location, scale)
@@ -457,6 +459,26 @@ def default_windows(n_a: int, n_b: int, blend: int) -> tuple:
     wa = (min(max(1, (n_a - 1) // 2), n_a - 1), n_a - 1)      # a one-frame A: its only frame
     wb = (0, max(0, min((n_b - 1) // 2, n_b - 1 - blend)))
     return wa, wb
+
+
+def blend_for_offset(a: Motion, cut_a: int, b: Motion, cut_b: int, floor_speed: float) -> int:
+    """The default blend in frames: long enough that decaying the offset at the cut moves no joint
+    faster than the clips move it there (Bollo: the blend follows the offset to be decayed), at least
+    DEFAULT_BLEND_SECONDS and at most MAX_BLEND_SECONDS.
+
+    The quintic decay of an offset x0 from rest peaks at DECAY_PEAK x0 / T; each joint's own speed is
+    the faster of A's arriving at the cut and B's leaving it, at least ``floor_speed`` (units per
+    second: idle clips barely move, and a blend cannot hide any offset in no motion)."""
+    pa = fk.joint_positions(fk.local2global(a.skeleton, *_frames(a, [max(cut_a - 1, 0), cut_a])))
+    pb = fk.joint_positions(fk.local2global(b.skeleton, *_frames(b, [cut_b, min(cut_b + 1, b.n_frames - 1)])))
+    offset = np.linalg.norm(pa[1] - pb[0], axis=-1)
+    own = np.maximum(np.linalg.norm(pa[1] - pa[0], axis=-1), np.linalg.norm(pb[1] - pb[0], axis=-1)) * a.fps
+    seconds = DECAY_PEAK * float(np.max(offset / np.maximum(own, floor_speed)))
+    return int(np.clip(round(seconds * a.fps), round(DEFAULT_BLEND_SECONDS * a.fps), round(MAX_BLEND_SECONDS * a.fps)))
+
+
+def _frames(m: Motion, ks: list) -> tuple:
+    return m.rotations[ks], m.locations[ks], m.scales[ks]
 
 
 def blend_frames(blend: float | None, fps: float) -> int:

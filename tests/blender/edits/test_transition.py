@@ -394,3 +394,22 @@ def test_a_s_keys_between_frames_stay_as_they_are_before_the_cut(bpy, tmp_path):
     run_edit("transition", a, to_action=b.animation_data.action.name, cut=(31.0, 20.0))
     got = world_pose(bpy, a, frames)[..., :3, 3]
     assert np.linalg.norm(got - want, axis=-1).max() < 1e-5
+
+
+def test_the_default_blend_follows_the_offset_and_a_visible_seam_is_reported(bpy, tmp_path):
+    """Idle into idle (legs swaying 3 degrees, B half a cycle later) cut where they differ most: the old
+    fixed 0.2 s blend (6 frames) makes the seam move 2.7 times the clips' own steps, and says so in
+    a warning; the default chosen from the offset (28 frames) keeps the seam at the clips' own steps."""
+    a = _take(bpy, tmp_path, "a", active=True, fps=30, frames=90, speed=0.0, steps=0.5, swing=3.0)
+    b = _take(bpy, tmp_path, "b", fps=30, frames=90, speed=0.0, steps=0.5, swing=3.0, phase=math.pi)
+    fixed = run_edit("transition", a, to_action=b.animation_data.action.name, cut=(46.0, 46.0), blend=6.0)
+    seam = fixed.data["quality"]["seam"]
+    assert seam["step_cm"] > 2.5 * seam["a_step_cm"]
+    (warning,) = [w for w in fixed.warnings if "seam" in w]
+    assert re.search(r"the seam moves a joint 0\.75 cm per frame, 2\.7 times the clips' own steps", warning)
+    chosen = run_edit("transition", a, from_action=fixed.data["from_action"], to_action=b.animation_data.action.name,
+                      cut=(46.0, 46.0))
+    seam = chosen.data["quality"]["seam"]
+    assert chosen.data["blend_frames"] == 28.0
+    assert seam["step_cm"] <= 1.01 * max(seam["a_step_cm"], seam["b_step_cm"])
+    assert not [w for w in chosen.warnings if "seam" in w]
