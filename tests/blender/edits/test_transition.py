@@ -413,3 +413,38 @@ def test_the_default_blend_follows_the_offset_and_a_visible_seam_is_reported(bpy
     assert chosen.data["blend_frames"] == 28.0
     assert seam["step_cm"] <= 1.01 * max(seam["a_step_cm"], seam["b_step_cm"])
     assert not [w for w in chosen.warnings if "seam" in w]
+
+
+def _gltf_take(bpy, tmp_path, name, **kwargs):
+    """A walk with a static top joint renamed ``_rootJoint``, written by Blender's glTF exporter
+    and imported back (the glTF importer's bone orientations, its keys on the scene's frames)."""
+    from addon.blender.importers import import_motion
+    ob = _take(bpy, tmp_path, name, static_top=True, **kwargs)
+    ob.data.bones["Reference"].name = "_rootJoint"
+    bpy.ops.object.select_all(action="DESELECT")
+    ob.select_set(True)
+    bpy.context.view_layer.objects.active = ob
+    path = tmp_path / f"{name}.glb"
+    bpy.ops.export_scene.gltf(filepath=str(path), export_format="GLB", use_selection=True, export_animations=True)
+    bpy.data.objects.remove(ob)
+    (imported,) = import_motion(path)
+    return imported
+
+
+@pytest.mark.skipif("not __import__('bpy').app.version >= (4, 3, 0)",
+                    reason="the bpy 4.2 module crashes at exit after its glTF exporter ran")
+def test_a_gltf_rootjoint_above_the_pelvis_aligns_on_the_pelvis(bpy, tmp_path):
+    """glTF files put a static ``_rootJoint`` above the hips: B (2 m away, turned 90 degrees) is aligned
+    on the pelvis, which moves at the walk's speed through the blend (on _rootJoint it slid)."""
+    bpy.context.scene.render.fps = 30
+    a = _gltf_take(bpy, tmp_path, "a", fps=30, frames=60)
+    b = _gltf_take(bpy, tmp_path, "b", fps=30, frames=60, start=(2.0, 0.0), yaw=90)
+    assert a.data.bones[0].name == "_rootJoint" and a.data.bones["Hips"].parent.name == "_rootJoint"
+    bpy.context.view_layer.objects.active = a
+    first = min(float(curve[0, 0]) for curve in curves_by_path(a, a.animation_data.action).values())
+    cut = first + 30
+    before = _hips_world(bpy, a, [cut])[0]
+    run_edit("transition", a, to_action=b.animation_data.action.name, cut=(cut, first + 10), blend=6.0)
+    p = _hips_world(bpy, a, np.arange(cut - 10, cut + 20))
+    assert np.linalg.norm(np.diff(p, axis=0), axis=-1).max() * 30 < 1.3
+    np.testing.assert_allclose(p[10, :2], before[:2], atol=1e-5)
