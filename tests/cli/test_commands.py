@@ -145,7 +145,8 @@ def test_transition_json_and_errors(tmp_path, mocap_dir):
             "cut_a", "cut_b", "blend_frames", "method", "align", "quality"} <= set(t)
     assert (t["from_action"], t["to_action"], t["method"], t["align"]) == ("cmu_12_01_walk", "02_01", "inertialize",
                                                                           "ground")
-    assert t["blend_frames"] == 24.0 and 262 <= t["cut_a"] <= 523        # the default window: A's last half
+    assert 24.0 <= t["blend_frames"] <= 120.0 and 262 <= t["cut_a"] <= 523   # the default blend: 0.2..1 s; the
+    #                                                                           default window: A's last half
     # frames: A's up to the cut, then B's from its cut (343 frames at 120.0048 fps, played at A's rate).
     assert t["frame_end"] == pytest.approx(t["cut_a"] - 1 + (343 - t["cut_b"]) * 120.00048 / 120.0048, abs=1.01)
     assert t["quality"]["seam"]["step_cm"] > 0 and t["quality"]["feet"] == ["LeftToeBase", "RightToeBase"]

@@ -71,3 +71,20 @@ def test_common_ancestor():
     assert common_ancestor(sk, [i("LHand"), i("RHand")]) == i("Spine")
     assert common_ancestor(sk, [i("LHand"), i("LFoot")]) == i("Hips")
     assert common_ancestor(sk, [i("LHand"), i("LArm")]) == i("LArm")
+
+
+def test_placement_joint_is_the_pelvis_or_the_first_free_joint_above_it():
+    from addon.core.body import placement_joint
+    sk, p = skeleton(with_reference_roots("_rootJoint"))
+    assert sk.names[placement_joint(sk, body_root(sk, p, Z))] == "Hips"
+    connected = np.array([name == "Hips" for name in sk.names])   # a pelvis whose location Blender ignores
+    rigid = Skeleton(sk.names, sk.parents, sk.rest_local2parent, connected=connected)
+    assert rigid.names[placement_joint(rigid, rigid.index("Hips"))] == "_rootJoint"
+
+
+def test_chain_length_sums_the_rest_offsets():
+    from addon.core.body import chain_length
+    sk, _ = skeleton(BODY)
+    assert chain_length(sk, sk.index("Hips"), sk.index("LFoot")) == pytest.approx(np.hypot(0.1, 0.05) + 0.9)
+    with pytest.raises(ValueError, match="is not below"):
+        chain_length(sk, sk.index("LLeg"), sk.index("RFoot"))

@@ -87,7 +87,7 @@ def transition_action(obj: bpy.types.Object, options: TransitionOptions, context
     yield context.mark("read", 0.2)
     clip_a.warnings += [w for w in [core.shared_bones(clip_a.motion.skeleton, clip_b.motion.skeleton,
                                                       options.allow_few_bones)] if w]
-    grid_a, a = clip_a.at_rate(options.fps or max(clip_a.rate, clip_b.rate))
+    grid_a, a = clip_a.at_rate(options.fps or core.output_rate(clip_a.rate, clip_b.rate))
     b_all = core.AtRateOn(clip_b.motion, a.fps, a.skeleton, clip_b.played)
     step = read.grid_step(grid_a) if len(grid_a) > 1 else clip_a.scene_fps / a.fps
     blend = core.blend_frames(None if options.blend is None else options.blend / step, a.fps)
@@ -158,13 +158,10 @@ def _placed(obj: bpy.types.Object, a: Motion, b: Motion, clip_b: _Clip, cut: Cut
 
 
 def _size_ratio(obj: bpy.types.Object, a: Motion, clip_b: _Clip, body: int) -> tuple:
-    """(A's leg length over B's, both in their armature's units; (A's, B's) in metres of the world)."""
-    sk_b = clip_b.motion.skeleton
-    name = a.skeleton.names[body]
-    first_b = motion_world_positions(clip_b.owner, clip_b.motion.take([0]))[0]
-    body_b = sk_b.index(name) if name in sk_b else body_root(sk_b, first_b, WORLD_UP)
-    length_a = core.leg_length(a.skeleton, body, motion_world_positions(obj, a.take([0]))[0], WORLD_UP)
-    length_b = core.leg_length(sk_b, body_b, first_b, WORLD_UP)
+    """(A's leg length over B's, both in their armature's units; (A's, B's) in metres of the world): the leg
+    down to A's lowest foot in its first frame, the same bones in B."""
+    foot = core.lowest_end(a.skeleton, body, motion_world_positions(obj, a.take([0]))[0], WORLD_UP)
+    length_a, length_b = core.leg_lengths(a.skeleton, clip_b.motion.skeleton, body, foot)
     return (core.size_ratio(length_a, length_b),
             (length_a * _metres_per_unit(obj), length_b * _metres_per_unit(clip_b.owner)))
 

@@ -58,6 +58,7 @@ MAX_BLEND_SECONDS = 1.0  # the longest blend chosen from the offset at the cut
 DECAY_PEAK = 15.0 / 8.0  # the quintic decay's peak speed, times x0 / T, when it starts at rest
 SIZE_TOLERANCE = 0.03   # bodies whose leg lengths differ by less than this share are one size
 MIN_SHARED = 0.5        # B must have at least this share of A's bones, unless allowed
+RATE_TOLERANCE = 0.01   # rates closer than this share are one rate
 CHANNELS_PER_BONE = 10  # F-curves a bone's transform may take (quaternion, location, scale)
 COARSE = 256            # candidates per window on the coarse grid of the cut search
 KEEP = 8                # best pairs refined at every level
@@ -195,14 +196,23 @@ def move_body(motion: Motion, joint: int, transform: np.ndarray, scale: float = 
 
 # --------------------------------------------------------------------------- bodies of two sizes
 
-def leg_length(skeleton: Skeleton, body: int, positions: Vector3, up: Vector3) -> float:
-    """The rest length of the chain from the body's root (``body``) down to its lowest end effector in
-    ``positions`` (a pose where ``up`` is up): the body's size, whatever pose its rest is in."""
+def lowest_end(skeleton: Skeleton, body: int, positions: Vector3, up: Vector3) -> int | None:
+    """The end effector below ``body`` (the body's root) lowest in ``positions`` (a pose where ``up`` is
+    up): the foot whose leg measures the body, or None when nothing hangs below it."""
     h = np.asarray(positions, float) @ np.asarray(up, float)
     below = [e for e in skeleton.end_effectors if body in skeleton.ancestors(e)]
-    if not below:
-        return 0.0
-    return chain_length(skeleton, body, min(below, key=lambda e: h[e]))
+    return min(below, key=lambda e: h[e]) if below else None
+
+
+def leg_lengths(a: Skeleton, b: Skeleton, body: int, foot: int | None) -> tuple:
+    """(A's, B's) rest lengths of the chain from the body's root down to ``foot`` (ids in A; B's joints of
+    the same names): the bodies' sizes, whatever pose their rests or clips are in. 0 where B lacks them."""
+    if foot is None:
+        return 0.0, 0.0
+    names = a.names[body], a.names[foot]
+    if not all(n in b for n in names) or b.index(names[0]) not in b.ancestors(b.index(names[1])):
+        return chain_length(a, body, foot), 0.0
+    return chain_length(a, body, foot), chain_length(b, b.index(names[0]), b.index(names[1]))
 
 
 def size_ratio(length_a: float, length_b: float) -> float:
@@ -459,6 +469,12 @@ def default_windows(n_a: int, n_b: int, blend: int) -> tuple:
     wa = (min(max(1, (n_a - 1) // 2), n_a - 1), n_a - 1)      # a one-frame A: its only frame
     wb = (0, max(0, min((n_b - 1) // 2, n_b - 1 - blend)))
     return wa, wb
+
+
+def output_rate(rate_a: float, rate_b: float) -> float:
+    """The result's rate: B's when it is more than RATE_TOLERANCE above A's (its detail kept), else A's (two
+    takes at 120.00048 and 120.0048 fps stay on A's frames)."""
+    return rate_b if rate_b > rate_a * (1.0 + RATE_TOLERANCE) else rate_a
 
 
 def blend_for_offset(a: Motion, cut_a: int, b: Motion, cut_b: int, floor_speed: float) -> int:

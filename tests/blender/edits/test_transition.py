@@ -76,24 +76,42 @@ def test_ground_alignment_at_the_cut_and_a_rigid_path_after(bpy, two_walks):
     at_cut_a = world_pose(bpy, walk, [300])
     result = run_edit("transition", walk, to_action=other.animation_data.action.name, cut=(300.0, 40.0),
                       blend=24.0)
-    # Subject 02's legs are 4 % longer than 12's (1.113 m, 1.064 m): B's root translation is scaled by 0.956.
-    (warning,) = [w for w in result.warnings if "differ in size" in w]
-    ratio = float(re.search(r"scaled by ([0-9.]+)", warning).group(1))
-    assert 0.95 < ratio < 0.96, warning
+    # Subject 02's legs are 2.9 % longer than 12's (1.096 m, 1.064 m): one size, nothing scaled.
+    assert not [w for w in result.warnings if "differ in size" in w]
     size = 1.7
     out = world_pose(bpy, walk, [300])
     g_out, h_out = root_ground_and_heading(out)
     g_a, h_a = root_ground_and_heading(at_cut_a)
     np.testing.assert_allclose(g_out, g_a, atol=1e-5 * size)
     assert abs(math.degrees(h_out[0] - h_a[0])) < 0.01
-    # After the blend the root's ground path is B's, scaled by the ratio, under one rigid motion:
-    # distances between frames kept (times the ratio, to its 3 printed decimals).
+    # After the blend the root's ground path is B's under one rigid motion: distances between frames
+    # kept; its height is B's.
     k = np.arange(330, result.data["frame_end"] + 1, 10)
     b_frames = result.data["cut_b"] + (k - 300) * (other_fps(bpy, other) / fps_a)
     p_out = world_pose(bpy, walk, k)[:, 0, :3, 3]
     p_b = world_pose(bpy, other, b_frames)[:, 0, :3, 3]
     d = lambda p: np.linalg.norm(p[:, None, :2] - p[None, :, :2], axis=-1)
-    np.testing.assert_allclose(d(p_out), ratio * d(p_b), atol=1e-3 + 5e-4 * d(p_b).max())
+    np.testing.assert_allclose(d(p_out), d(p_b), atol=1e-3)
+    np.testing.assert_allclose(p_out[:, 2], p_b[:, 2], atol=1e-3)
+
+
+def test_a_smaller_subject_is_scaled_to_a_s_size(bpy, mocap_dir, walk):
+    """The wave's subject (13) has legs 1.166 m long against the walk's 1.064 m: a warning with the
+    numbers, and after the blend the pelvis's path is the wave's scaled by 0.913 (its ground distances
+    between frames), its floor the walk's."""
+    from addon.blender.files import import_bvh
+    wave = import_bvh(mocap_dir / "cmu-13_26.bvh", scale=CMU_METRES, update_scene=False)
+    bpy.context.view_layer.objects.active = walk
+    result = run_edit("transition", walk, to_action=wave.animation_data.action.name, cut=(400.0, 900.0),
+                      blend=24.0)
+    (warning,) = [w for w in result.warnings if "differ in size" in w]
+    assert "legs 1.064 m in A, 1.166 m in B (ratio 0.913)" in warning
+    ratio = float(re.search(r"ratio ([0-9.]+)", warning).group(1))
+    k = np.arange(424, 524, 5)
+    p_out = world_pose(bpy, walk, k)[:, 0, :3, 3]
+    p_b = world_pose(bpy, wave, 900 + (k - 400))[:, 0, :3, 3]
+    d = lambda p: np.linalg.norm(p[:, None, :2] - p[None, :, :2], axis=-1)
+    np.testing.assert_allclose(d(p_out), ratio * d(p_b), atol=5e-4 * d(p_b).max() + 1e-6)
 
 
 def test_auto_cut_has_no_pop_over_the_blend_window(bpy, two_walks):

@@ -186,3 +186,108 @@ def test_b_at_a_rate_on_a_skeleton_is_made_for_the_frames_asked():
     other = Skeleton(["Tail"], [-1], np.eye(4)[None])
     with pytest.raises(InputError, match="no bones in common"):
         tr.AtRateOn(walker(40), FPS, other)
+
+
+def referenced_walker_skeleton():
+    """The walker under a static reference joint on the floor (a BVH 'Reference', glTF's _rootJoint)."""
+    base = walker_skeleton()
+    rest = np.concatenate([np.eye(4)[None], base.rest_local2parent])
+    return Skeleton(["Reference", *base.names], [-1, 0, 1, 2, 1], rest)
+
+
+def referenced_walker(n=90, **kwargs):
+    """``walker`` played under the static reference: the reference's channels are zero on every frame."""
+    w = walker(n, **kwargs)
+    rot = np.concatenate([np.tile(IDENTITY_Q, (n, 1, 1)), w.rotations], axis=1)
+    loc = np.concatenate([np.zeros((n, 1, 3)), w.locations], axis=1)
+    return Motion(referenced_walker_skeleton(), FPS, rot, loc)
+
+
+def positions(m):
+    from addon.core import fk
+    return fk.joint_positions(fk.local2global(m.skeleton, m.rotations, m.locations, m.scales))
+
+
+def test_move_body_moves_the_pelvis_subtree_rigidly_and_leaves_the_static_root():
+    """Moving the body through the pelvis (below a static reference): every joint of the pelvis's
+    subtree goes where the rigid transform takes it, the reference keeps its zero channels."""
+    m = referenced_walker(40, heading=0.3, start=(1.0, 2.0))
+    transform = tf.make_transform(tf.quat_to_matrix(qz(1.1)), [3.0, -2.0, 0.5])
+    moved = tr.move_body(m, 1, transform)
+    np.testing.assert_allclose(positions(moved)[:, 1:], tf.transform_points(transform, positions(m)[:, 1:]),
+                               atol=1e-12)
+    np.testing.assert_array_equal(moved.rotations[:, 0], m.rotations[:, 0])
+    np.testing.assert_array_equal(moved.locations[:, 0], m.locations[:, 0])
+    np.testing.assert_array_equal(moved.rotations[:, 2:], m.rotations[:, 2:])
+
+
+def test_alignment_on_the_pelvis_under_a_static_root():
+    """On the reference joint (it never moves) the alignment is the identity and B stays 5 m away;
+    on the pelvis (joint 1) B's pelvis at its cut lands on A's, facing A's way."""
+    a = referenced_walker(60)
+    b = referenced_walker(60, heading=math.pi / 2, start=(5.0, 3.0))
+    np.testing.assert_allclose(tr.ground_alignment(a, 30, b, 12), np.eye(4), atol=1e-12)
+    moved = tr.move_body(b, 1, tr.ground_alignment(a, 30, b, 12, joint=1))
+    np.testing.assert_allclose(positions(moved)[12, 1], positions(a)[30, 1], atol=1e-12)
+    pa, ha = tr.root_ground_frames(a.take([30]), joint=1)
+    pb, hb = tr.root_ground_frames(moved.take([12]), joint=1)
+    assert tf.quat_angle(ha[0], hb[0]) < 1e-9
+    lifted = tr.move_body(b, 1, tr.ground_alignment(a, 30, b, 12, joint=1, lift=0.25))
+    assert positions(lifted)[12, 1, 2] == pytest.approx(positions(a)[30, 1, 2] + 0.25)
+
+
+def test_leg_length_size_ratio_and_floor():
+    sk = walker_skeleton()
+    foot = tr.lowest_end(sk, 0, sk.rest_global[:, :3, 3], [0, 0, 1])
+    assert sk.names[foot] == "Foot"
+    assert tr.leg_lengths(sk, sk, 0, foot) == pytest.approx((1.1, 1.1))   # hip offset + the leg to the foot
+    rest = np.array(sk.rest_local2parent)
+    rest[2, :3, 3] *= 0.8
+    shorter = Skeleton(sk.names, sk.parents, rest)
+    assert tr.leg_lengths(sk, shorter, 0, foot) == pytest.approx((1.1, 0.9))
+    assert tr.leg_lengths(sk, Skeleton(["Hips"], [-1], rest[:1]), 0, foot) == (pytest.approx(1.1), 0.0)
+    assert tr.size_ratio(1.1, 0.88) == pytest.approx(1.25) and tr.size_ratio(1.0, 0.0) == 1.0
+    # The walker's foot swings 0.4 rad from straight down: at most 1 - cos(0.4) above the floor, on it twice
+    # per period; the median of the lowest joint is between.
+    floor = tr.floor_height(walker(60), [0, 0, 1])
+    assert 0.0 <= floor <= 1.0 - math.cos(0.4)
+
+
+def test_few_shared_bones_warn_or_are_refused():
+    sk = walker_skeleton()
+    fewer = Skeleton(["Hips", "Leg", "Arm", "Tail"], [-1, 0, 0, 0], sk.rest_local2parent)
+    few = Skeleton(["Hips", "A", "B", "C"], [-1, 0, 0, 0], sk.rest_local2parent)
+    assert tr.shared_bones(sk, sk, False) is None
+    assert tr.shared_bones(sk, fewer, False) == ("clip B's armature has 2 of A's 4 bones: the other 2 (Foot, Head) "
+                                                 "hold their rest pose after the cut")
+    with pytest.raises(InputError, match=r"has 1 of A's 4 bones.*fewer than half.*--allow-few-bones"):
+        tr.shared_bones(sk, few, False)
+    assert "has 1 of A's 4 bones" in tr.shared_bones(sk, few, True)
+    with pytest.raises(InputError, match="no bones in common"):
+        tr.shared_bones(sk, Skeleton(["X"], [-1], np.eye(4)[None]), True)
+
+
+def test_default_blend_follows_the_offset():
+    """B's leg half a period out of phase, cut at frame 32 (the legs 0.33 rad apart): the chosen blend
+    keeps the decay's peak speed (15/8 x0 / T) within the foot's own speed there (the faster of A
+    arriving and B leaving), clamped to 0.2..1 s."""
+    a, b = walker(120, speed=0.0), walker(120, speed=0.0, phase=math.pi)      # in place: the foot's speed is its swing's
+    theta = lambda k, phase=0.0: 0.4 * math.sin(2 * math.pi * k / FPS + phase)     # the leg's swing at frame k
+    chord = lambda t0, t1: 2.0 * abs(math.sin((t0 - t1) / 2.0))                    # the 1 m foot between angles
+    offset = chord(theta(32), theta(32, math.pi))
+    own = max(chord(theta(31), theta(32)), chord(theta(32, math.pi), theta(33, math.pi))) * FPS
+    assert tr.blend_for_offset(a, 32, b, 32, floor_speed=0.05) == round(15 / 8 * offset / own * FPS) == 8
+    assert tr.blend_for_offset(a, 30, a, 30, floor_speed=0.05) == round(0.2 * FPS)     # no offset: the shortest
+    still = walker(120, speed=0.0, period=1e9)                 # nothing moves: the longest
+    assert tr.blend_for_offset(still, 30, walker(120, speed=0.0, period=1e9, phase=1.0), 30, 0.05) == 30
+
+
+def test_clip_b_over_the_key_limit_is_refused():
+    with pytest.raises(InputError, match=r"clip B lasts 390000 s: at 30 fps that is 11,700,001 frames of 17 bones"):
+        tr.check_keys(390000.0, 30.0, 17, "clip B")
+    assert tr.check_keys(2.0, 30.0, 17, "clip B") == 61
+
+
+def test_the_output_rate_is_the_higher_unless_they_are_one_rate():
+    assert tr.output_rate(5.0, 24.0) == 24.0 and tr.output_rate(120.0, 24.0) == 120.0
+    assert tr.output_rate(120.00048, 120.0048) == 120.00048          # two CMU takes: A's frames
