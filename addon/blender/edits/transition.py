@@ -85,8 +85,7 @@ def transition_action(obj: bpy.types.Object, options: TransitionOptions, context
     require_not_flat(require_armature(owner_b))
     clip_b = _Clip(owner_b, ref_b.action, scene, ref_b.fps)
     yield context.mark("read", 0.2)
-    clip_a.warnings += [w for w in [core.shared_bones(clip_a.motion.skeleton, clip_b.motion.skeleton,
-                                                      options.allow_few_bones)] if w]
+    clip_a.warnings += _few_bones(clip_a, clip_b, options.allow_few_bones)
     grid_a, a = clip_a.at_rate(options.fps or core.output_rate(clip_a.rate, clip_b.rate))
     b_all = core.AtRateOn(clip_b.motion, a.fps, a.skeleton, clip_b.played)
     step = read.grid_step(grid_a) if len(grid_a) > 1 else clip_a.scene_fps / a.fps
@@ -115,8 +114,13 @@ def transition_action(obj: bpy.types.Object, options: TransitionOptions, context
     report = _quality(obj, a, b, out, local, blend, new)
     clip_a.warnings += placing + _seam_warning(report["seam"])
     context.mark("core", 1.0)
-    return _result(obj, new, (clip_a, clip_b, float(grid_a[cut.a]), a.fps), cut, blend * step, options, frames,
-                   report)
+    return _result(obj, new, (clip_a, clip_b, float(grid_a[cut.a]), a.fps), cut, blend * step, options, frames, report)
+
+
+def _few_bones(clip_a: _Clip, clip_b: _Clip, allowed: bool) -> list[str]:
+    """The warning (or refusal) when B's armature lacks some of A's bones (``core.shared_bones``)."""
+    warning = core.shared_bones(clip_a.motion.skeleton, clip_b.motion.skeleton, allowed)
+    return [warning] if warning else []
 
 
 def _seam_warning(seam: dict) -> list[str]:

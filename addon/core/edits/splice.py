@@ -10,9 +10,9 @@ Root space:
 * LOCAL: the splice root's L is copied (the torso rides on the lower pelvis).
 * WORLD: the root keeps the upper motion's skeleton-space orientation W.
 * HEADING: the upper root orientation relative to its own heading (yaw of the
-  body's root, the pelvis, about ``up``; a static top joint above it has none) is applied on the lower motion's heading. ``up`` and
-  ``forward`` are in skeleton space: the adapter takes them from the world (a Y-up
-  FBX armature's up is its +Y).
+  body's root, the pelvis, about ``up``; a static top joint above it has none) is
+  applied on the lower motion's heading. ``up`` and ``forward`` are in skeleton space:
+  the adapter takes them from the world (a Y-up FBX armature's up is its +Y).
 
 Timing: output frame k (time t = k / fps of the lower motion) reads the upper motion
 at ``t - offset`` ('hold' clamps, 'loop' wraps) or, with 'fit', at the time stretched
@@ -80,8 +80,9 @@ def default_splice_root(skeleton: Skeleton, up: Vector3 = UP, positions: Vector3
     them; default: the rest pose in skeleton space). The pelvis is where the chain to the head
     and the chain to the lowest end effector part. Legs are the pelvis's subtrees that do not
     hold the head and end in the lowest LEG_BAND of the body, at least LEG_DROP of it below the
-    pelvis (so hanging hands are not legs; a static top joint on the floor does not count). The upper body is the end effectors of the
-    pelvis's subtree that holds the head; their deepest common joint is the root. Refused, naming the candidates, when no leg
+    pelvis (so hanging hands are not legs; a static top joint on the floor does not count). The
+    upper body is the end effectors of the pelvis's subtree that holds the head; their deepest
+    common joint is the root. Refused, naming the candidates, when no leg
     is found, or a leg's subtree also holds an end effector above the root (an arm hanging
     with a leg), or nothing separates the upper body from the legs.
     """
@@ -147,10 +148,8 @@ def upper_times(lower: Motion, upper: Motion, timing: str, offset_frames: float)
 def splice(lower: Motion, upper: Motion, root: str | None = None, weight: float = 1.0, space: str = "LOCAL",
            timing: str = "hold", offset: float = 0.0, up: Vector3 = UP, forward: Vector3 = FORWARD,
            body: str | None = None) -> Motion:
-    """A new Motion: ``lower`` with ``upper``'s subtree of ``root`` spliced in, blended by ``weight``.
-
-    HEADING turns about the heading of ``body``, the body's root (default: the pelvis of the lower
-    motion's first frame, ``core.body.body_root``), not of a static joint above it."""
+    """A new Motion: ``lower`` with ``upper``'s subtree of ``root`` spliced in, blended by ``weight``;
+    HEADING turns about the heading of ``body`` (default: the pelvis in lower's first frame)."""
     space = space.upper()
     if space not in SPACES:
         raise InputError(f"splice space must be one of {', '.join(SPACES)}, got {space!r}")
@@ -174,8 +173,7 @@ def splice(lower: Motion, upper: Motion, root: str | None = None, weight: float 
     rot_u, loc_u = retarget.convert(rot_u, loc_u, retarget.rest_change(sk_l, subtree, sk_u, up_ids))
     rid = sk_l.index(root)
     if space != "LOCAL":
-        rot_u = np.array(rot_u)
-        unit_up = np.asarray(up, float) / np.linalg.norm(up)
+        rot_u, unit_up = np.array(rot_u), np.asarray(up, float) / np.linalg.norm(up)
         ids = (rid, sk_u.index(root)) + _body_ids(lower, upper, body, unit_up)
         rot_u[:, 0] = _root_in_space(lower, upper, t, timing, ids, rot_u[:, 0], space, unit_up, forward)
     rot = _blend_rotations(_columns(lower.rotations, subtree), rot_u, weight)

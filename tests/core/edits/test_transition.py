@@ -271,7 +271,7 @@ def test_default_blend_follows_the_offset():
     """B's leg half a period out of phase, cut at frame 32 (the legs 0.33 rad apart): the chosen blend
     keeps the decay's peak speed (15/8 x0 / T) within the foot's own speed there (the faster of A
     arriving and B leaving), clamped to 0.2..1 s."""
-    a, b = walker(120, speed=0.0), walker(120, speed=0.0, phase=math.pi)      # in place: the foot's speed is its swing's
+    a, b = walker(120, speed=0.0), walker(120, speed=0.0, phase=math.pi)   # in place: the foot moves by its swing
     theta = lambda k, phase=0.0: 0.4 * math.sin(2 * math.pi * k / FPS + phase)     # the leg's swing at frame k
     chord = lambda t0, t1: 2.0 * abs(math.sin((t0 - t1) / 2.0))                    # the 1 m foot between angles
     offset = chord(theta(32), theta(32, math.pi))
