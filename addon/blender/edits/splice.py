@@ -106,8 +106,8 @@ def _upper_curves_not_carried(obj: bpy.types.Object, lower: bpy.types.Action, up
 
 def default_root(obj: bpy.types.Object) -> str:
     """The splice root chosen on ``obj`` when no Root Bone is given, from its current pose in the world
-    (what the panel shows before the click; raises InputError if none fits)."""
-    sk = skeleton_from_armature(obj)
+    (what the panel shows before the click; raises InputError if none fits, or for a flattened armature)."""
+    sk = skeleton_from_armature(require_not_flat(obj))
     world = np.array(obj.matrix_world)
     heads = np.array([tuple(obj.pose.bones[name].head) for name in sk.names])
     return core.default_splice_root(sk, WORLD_UP, tf.transform_points(world, heads))
