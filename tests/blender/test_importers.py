@@ -216,25 +216,19 @@ def test_an_fbx_with_a_light_imports(bpy, tmp_path):
     assert had_cast_shadow or "cast_shadow" not in lamp.cycles.keys()
 
 
-@pytest.mark.parametrize("kind, name", [("glb", "Walk"), ("fbx", "Armature|Scene")])
-def test_an_action_is_found_by_the_name_the_file_has(bpy, exported, kind, name):
-    """The open file already has the character (an object 'Armature', an action of the file's name): the
-    importer names the new ones 'Armature.001|Scene' or 'Walk.001'. The name the file has (what ``info``
-    prints) still finds it; an unknown name is a one-line error listing the file's names (it was a
-    ReferenceError: the list was made after the actions were removed)."""
+@pytest.mark.parametrize("kind", ["glb", "fbx"])
+def test_an_action_is_found_by_the_name_the_file_has(bpy, exported, kind):
+    """The open file already has the character (an object 'Armature', an action of the file's name, such as
+    'Walk' or 'Armature|Scene'): the importer names the new ones 'Walk.001' or 'Armature.001|Scene'. The
+    name the file has (what ``info`` prints) still finds it; an unknown name is a one-line error listing
+    the file's names (it was a ReferenceError: the list was made after the actions were removed)."""
+    import re
     from addon.blender.files import load_action_file
     from addon.core.errors import InputError
     imported(bpy, exported[kind])
+    (name,) = [a.name for a in bpy.data.actions]          # as the file has it: imported into an empty file
     action, owner, _fps, temporary = load_action_file(exported[kind], name, 1.0)
     assert action.name != name and owner in temporary and owner.animation_data.action == action
-    with pytest.raises(InputError, match=rf"{kind_name(kind)} has no action named 'Nope' \(it has {_re(name)}\)$"):
+    with pytest.raises(InputError, match=rf"{exported[kind].name} has no action named 'Nope' "
+                                         rf"\(it has {re.escape(name)}\)$"):
         load_action_file(exported[kind], "Nope", 1.0)
-
-
-def kind_name(kind):
-    return {"glb": "walk.glb", "fbx": "walk.fbx"}[kind]
-
-
-def _re(text):
-    import re
-    return re.escape(text)
