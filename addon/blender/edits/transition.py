@@ -42,7 +42,7 @@ class _Clip:
                  fps: float | None = None):
         src = read.open_action(obj, action, scene, fps)
         self.owner, self.source = obj, src
-        self.grid = src.grid()
+        self.grid = _key_grid(src)
         self.scene_fps = src.fps
         self.rate = src.grid_fps(self.grid)
         self.motion, self.animated = src.sample(self.grid, self.rate)
@@ -69,8 +69,27 @@ class _Clip:
 
     def key_frames(self, before: float) -> np.ndarray:
         """The frames of the clip's own keys (every curve's), from its first key up to ``before``."""
-        keys = np.unique(np.concatenate([c.co[:, 0].astype(np.float64) for c in self.source.curves if len(c.co)]))
+        keys = _all_keys(self.source)
         return keys[keys < before - _SAME_FRAME]
+
+
+def _all_keys(src: read.ActionSource) -> np.ndarray:
+    """The distinct frames of every curve's keys, sorted."""
+    return _distinct(np.concatenate([c.co[:, 0].astype(np.float64) for c in src.curves if len(c.co)]))
+
+
+def _key_grid(src: read.ActionSource) -> np.ndarray:
+    """The frames to read a clip on: its keys when, all curves together, they are evenly spaced finer than
+    the reader's grid (a 120 Hz glTF on a 24 fps scene, keyed every 0.2 frames, with some curves keyed
+    less often: read on whole frames it was thinned 5x and started on the whole frame before its first
+    key), else the reader's grid."""
+    grid = src.grid()
+    keys = _all_keys(src)
+    if len(keys) > 2:
+        steps = np.diff(keys)
+        if steps.max() - steps.min() < _SAME_FRAME * 10 and steps[0] < read.grid_step(grid) - _SAME_FRAME:
+            return keys[0] + np.arange(len(keys)) * ((keys[-1] - keys[0]) / (len(keys) - 1))
+    return grid
 
 
 _SAME_FRAME = 1e-4        # Blender frames: keys this close are on one frame (float32 keys)

@@ -466,3 +466,29 @@ def test_a_gltf_rootjoint_above_the_pelvis_aligns_on_the_pelvis(bpy, tmp_path):
     p = _hips_world(bpy, a, np.arange(cut - 10, cut + 20))
     assert np.linalg.norm(np.diff(p, axis=0), axis=-1).max() * 30 < 1.3
     np.testing.assert_allclose(p[10, :2], before[:2], atol=1e-5)
+
+
+@pytest.mark.skipif("not __import__('bpy').app.version >= (4, 3, 0)",
+                    reason="the bpy 4.2 module crashes at exit after its glTF exporter ran")
+def test_a_120_hz_gltf_on_a_24_fps_scene_keeps_its_keys_and_rate(bpy, tmp_path):
+    """A glTF at 120 Hz lands on a 24 fps scene with keys every 0.2 frames: the result keeps A's keys
+    before the cut where they are (starting where A starts) and runs at 120 Hz after it (it was thinned
+    to the scene's 24 fps)."""
+    bpy.context.scene.render.fps = 120
+    a = _gltf_take(bpy, tmp_path, "a", fps=120, frames=240)
+    bpy.context.scene.render.fps = 24
+    from addon.blender.importers import import_motion
+    bpy.data.objects.remove(a)
+    (a,) = import_motion(tmp_path / "a.glb")
+    b = _take(bpy, tmp_path, "b", fps=24, frames=48)
+    bpy.context.view_layer.objects.active = a
+    source = curves_by_path(a, a.animation_data.action)
+    first = min(float(keys[0, 0]) for keys in source.values())
+    want = world_pose(bpy, a, first + np.arange(0, 20.0, 0.1))[..., :3, 3]
+    result = run_edit("transition", a, to_action=b.animation_data.action.name, cut=(first + 20.0, 10.0))
+    assert result.data["fps"] == pytest.approx(120.0) and result.data["frame_start"] == pytest.approx(first)
+    got = curves_by_path(a, result.action)
+    hips = [k for k in got if '"Hips"' in k[0] and k[0].endswith("location")][0]
+    steps = np.diff(got[hips][:, 0])
+    np.testing.assert_allclose(steps, 0.2, atol=1e-4)                     # A's 0.2-frame keys, then 120 Hz
+    np.testing.assert_allclose(world_pose(bpy, a, first + np.arange(0, 20.0, 0.1))[..., :3, 3], want, atol=1e-5)
