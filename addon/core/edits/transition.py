@@ -363,7 +363,8 @@ def features(motion: Motion, frames: np.ndarray, feet: list, up: Vector3 = UP, f
     ``floor`` in skeleton units), so slow joints (a planted foot, a resting hand) must
     match closely; feet count FOOT_WEIGHT times more. A foot is in contact where it moves
     slower than CONTACT_SPEED skeleton sizes per second; a contact mismatch costs as much as
-    ten floors. FK runs only at the frames and the frames before them.
+    ten floors. Joints outside ``root``'s subtree (a static reference above the pelvis) weigh
+    nothing. FK runs only at the frames and the frames before them.
     """
     up = np.asarray(up, float) / np.linalg.norm(up)
     frames = np.asarray(frames, np.int64)
@@ -376,6 +377,8 @@ def features(motion: Motion, frames: np.ndarray, feet: list, up: Vector3 = UP, f
     displacement = (local[at] - local[prev]) / span[..., None]
     speed = np.linalg.norm(skeleton_p[at] - skeleton_p[prev], axis=-1) / span     # (k, J) units per frame
     w = 1.0 / (1.5 * speed + floor)
+    if root is not None:           # joints above the body's root (a static reference) are not the body
+        w[:, ~motion.skeleton.subtree_mask(root)] = 0.0
     w[:, feet] *= FOOT_WEIGHT
     w3 = np.repeat(w, 3, axis=1)
     values = [local[at].reshape(k, -1), displacement.reshape(k, -1)]

@@ -291,3 +291,17 @@ def test_clip_b_over_the_key_limit_is_refused():
 def test_the_output_rate_is_the_higher_unless_they_are_one_rate():
     assert tr.output_rate(5.0, 24.0) == 24.0 and tr.output_rate(120.0, 24.0) == 120.0
     assert tr.output_rate(120.00048, 120.0048) == 120.00048          # two CMU takes: A's frames
+
+
+def test_cut_features_are_aligned_on_the_pelvis_not_on_a_static_root():
+    """B is the same walk half a period later, 5 m away and turned 90 degrees, under a static reference:
+    aligned on the pelvis the in-phase frames match exactly; on the reference (it never moves) the
+    5 m and the turn stay in every pair's distance."""
+    a = referenced_walker(120, period=1.0)
+    b = referenced_walker(120, period=1.0, phase=math.pi, heading=math.pi / 2, start=(5.0, 3.0))
+    feet = [3]
+    on = lambda m, root: (lambda f: tr.features(m, f, feet, root=root))
+    cut = tr.search_cut(on(a, 1), on(b, 1), (60, 119), (0, 59))
+    assert (cut.a - cut.b - 15) % 30 == 0 and cut.cost < 1e-12, cut
+    static = tr.search_cut(on(a, None), on(b, None), (60, 119), (0, 59))
+    assert static.cost > 1e3 * max(cut.cost, 1e-9)
