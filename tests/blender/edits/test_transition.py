@@ -492,3 +492,17 @@ def test_a_120_hz_gltf_on_a_24_fps_scene_keeps_its_keys_and_rate(bpy, tmp_path):
     steps = np.diff(got[hips][:, 0])
     np.testing.assert_allclose(steps, 0.2, atol=1e-4)                     # A's 0.2-frame keys, then 120 Hz
     np.testing.assert_allclose(world_pose(bpy, a, first + np.arange(0, 20.0, 0.1))[..., :3, 3], want, atol=1e-5)
+
+
+def test_the_automatic_cut_under_a_static_top_joint_joins_in_phase(bpy, tmp_path):
+    """B is A's walk half a stride later, 2 m away and turned, under a static 'Reference': the cut search
+    compares poses aligned on the pelvis and finds frames in phase (the seam within the clips' own
+    steps); on the reference the offset to B's pelvis dominated every pair."""
+    a = _take(bpy, tmp_path, "a", active=True, fps=30, frames=90, static_top=True)
+    b = _take(bpy, tmp_path, "b", fps=30, frames=90, static_top=True, start=(2.0, 0.0), yaw=90, phase=math.pi / 2)
+    result = run_edit("transition", a, to_action=b.animation_data.action.name)
+    seam = result.data["quality"]["seam"]
+    assert seam["step_cm"] <= 1.05 * max(seam["a_step_cm"], seam["b_step_cm"]), seam
+    t_a, t_b = (result.data["cut_a"] - 1) / 30, (result.data["cut_b"] - 1) / 30
+    stride = 2.0                                          # one stride (two steps) every 2 s at 1 step/s
+    assert abs(((t_a - t_b - 0.5) + stride / 2) % stride - stride / 2) < 0.05, (t_a, t_b)
