@@ -43,6 +43,10 @@ class _Clip:
         src = read.open_action(obj, action, scene, fps)
         self.owner, self.source = obj, src
         self.grid = _key_grid(src)
+        keys = len(self.grid) * len(src.curves)
+        if keys > core.MAX_KEYS:
+            raise InputError(f"action {src.action.name!r} spans {len(self.grid):,} frames of {len(src.curves)} "
+                             f"F-curves, {keys:,} keys: more than the {core.MAX_KEYS:,} an edit writes")
         self.scene_fps = src.fps
         self.rate = src.grid_fps(self.grid)
         self.motion, self.animated = src.sample(self.grid, self.rate)

@@ -506,3 +506,20 @@ def test_the_automatic_cut_under_a_static_top_joint_joins_in_phase(bpy, tmp_path
     t_a, t_b = (result.data["cut_a"] - 1) / 30, (result.data["cut_b"] - 1) / 30
     stride = 2.0                                          # one stride (two steps) every 2 s at 1 step/s
     assert abs(((t_a - t_b - 0.5) + stride / 2) % stride - stride / 2) < 0.05, (t_a, t_b)
+
+
+def test_a_clip_spanning_more_keys_than_an_edit_writes_is_refused_before_it_is_read(bpy):
+    """B keyed at frames 1 and 400,000 on 40 bones (about 400 F-curves): read on every frame that is
+    over 150 million keys. Refused in one line before anything is sampled."""
+    from addon.core.errors import InputError
+    from tests.builders import animate_randomly, random_tree
+    rng = np.random.default_rng(5)
+    ob = random_tree(bpy, 40, rng)
+    animate_randomly(bpy, ob, rng, frames=[1.0, 2.0, 3.0], action_name="A").use_fake_user = True
+    animate_randomly(bpy, ob, rng, frames=[1.0, 400_000.0], action_name="Long").use_fake_user = True
+    from addon.blender import compat
+    compat.assign_action(ob, bpy.data.actions["A"])
+    with pytest.raises(InputError, match=r"action 'Long' spans 400,000 frames of \d+ F-curves, [\d,]+ keys: more "
+                                         r"than the 100,000,000 an edit writes"):
+        run_edit("transition", ob, to_action="Long")
+    assert ob.animation_data.action.name == "A"
