@@ -25,6 +25,7 @@ from ..positions import motion_world_positions
 from ..armature import (WORLD_UP, armature_axes, owner_armature, require_armature, require_not_flat,
                         skeleton_from_armature)
 from .base import Edit, EditContext, EditResult, Steps, common_data
+from .transition import refuse_too_many_keys
 
 
 def splice_action(obj: bpy.types.Object, options: SpliceOptions, context: EditContext) -> Steps:
@@ -33,12 +34,12 @@ def splice_action(obj: bpy.types.Object, options: SpliceOptions, context: EditCo
     scene = context.scene
     lower_ref = context.resolve(options.lower_action)
     lower_src = read.open_action(obj, lower_ref.action, scene)
-    if options.timing == "fit":
-        _check_fit(lower_src, float(options.offset))
+    _check_lower(lower_src, float(options.offset), options.timing)
     upper_ref = context.resolve(options.upper_action)
     upper_obj = upper_ref.owner or owner_armature(upper_ref.action, obj)
     require_armature(upper_obj)
     upper_src = read.open_action(upper_obj, upper_ref.action, scene, fps=upper_ref.fps)
+    refuse_too_many_keys(upper_src, upper_src.grid())
     root = options.root_bone or None
     if root is not None and root not in obj.pose.bones:
         raise InputError(f"armature {obj.name!r} has no bone named {root!r}")
@@ -70,9 +71,12 @@ def splice_action(obj: bpy.types.Object, options: SpliceOptions, context: EditCo
     return EditResult(new, message, data, lower.warnings + upper.warnings + dropped)
 
 
-def _check_fit(lower: read.ActionSource, offset: float) -> None:
-    """Fit stretches the upper motion over the lower one's frames after the offset: there must be some."""
-    grid = lower.grid()
+def _check_lower(lower: read.ActionSource, offset: float, timing: str) -> None:
+    """The lower action holds no more keys than an edit writes; fit stretches the upper motion over its
+    frames after the offset: there must be some."""
+    grid = refuse_too_many_keys(lower, lower.grid())
+    if timing != "fit":
+        return
     name, first, span = lower.action.name, float(grid[0]), float(grid[-1] - grid[0])
     if len(grid) < 2:
         keys = sum(len(c.co) for c in lower.curves)

@@ -42,11 +42,7 @@ class _Clip:
                  fps: float | None = None):
         src = read.open_action(obj, action, scene, fps)
         self.owner, self.source = obj, src
-        self.grid = _key_grid(src)
-        keys = len(self.grid) * len(src.curves)
-        if keys > core.MAX_KEYS:
-            raise InputError(f"action {src.action.name!r} spans {len(self.grid):,} frames of {len(src.curves)} "
-                             f"F-curves, {keys:,} keys: more than the {core.MAX_KEYS:,} an edit writes")
+        self.grid = refuse_too_many_keys(src, _key_grid(src))
         self.scene_fps = src.fps
         self.rate = src.grid_fps(self.grid)
         self.motion, self.animated = src.sample(self.grid, self.rate)
@@ -75,6 +71,16 @@ class _Clip:
         """The frames of the clip's own keys (every curve's), from its first key up to ``before``."""
         keys = _all_keys(self.source)
         return keys[keys < before - _SAME_FRAME]
+
+
+def refuse_too_many_keys(src: read.ActionSource, grid: np.ndarray) -> np.ndarray:
+    """``grid``, checked to hold no more than MAX_KEYS keys of ``src``'s F-curves (an InputError before
+    anything is sampled: an action keyed at frames 1 and 400,000 on 40 bones is 150 million)."""
+    keys = len(grid) * len(src.curves)
+    if keys > core.MAX_KEYS:
+        raise InputError(f"action {src.action.name!r} spans {len(grid):,} frames of {len(src.curves)} "
+                         f"F-curves, {keys:,} keys: more than the {core.MAX_KEYS:,} an edit writes")
+    return grid
 
 
 def _all_keys(src: read.ActionSource) -> np.ndarray:

@@ -137,3 +137,22 @@ def test_a_flattened_armature_is_refused_in_one_line(bpy, tmp_path):
     with pytest.raises(InputError, match=r"is flattened: its world matrix scales an axis to zero \(scale 1, 0, 1\)"):
         run_edit("splice", ob, upper_action=ob.animation_data.action.name)
     assert set(bpy.data.actions) == actions
+
+
+@pytest.mark.parametrize("which", ["upper_action", "lower_action"])
+def test_an_action_spanning_more_keys_than_an_edit_writes_is_refused(bpy, which):
+    """An action keyed at frames 1 and 400,000 on 40 bones (about 400 F-curves, 150 million keys read on
+    every frame) as the upper or the lower action: one line, before anything is read."""
+    from addon.core.errors import InputError
+    from tests.builders import animate_randomly, random_tree
+    from addon.blender import compat
+    rng = np.random.default_rng(5)
+    ob = random_tree(bpy, 40, rng)
+    animate_randomly(bpy, ob, rng, frames=[1.0, 2.0, 3.0], action_name="A").use_fake_user = True
+    animate_randomly(bpy, ob, rng, frames=[1.0, 400_000.0], action_name="Long").use_fake_user = True
+    compat.assign_action(ob, bpy.data.actions["A"])
+    names = {a.name for a in bpy.data.actions}
+    other = {"upper_action": "lower_action", "lower_action": "upper_action"}[which]
+    with pytest.raises(InputError, match=r"action 'Long' spans 400,000 frames of \d+ F-curves"):
+        run_edit("splice", ob, root_bone="b1", **{which: "Long", other: "A"})
+    assert {a.name for a in bpy.data.actions} == names
