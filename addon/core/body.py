@@ -48,15 +48,29 @@ def common_ancestor(skeleton: Skeleton, joints: list[int]) -> int:
 
 
 
-def placement_joint(skeleton: Skeleton, body: int) -> int:
-    """The joint that places the body in its skeleton: ``body`` (the pelvis), or the nearest joint above
-    it that is not connected, when the pelvis's own location is ignored (a connected bone). Edits move
-    the body through that joint's channels and leave the joints above it (a static reference root,
-    glTF's ``_rootJoint``) as they are."""
+def placement_joint(skeleton: Skeleton, body: int, moving: np.ndarray | None = None) -> int:
+    """The joint that places the body in its skeleton: the highest joint from the top down to ``body``
+    (the pelvis) that moves (``moving``: per joint, whether its channels change over the clips; None:
+    only the pelvis moves), or the nearest joint above that one that is not connected, when its own
+    location is ignored. Edits move the body through that joint's channels: a static reference root
+    above it (a BVH 'Reference', glTF's ``_rootJoint``) keeps its channels, and a root that carries
+    the motion (a game rig's root motion) moves with the body, so that no two joints hold offsets
+    that compensate each other."""
+    path = [body] + skeleton.ancestors(body)               # the pelvis up to the top
     j = body
+    if moving is not None:
+        j = next((k for k in reversed(path) if moving[k]), body)
     while skeleton.connected[j] and skeleton.parents[j] >= 0:
         j = int(skeleton.parents[j])
     return j
+
+
+def moving_joints(rotations: np.ndarray, locations: np.ndarray) -> np.ndarray:
+    """(J,) whether each joint's rotation or location changes over the (F, J, .) channels."""
+    def varies(a: np.ndarray) -> np.ndarray:
+        a = np.asarray(a, float)
+        return (a.max(axis=0) - a.min(axis=0)).max(axis=-1) > 1e-9 if len(a) else np.zeros(a.shape[1], bool)
+    return varies(rotations) | varies(locations)
 
 
 def chain_length(skeleton: Skeleton, top: int, bottom: int) -> float:

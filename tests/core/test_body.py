@@ -88,3 +88,15 @@ def test_chain_length_sums_the_rest_offsets():
     assert chain_length(sk, sk.index("Hips"), sk.index("LFoot")) == pytest.approx(np.hypot(0.1, 0.05) + 0.9)
     with pytest.raises(ValueError, match="is not below"):
         chain_length(sk, sk.index("LLeg"), sk.index("RFoot"))
+
+
+def test_placement_joint_is_the_highest_joint_that_moves():
+    from addon.core.body import moving_joints, placement_joint
+    sk, p = skeleton(with_reference_roots("Reference", "Root"))
+    hips = sk.index("Hips")
+    rot = np.tile([1.0, 0.0, 0.0, 0.0], (4, sk.n_joints, 1))
+    loc = np.zeros((4, sk.n_joints, 3))
+    loc[:, hips, 0] = np.arange(4)                                 # only the pelvis travels
+    assert sk.names[placement_joint(sk, hips, moving_joints(rot, loc))] == "Hips"
+    loc[:, sk.index("Root"), 1] = np.arange(4)                     # root motion on 'Root'
+    assert sk.names[placement_joint(sk, hips, moving_joints(rot, loc))] == "Root"

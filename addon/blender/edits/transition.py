@@ -16,7 +16,7 @@ import numpy as np
 
 from ...core import fk, quality
 from ...core import transforms as tf
-from ...core.body import body_root, placement_joint
+from ...core.body import body_root, moving_joints, placement_joint
 from ...core.edits import transition as core
 from ...core.edits.transition import Cut, TransitionOptions
 from ...core.errors import InputError
@@ -168,9 +168,10 @@ def _placed(obj: bpy.types.Object, a: Motion, b: Motion, clip_b: _Clip, cut: Cut
     """(B placed, the joint that places it, warnings): B's body scaled to A's size and its feet put on
     A's floor (``--scale-root auto``, when the leg lengths differ by more than SIZE_TOLERANCE), then
     moved on the ground onto A's at the cut (``--align ground``), through the joint that places the
-    body (the pelvis, below any static joint)."""
+    body (the pelvis below static joints, or the highest joint above it that moves)."""
     up, forward = axes
-    placed = placement_joint(a.skeleton, body)
+    moving = moving_joints(a.rotations, a.locations) | moving_joints(b.rotations, b.locations)
+    placed = placement_joint(a.skeleton, body, moving)
     ratio, metres = _size_ratio(obj, a, clip_b, body)
     lift, warnings = 0.0, []
     if abs(ratio - 1.0) > core.SIZE_TOLERANCE:

@@ -305,3 +305,34 @@ def test_cut_features_are_aligned_on_the_pelvis_not_on_a_static_root():
     assert (cut.a - cut.b - 15) % 30 == 0 and cut.cost < 1e-12, cut
     static = tr.search_cut(on(a, None), on(b, None), (60, 119), (0, 59))
     assert static.cost > 1e3 * max(cut.cost, 1e-9)
+
+
+def root_motion_walker(n=90, heading=0.0, start=(0.0, 0.0), phase=0.0):
+    """A game rig: a 'Root' on the floor carries the walk's travel and heading (root motion), the pelvis
+    below it only bobs and the leg swings; B's root is elsewhere and turned."""
+    w = referenced_walker(n, phase=phase)
+    rot, loc = np.array(w.rotations), np.array(w.locations)
+    t = np.arange(n) / FPS
+    direction = np.array([math.sin(heading), -math.cos(heading), 0.0])
+    rot[:, 0] = qz(heading)
+    loc[:, 0] = np.array([start[0], start[1], 0.0]) + (1.2 * t)[:, None] * direction
+    rot[:, 1] = IDENTITY_Q
+    loc[:, 1] = np.array([0.0, 0.0, 0.02]) * np.sin(4 * np.pi * t)[:, None]
+    return Motion(w.skeleton, FPS, rot, loc)
+
+
+def test_a_root_that_carries_the_motion_moves_with_the_body_without_a_fight():
+    """With root motion the alignment moves the root (the highest joint that moves): the pelvis passes
+    the blend at the walk's speed. Moved through the pelvis instead, the root keeps B's 90-degree turn
+    and 5 m, the pelvis holds the compensating offset, and decaying both swings the body."""
+    from addon.core.body import moving_joints, placement_joint
+    a, b = root_motion_walker(), root_motion_walker(heading=math.pi / 2, start=(5.0, 3.0), phase=1.0)
+    moving = moving_joints(a.rotations, a.locations) | moving_joints(b.rotations, b.locations)
+    assert placement_joint(a.skeleton, 1, moving) == 0 and placement_joint(a.skeleton, 1) == 1
+    speeds = []
+    for placed in (0, 1):
+        aligned = tr.move_body(b, placed, tr.ground_alignment(a, 40, b, 20, joint=1))
+        out = tr.transition(a, aligned, tr.Cut(40, 20), blend=9)
+        pelvis = positions(out)[35:60, 1]
+        speeds.append(np.linalg.norm(np.diff(pelvis[:, :2], axis=0), axis=-1).max() * FPS)
+    assert speeds[0] < 1.25 and speeds[1] > 3 * speeds[0], speeds
