@@ -147,6 +147,8 @@ def make_fixtures(folder, mocap):
 
     folder, mocap = Path(folder), Path(mocap)
     shutil.copy(mocap / "fairmotion_sinusoidal.bvh", folder / "walk.bvh")
+    (folder / "slow_walk.bvh").write_text((folder / "walk.bvh").read_text().replace(
+        "Frame Time: 0.016666666666666666", "Frame Time: 10000"))      # 10000 s per frame
     shutil.copy(REPO / "sample_blends" / "humanoid_walk_wave.blend", folder / "humanoid.blend")
     bvh = {"small.bvh": SMALL_BVH,
            "negative_time.bvh": SMALL_BVH.replace("Frame Time: 0.04", "Frame Time: -0.04"),
@@ -157,7 +159,8 @@ def make_fixtures(folder, mocap):
            "garbage.bvh": "this is not motion capture\n" * 50,
            "bad_offset.bvh": SMALL_BVH.replace("OFFSET 0 1 0", "OFFSET a b c", 1),
            "short_rows.bvh": SMALL_BVH.replace("0 0 0 10 0 0 5 0 0", "0 0 0 10") + "1 2\n" * 4000,
-           "empty.bvh": ""}
+           "empty.bvh": "",
+           "tiny_time.bvh": SMALL_BVH.replace("Frame Time: 0.04", "Frame Time: 1e-300")}
     for name, text in bvh.items():
         (folder / name).write_text(text)
     (folder / "garbage.blend").write_bytes(b"not a blend file at all" * 10)
@@ -445,6 +448,8 @@ def cases_for(d, mocap):
     add([*t, "--blend", "nan", "-o", out], "Blend must be a finite number")
     add([*t, "--method", "morph", "-o", out], "invalid choice: 'morph'")
     add(["transition", hum, "--to", "Nope", "-o", out], "no action named 'Nope'")
+    add(["transition", hum, "--to", d / "tiny_time.bvh", "-o", out], "1e+300 frames per second, more than 32767")
+    add(["transition", walk, "--to", d / "slow_walk.bvh", "-o", out], "more than the 100,000,000 an edit writes")
 
     # positions (items 4, 10).
     p = ["positions", walk, "--out"]
