@@ -260,25 +260,27 @@ def rotscale_from_parent(skeleton: Skeleton, j: int, parent_pose: Matrix4 | None
                              skeleton.inherit_scale[j], bool(skeleton.local_location[j]))[0]
 
 
-def location_matrix_from_parent(skeleton: Skeleton, j: int, parent_pose: Matrix4) -> Matrix4:
-    """Blender's location matrix of a child joint j: its head is this matrix applied to its location channel.
+def location_frame(skeleton: Skeleton, j: int, parent_pose: Matrix4 | None) -> Matrix4:
+    """Blender's location matrix of joint j: its skeleton-space position is ``L[:3, :3] @ location + L[:3, 3]``.
 
-    ``parent_pose`` (..., 4, 4) is the parent's skeleton-space pose (j must have a parent).
+    ``parent_pose`` (..., 4, 4) is the parent's skeleton-space pose (ignored for roots). Solving that
+    for the location places a joint at a chosen position through parents that stay as they are.
     """
     p = skeleton.parents[j]
-    return _parent_transform(parent_pose, skeleton.rest_global[p], skeleton.rest_local2parent[j],
-                             bool(skeleton.inherit_rotation[j]), skeleton.inherit_scale[j],
-                             bool(skeleton.local_location[j]))[1]
+    offs = skeleton.rest_local2parent[j]
+    if p < 0:
+        frame = offs if skeleton.local_location[j] else tf.make_transform(None, offs[:3, 3])
+        return np.broadcast_to(frame, np.shape(parent_pose)[:-2] + (4, 4)) if parent_pose is not None else frame
+    return _parent_transform(parent_pose, skeleton.rest_global[p], offs, bool(skeleton.inherit_rotation[j]),
+                             skeleton.inherit_scale[j], bool(skeleton.local_location[j]))[1]
 
 
 def location_for_head(skeleton: Skeleton, j: int, parent_pose: Matrix4 | None, head: Vector3) -> Vector3:
     """The location channel (F, 3) that puts joint j's head at ``head`` (F, 3) given its parent's pose
     (F, 4, 4; None for a root). Joint j must not be connected (its location would be ignored)."""
-    if parent_pose is None:
-        loc_mat = np.broadcast_to(skeleton.rest_local2parent[j], np.shape(head)[:-1] + (4, 4))
-    else:
-        loc_mat = location_matrix_from_parent(skeleton, j, parent_pose)
-    return tf.transform_points(tf.affine_inverse(loc_mat), head)
+    frame = location_frame(skeleton, j, parent_pose)
+    frame = np.broadcast_to(frame, np.shape(head)[:-1] + (4, 4))
+    return tf.transform_points(tf.affine_inverse(frame), head)
 
 
 def _parent_transform(parent_pose: Matrix4, parent_rest: Matrix4, offs: Matrix4, use_rotation: bool,

@@ -167,12 +167,11 @@ def _location_shift(motion: Motion, pelvis: int, travel: Vector3) -> np.ndarray:
     over the cycle's wrap: their first frame's pose is used)."""
     sk = motion.skeleton
     parent = int(sk.parents[pelvis])
-    if parent < 0:
-        frame = sk.rest_local2parent[pelvis]
-    else:
+    pose = None
+    if parent >= 0:
         pose = fk.local2global(sk, motion.rotations[:1], motion.locations[:1], motion.scales[:1],
                                joints=[parent])[:, 0]
-        frame = fk.location_matrix_from_parent(sk, pelvis, pose)[0]
+    frame = np.reshape(fk.location_frame(sk, pelvis, pose), (-1, 4, 4))[0]
     return np.linalg.solve(frame[:3, :3], travel)
 
 

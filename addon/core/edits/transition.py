@@ -37,20 +37,31 @@ import numpy as np
 
 from .. import fk, retarget
 from .. import transforms as tf
-from ..errors import InputError
+from ..body import chain_length
 from ..contacts import motion_contacts
+from ..errors import InputError
 from ..motion import Motion
 from ..options import Choice, Cli, Options, option, parse_frame_range
 from ..orientation import FORWARD, UP, heading_quat
 from ..skeleton import Skeleton
 from ..transforms import QuatWXYZ, Vector3
+from .resample import MAX_KEYS
 
 METHOD_CHOICES = (Choice("inertialize", "Inertialize",
                          "Play B unchanged and decay the difference at the cut to zero over the blend"),
                   Choice("crossfade", "Crossfade", "Keep playing A past the cut and fade it into B"))
 ALIGN_CHOICES = (Choice("ground", "Ground", "Move B on the ground so that it starts where A is, facing A's way"),
                  Choice("none", "None", "Keep B where it was recorded"))
+SCALE_ROOT_CHOICES = (Choice("auto", "Auto", "Scale B's root translation by the ratio of the leg lengths and put "
+                                             "its feet on A's floor when the bodies' sizes differ"),
+                      Choice("none", "None", "Keep B's root translation as it is"))
 DEFAULT_BLEND_SECONDS = 0.2
+MAX_BLEND_SECONDS = 1.0  # the longest blend chosen from the offset at the cut
+DECAY_PEAK = 15.0 / 8.0  # the quintic decay's peak speed, times x0 / T, when it starts at rest
+SIZE_TOLERANCE = 0.03   # bodies whose leg lengths differ by less than this share are one size
+MIN_SHARED = 0.5        # B must have at least this share of A's bones, unless allowed
+RATE_TOLERANCE = 0.01   # rates closer than this share are one rate
+CHANNELS_PER_BONE = 10  # F-curves a bone's transform may take (quaternion, location, scale)
 COARSE = 256            # candidates per window on the coarse grid of the cut search
 KEEP = 8                # best pairs refined at every level
 FOOT_WEIGHT = 2.0       # feet count this much more than other joints in the cut distance
@@ -89,8 +100,20 @@ class TransitionOptions(Options):
                                     cli=Cli(flags=("--window-b",), metavar="B0:B1", parse=parse_frame_range))
     blend: float | None = option(None, "frames", "Blend", "Blend length in frames of A (default: about 0.2 s)",
                                  unit="FRAMES", min=0.0, cli=Cli(metavar="FRAMES"))
+    fps: float | None = option(None, "float", "Rate", "Frames per second of the result from the cut on "
+                               "(default: the higher of the two clips' rates; A keeps its own keys before the cut)",
+                               min=0.0, min_exclusive=True,
+                               cli=Cli(flags=("--fps",), metavar="FPS",
+                                       help="rate of the result (default: the higher of the two clips')"))
     method: str = option("inertialize", "choice", "Method", "How A turns into B", choices=METHOD_CHOICES)
     align: str = option("ground", "choice", "Align", "Where B is placed", choices=ALIGN_CHOICES)
+    scale_root: str = option("auto", "choice", "Scale Root", "When B's body is of another size: scale its "
+                             "root translation by the leg lengths' ratio, its feet on A's floor (auto), or not",
+                             choices=SCALE_ROOT_CHOICES)
+    allow_few_bones: bool = option(False, "bool", "Allow Few Bones", "Run even when B's armature has fewer than "
+                                   "half of A's bones (the others hold their rest pose after the cut)",
+                                   cli=Cli(flags=("--allow-few-bones",),
+                                           help="run even when B has fewer than half of A's bones"))
     set_scene: bool = option(True, "bool", "Set Frame Range", "Set the scene's frame range to the result",
                              cli=Cli(flags=("--keep-frame-range",), invert=True,
                                      help="leave the scene's frame range alone"))
@@ -110,12 +133,14 @@ class Cut:
 
 # --------------------------------------------------------------------------- root frames
 
-def root_ground_frames(motion: Motion, up: Vector3 = UP, forward: Vector3 = FORWARD) -> tuple:
-    """(positions (F, 3), headings (F, 4)) of the first root: its skeleton-space position and its
-    rotation about ``up`` (from rest facing ``forward``)."""
-    root = motion.skeleton.roots[0]
-    g = fk.local2global(motion.skeleton, motion.rotations, motion.locations, motion.scales, joints=[root])[:, 0]
-    rest = tf.rotation_to_quat(motion.skeleton.rest_global[root, :3, :3])
+def root_ground_frames(motion: Motion, up: Vector3 = UP, forward: Vector3 = FORWARD,
+                       joint: int | None = None) -> tuple:
+    """(positions (F, 3), headings (F, 4)) of ``joint`` (default: the first root): its skeleton-space
+    position and its rotation about ``up`` (from rest facing ``forward``)."""
+    sk = motion.skeleton
+    j = sk.roots[0] if joint is None else int(joint)
+    g = fk.local2global(sk, motion.rotations, motion.locations, motion.scales, joints=[j])[:, 0]
+    rest = tf.rotation_to_quat(sk.rest_global[j, :3, :3])
     w = tf.quat_multiply(tf.rotation_to_quat(g[:, :3, :3]), tf.quat_conjugate(rest))
     return g[:, :3, 3].copy(), heading_quat(w, up, forward)
 
@@ -125,16 +150,17 @@ def _on_ground(p: Vector3, up: Vector3) -> Vector3:
 
 
 def ground_alignment(a: Motion, cut_a: int, b: Motion, cut_b: int, up: Vector3 = UP,
-                     forward: Vector3 = FORWARD) -> np.ndarray:
-    """The rigid 4x4 (skeleton space) that puts B's root at ``cut_b`` on A's at ``cut_a``: same ground
-    position and heading, B's own height."""
+                     forward: Vector3 = FORWARD, joint: int | None = None, lift: float = 0.0) -> np.ndarray:
+    """The rigid 4x4 (skeleton space) that puts B's ``joint`` (the body's root; default: the first
+    root) at ``cut_b`` on A's at ``cut_a``: same ground position and heading, B's own height raised
+    by ``lift`` along ``up`` (what puts B's feet on A's floor)."""
     up = np.asarray(up, float) / np.linalg.norm(up)
-    pa, ha = root_ground_frames(Motion(a.skeleton, a.fps, *_frame(a, cut_a)), up, forward)
-    pb, hb = root_ground_frames(Motion(b.skeleton, b.fps, *_frame(b, cut_b)), up, forward)
+    pa, ha = root_ground_frames(Motion(a.skeleton, a.fps, *_frame(a, cut_a)), up, forward, joint)
+    pb, hb = root_ground_frames(Motion(b.skeleton, b.fps, *_frame(b, cut_b)), up, forward, joint)
     turn = tf.quat_to_matrix(tf.quat_multiply(ha[0], tf.quat_conjugate(hb[0])))
     m = np.eye(4)
     m[:3, :3] = turn
-    m[:3, 3] = _on_ground(pa[0], up) - turn @ _on_ground(pb[0], up)
+    m[:3, 3] = _on_ground(pa[0], up) - turn @ _on_ground(pb[0], up) + float(lift) * up
     return m
 
 
@@ -144,23 +170,78 @@ def _frame(m: Motion, k: int) -> tuple:
 
 def move_roots(motion: Motion, transform: np.ndarray) -> Motion:
     """``motion`` with every root's skeleton-space transform premultiplied by the rigid ``transform``."""
+    for r in motion.skeleton.roots:
+        motion = move_body(motion, r, transform)
+    return motion
+
+
+def move_body(motion: Motion, joint: int, transform: np.ndarray, scale: float = 1.0) -> Motion:
+    """``motion`` with ``joint``'s skeleton-space transform premultiplied by the rigid ``transform``
+    (its position first scaled by ``scale`` about the skeleton's origin), written back through its
+    parents, whose channels stay as they are: the joint's subtree (the body) moves rigidly and a
+    static reference root above it stays where it is, so blending never has two compensating
+    offsets (root and pelvis) to decay."""
     sk = motion.skeleton
-    rot = np.array(motion.rotations)
-    loc = np.array(motion.locations)
-    for r in sk.roots:
-        rest = sk.rest_local2parent[r]
-        rest_r, rest_t = rest[:3, :3], rest[:3, 3]
-        if sk.local_location[r]:
-            # G = rest @ basis, so basis' = (rest^-1 M rest) basis.
-            c = tf.affine_inverse(rest) @ transform @ rest
-            loc[:, r] = loc[:, r] @ c[:3, :3].T + c[:3, 3]
-        else:
-            # Location in the parent's (skeleton's) axes: G = [rest_R R S, rest_t + loc].
-            c = np.eye(4)
-            c[:3, :3] = rest_r.T @ transform[:3, :3] @ rest_r
-            loc[:, r] = (rest_t + loc[:, r]) @ transform[:3, :3].T + transform[:3, 3] - rest_t
-        rot[:, r] = tf.quat_multiply(tf.rotation_to_quat(c[:3, :3]), rot[:, r])
+    p = int(sk.parents[joint])
+    g = fk.local2global(sk, motion.rotations, motion.locations, motion.scales,
+                        joints=[joint] if p < 0 else [p, joint])
+    parent = None if p < 0 else g[:, 0]
+    rot, loc = np.array(motion.rotations), np.array(motion.locations)
+    rotscale = tf.polar_rotation(np.asarray(fk.rotscale_from_parent(sk, joint, parent), float)[..., :3, :3])
+    turn = np.swapaxes(rotscale, -1, -2) @ transform[:3, :3] @ rotscale
+    rot[:, joint] = tf.quat_multiply(tf.rotation_to_quat(np.broadcast_to(turn, (len(rot), 3, 3))), rot[:, joint])
+    target = tf.transform_points(transform, float(scale) * g[:, -1, :3, 3])
+    frame = np.broadcast_to(fk.location_frame(sk, joint, parent), (len(loc), 4, 4))
+    loc[:, joint] = np.linalg.solve(frame[:, :3, :3], (target - frame[:, :3, 3])[..., None])[..., 0]
     return Motion(sk, motion.fps, rot, loc, motion.scales, motion.start_time)
+
+
+# --------------------------------------------------------------------------- bodies of two sizes
+
+def lowest_end(skeleton: Skeleton, body: int, positions: Vector3, up: Vector3) -> int | None:
+    """The end effector below ``body`` (the body's root) lowest in ``positions`` (a pose where ``up`` is
+    up): the foot whose leg measures the body, or None when nothing hangs below it."""
+    h = np.asarray(positions, float) @ np.asarray(up, float)
+    below = [e for e in skeleton.end_effectors if body in skeleton.ancestors(e)]
+    return min(below, key=lambda e: h[e]) if below else None
+
+
+def leg_lengths(a: Skeleton, b: Skeleton, body: int, foot: int | None) -> tuple:
+    """(A's, B's) rest lengths of the chain from the body's root down to ``foot`` (ids in A; B's joints of
+    the same names): the bodies' sizes, whatever pose their rests or clips are in. 0 where B lacks them."""
+    if foot is None:
+        return 0.0, 0.0
+    names = a.names[body], a.names[foot]
+    if not all(n in b for n in names) or b.index(names[0]) not in b.ancestors(b.index(names[1])):
+        return chain_length(a, body, foot), 0.0
+    return chain_length(a, body, foot), chain_length(b, b.index(names[0]), b.index(names[1]))
+
+
+def size_ratio(length_a: float, length_b: float) -> float:
+    """How much larger A's body is than B's (1 when either has no leg to measure)."""
+    return length_a / length_b if length_a > 0 and length_b > 0 else 1.0
+
+
+def floor_height(motion: Motion, up: Vector3) -> float:
+    """The height along ``up`` of the floor the motion stands on: the median over frames of the lowest joint."""
+    p = fk.joint_positions(fk.local2global(motion.skeleton, motion.rotations, motion.locations, motion.scales))
+    return float(np.median((p @ (np.asarray(up, float) / np.linalg.norm(up))).min(axis=1)))
+
+
+def shared_bones(a: Skeleton, b: Skeleton, allow_few: bool) -> str | None:
+    """A warning naming how many of A's bones B lacks (they hold their rest pose after the cut), or None;
+    refused when B has fewer than MIN_SHARED of them, unless ``allow_few``."""
+    missing = [name for name in a.names if name not in b]
+    shared = a.n_joints - len(missing)
+    if not missing:
+        return None
+    if not shared:
+        raise InputError("the two armatures have no bones in common")
+    what = (f"clip B's armature has {shared} of A's {a.n_joints} bones: the other {len(missing)} "
+            f"({', '.join(missing[:5])}{', ...' if len(missing) > 5 else ''}) hold their rest pose after the cut")
+    if shared < MIN_SHARED * a.n_joints and not allow_few:
+        raise InputError(what + " (fewer than half: choose clips of one skeleton, or allow it with --allow-few-bones)")
+    return what
 
 
 # --------------------------------------------------------------------------- blending
@@ -272,12 +353,13 @@ def check_cut(a: Motion, b: Motion, cut: Cut, blend: int) -> None:
 # --------------------------------------------------------------------------- the cut search
 
 def features(motion: Motion, frames: np.ndarray, feet: list, up: Vector3 = UP, forward: Vector3 = FORWARD,
-             floor: float = 1e-3, blend: int = 24, contact: np.ndarray | None = None) -> tuple:
+             floor: float = 1e-3, blend: int = 24, root: int | None = None,
+             contact: np.ndarray | None = None) -> tuple:
     """(values, weights), both (len(frames), D): what the cut search compares, and how much each
     dimension counts at each frame.
 
-    Values: joint positions and per-frame displacements in root-aligned space (the root's
-    ground position at the origin, its heading turned to the rest's, so two clips compare
+    Values: joint positions and per-frame displacements in root-aligned space (the ground position
+    of ``root``, the body's root, at the origin, its heading turned to the rest's, so two clips compare
     however they are placed), then one 0/1 contact value per foot. Weights: a difference
     in a joint's position costs in proportion to how far it would move the joint per frame
     over the blend against how far the joint moves on its own (1 / (1.5 speed + floor),
@@ -286,20 +368,23 @@ def features(motion: Motion, frames: np.ndarray, feet: list, up: Vector3 = UP, f
     clip's floor and slow relative to the ground the feet stand on, so an in-place cycle's
     stance is a contact): ``contact`` is the clip's (n_frames, len(feet)) mask, found over the
     whole clip when not given; a contact mismatch costs as much as CONTACT_WEIGHT floors, so
-    cuts join stance with stance and swing with swing. FK runs only at the frames and the
+    cuts join stance with stance and swing with swing. Joints outside ``root``'s subtree (a
+    static reference above the pelvis) weigh nothing. FK runs only at the frames and the
     frames before them (and, without ``contact``, over the clip once for the contacts).
     """
     up = np.asarray(up, float) / np.linalg.norm(up)
     frames = np.asarray(frames, np.int64)
     before = np.maximum(frames - 1, 0)
     needed, where = np.unique(np.concatenate([before, frames]), return_inverse=True)
-    local, skeleton_p = _root_aligned_positions(motion.take(needed), up, forward)
+    local, skeleton_p = _root_aligned_positions(motion.take(needed), up, forward, root)
     k = len(frames)
     at, prev = where[k:], where[:k]
     span = np.maximum(frames - before, 1)[:, None]
     displacement = (local[at] - local[prev]) / span[..., None]
     speed = np.linalg.norm(skeleton_p[at] - skeleton_p[prev], axis=-1) / span     # (k, J) units per frame
     w = 1.0 / (1.5 * speed + floor)
+    if root is not None:           # joints above the body's root (a static reference) are not the body
+        w[:, ~motion.skeleton.subtree_mask(root)] = 0.0
     w[:, feet] *= FOOT_WEIGHT
     w3 = np.repeat(w, 3, axis=1)
     values = [local[at].reshape(k, -1), displacement.reshape(k, -1)]
@@ -311,11 +396,12 @@ def features(motion: Motion, frames: np.ndarray, feet: list, up: Vector3 = UP, f
     return np.concatenate(values, axis=1), np.concatenate(weights, axis=1)
 
 
-def _root_aligned_positions(sub: Motion, up: Vector3, forward: Vector3) -> tuple:
+def _root_aligned_positions(sub: Motion, up: Vector3, forward: Vector3, root: int | None = None) -> tuple:
     """(root-aligned, skeleton-space) (F, J, 3) joint positions of every frame of ``sub``: the first
-    with the root's ground position at the origin and its heading removed."""
+    with the ground position of ``root`` (the body's root, the pelvis; default: the first root) at the
+    origin and its heading removed."""
     p = fk.local2global(sub.skeleton, sub.rotations, sub.locations, sub.scales)[:, :, :3, 3]
-    root_p, heading = root_ground_frames(sub, up, forward)
+    root_p, heading = root_ground_frames(sub, up, forward, root)
     inv = tf.quat_to_matrix(tf.quat_conjugate(heading))
     return np.einsum("fab,fjb->fja", inv, p - _on_ground(root_p, up)[:, None]), p
 
@@ -389,9 +475,35 @@ class _FeatureCache:
 
 def default_windows(n_a: int, n_b: int, blend: int) -> tuple:
     """A's last half (not its first frame) and B's first half (leaving room for the blend)."""
-    wa = (max(1, (n_a - 1) // 2), n_a - 1)
+    wa = (min(max(1, (n_a - 1) // 2), n_a - 1), n_a - 1)      # a one-frame A: its only frame
     wb = (0, max(0, min((n_b - 1) // 2, n_b - 1 - blend)))
     return wa, wb
+
+
+def output_rate(rate_a: float, rate_b: float) -> float:
+    """The result's rate: B's when it is more than RATE_TOLERANCE above A's (its detail kept), else A's (two
+    takes at 120.00048 and 120.0048 fps stay on A's frames)."""
+    return rate_b if rate_b > rate_a * (1.0 + RATE_TOLERANCE) else rate_a
+
+
+def blend_for_offset(a: Motion, cut_a: int, b: Motion, cut_b: int, floor_speed: float) -> int:
+    """The default blend in frames: long enough that decaying the offset at the cut moves no joint
+    faster than the clips move it there (Bollo: the blend follows the offset to be decayed), at least
+    DEFAULT_BLEND_SECONDS and at most MAX_BLEND_SECONDS.
+
+    The quintic decay of an offset x0 from rest peaks at DECAY_PEAK x0 / T; each joint's own speed is
+    the faster of A's arriving at the cut and B's leaving it, at least ``floor_speed`` (units per
+    second: idle clips barely move, and a blend cannot hide any offset in no motion)."""
+    pa = fk.joint_positions(fk.local2global(a.skeleton, *_frames(a, [max(cut_a - 1, 0), cut_a])))
+    pb = fk.joint_positions(fk.local2global(b.skeleton, *_frames(b, [cut_b, min(cut_b + 1, b.n_frames - 1)])))
+    offset = np.linalg.norm(pa[1] - pb[0], axis=-1)
+    own = np.maximum(np.linalg.norm(pa[1] - pa[0], axis=-1), np.linalg.norm(pb[1] - pb[0], axis=-1)) * a.fps
+    seconds = DECAY_PEAK * float(np.max(offset / np.maximum(own, floor_speed)))
+    return int(np.clip(round(seconds * a.fps), round(DEFAULT_BLEND_SECONDS * a.fps), round(MAX_BLEND_SECONDS * a.fps)))
+
+
+def _frames(m: Motion, ks: list) -> tuple:
+    return m.rotations[ks], m.locations[ks], m.scales[ks]
 
 
 def blend_frames(blend: float | None, fps: float) -> int:
@@ -404,22 +516,42 @@ def onto(b: Motion, skeleton: Skeleton) -> Motion:
     return b if b.skeleton is skeleton else retarget.onto_skeleton(b, skeleton)
 
 
+def check_keys(duration: float, fps: float, n_joints: int, what: str) -> int:
+    """The number of frames of a clip lasting ``duration`` s at ``fps``, refused (InputError) when its
+    bones' keys would be more than MAX_KEYS."""
+    frames = np.floor(duration * fps + 1e-9) + 1
+    keys = frames * CHANNELS_PER_BONE * n_joints
+    if not np.isfinite(keys) or keys > MAX_KEYS:
+        raise InputError(f"{what} lasts {duration:g} s: at {fps:g} fps that is {frames:,.0f} frames of {n_joints} "
+                         f"bones, {keys:,.0f} keys: more than the {MAX_KEYS:,} an edit writes")
+    return int(frames)
+
+
 class AtRateOn:
-    """Clip B as the transition plays it, sampled by time at ``fps`` (A's rate) and played by
+    """Clip B as the transition plays it, sampled by time at ``fps`` (the output's rate) and played by
     ``skeleton`` (A's), made only for the frames asked for (``take``): the cut search needs a few
     hundred frames of B and the output only B's frames from the cut on.
+
+    ``played(seconds)`` gives B's Motion (on its own skeleton) at those times after its first frame
+    as its player evaluates it (the adapter: Blender's F-curves); without it, B's frames are
+    interpolated (slerp and lerp), which between keys of a curve that is not linear is not B.
     """
 
-    def __init__(self, motion: Motion, fps: float, skeleton: Skeleton):
+    def __init__(self, motion: Motion, fps: float, skeleton: Skeleton,
+                 played: Callable[[np.ndarray], Motion] | None = None):
         if not any(name in motion.skeleton for name in skeleton.names):
             raise InputError("the two armatures have no bones in common")
-        self.source, self.fps, self.skeleton = motion, float(fps), skeleton
-        self.n_frames = motion.n_frames if self.fps == motion.fps else int(np.floor(motion.duration * fps + 1e-9)) + 1
+        self.source, self.fps, self.skeleton, self.played = motion, float(fps), skeleton, played
+        self.n_frames = (motion.n_frames if self.fps == motion.fps
+                         else check_keys(motion.duration, self.fps, skeleton.n_joints, "clip B"))
 
     def take(self, frames: np.ndarray) -> Motion:
         frames = np.asarray(frames, np.int64)
         if self.fps == self.source.fps:
             m = self.source.take(frames)
+        elif self.played is not None:
+            m = self.played(np.minimum(frames / self.fps, self.source.duration))
+            m = Motion(m.skeleton, self.fps, m.rotations, m.locations, m.scales)
         else:
             p = self.source.sample(frames / self.fps)
             m = Motion(self.source.skeleton, self.fps, p.rotations, p.locations, p.scales)

@@ -95,3 +95,64 @@ def test_heading_splice_and_its_root_do_not_depend_on_the_armatures_up(bpy, moca
         results.append((result.data["root_bone"], pose[..., :3, 3]))
     assert results[0][0] == results[1][0] == "Spine1"
     np.testing.assert_allclose(results[1][1], results[0][1], atol=1e-5 * 1.7)
+
+
+def _take(bpy, tmp_path, name, **kwargs):
+    from addon.blender.files import import_bvh
+    from tests.bvh_takes import walk_bvh
+    return import_bvh(walk_bvh(tmp_path / f"{name}.bvh", **kwargs), update_scene=False)
+
+
+def _yaw_of(bpy, ob, bone, frames):
+    """Yaw (degrees about world Z) of a bone's rest-relative world rotation applied to -Y."""
+    _, w = world_heads_and_rotations(bpy, ob, frames)
+    fwd = w[:, [b.name for b in ob.data.bones].index(bone)] @ np.array([0.0, -1.0, 0.0])
+    return np.degrees(np.arctan2(fwd[:, 0], -fwd[:, 1]))
+
+
+def test_static_top_joint_default_root_and_heading_on_the_pelvis(bpy, tmp_path):
+    """A static all-zero top joint above the pelvis (a BVH 'Reference'): the default root is found
+    (it said "no legs found below 'Reference'"), and HEADING turns the upper chest with the
+    pelvis's heading: the upper walk faces 90 degrees away, its chest lands facing the lower
+    walk's way (on the static joint, which has no heading, HEADING was WORLD: 90 degrees off)."""
+    lower = _take(bpy, tmp_path, "lower", fps=30, frames=40, static_top=True)
+    upper = _take(bpy, tmp_path, "upper", fps=30, frames=40, static_top=True, yaw=90.0)
+    bpy.context.view_layer.objects.active = lower
+    frames = np.arange(1, 41, 3)
+    want = _yaw_of(bpy, lower, "Chest", frames)
+    result = run_edit("splice", lower, upper_action=upper.animation_data.action.name, space="HEADING")
+    assert result.data["root_bone"] == "Chest"
+    np.testing.assert_allclose(_yaw_of(bpy, lower, "Chest", frames), want, atol=1e-3)
+    run_edit("splice", lower, lower_action=result.data["lower_action"],
+             upper_action=upper.animation_data.action.name, space="WORLD")
+    assert np.abs(_yaw_of(bpy, lower, "Chest", frames) - want - 90.0).max() < 1e-3
+
+
+def test_a_flattened_armature_is_refused_in_one_line(bpy, tmp_path):
+    from addon.core.errors import InputError
+    ob = _take(bpy, tmp_path, "flat", fps=30, frames=10)
+    ob.scale = (1.0, 0.0, 1.0)
+    bpy.context.view_layer.update()
+    actions = set(bpy.data.actions)
+    with pytest.raises(InputError, match=r"is flattened: its world matrix scales an axis to zero \(scale 1, 0, 1\)"):
+        run_edit("splice", ob, upper_action=ob.animation_data.action.name)
+    assert set(bpy.data.actions) == actions
+
+
+@pytest.mark.parametrize("which", ["upper_action", "lower_action"])
+def test_an_action_spanning_more_keys_than_an_edit_writes_is_refused(bpy, which):
+    """An action keyed at frames 1 and 400,000 on 40 bones (about 400 F-curves, 150 million keys read on
+    every frame) as the upper or the lower action: one line, before anything is read."""
+    from addon.core.errors import InputError
+    from tests.builders import animate_randomly, random_tree
+    from addon.blender import compat
+    rng = np.random.default_rng(5)
+    ob = random_tree(bpy, 40, rng)
+    animate_randomly(bpy, ob, rng, frames=[1.0, 2.0, 3.0], action_name="A").use_fake_user = True
+    animate_randomly(bpy, ob, rng, frames=[1.0, 400_000.0], action_name="Long").use_fake_user = True
+    compat.assign_action(ob, bpy.data.actions["A"])
+    names = {a.name for a in bpy.data.actions}
+    other = {"upper_action": "lower_action", "lower_action": "upper_action"}[which]
+    with pytest.raises(InputError, match=r"action 'Long' spans 400,000 frames of \d+ F-curves"):
+        run_edit("splice", ob, root_bone="b1", **{which: "Long", other: "A"})
+    assert {a.name for a in bpy.data.actions} == names
