@@ -118,7 +118,7 @@ def _write(obj: bpy.types.Object, clip_a: _Clip, clip_b: _Clip, result: core.Ble
         return write.rewrite_changed(obj, read_a, out, name), clip_a.grid, []
     step = float(clip_a.grid[1] - clip_a.grid[0])
     frames = clip_a.grid[0] + np.arange(out.n_frames) * step
-    channels = _channels(out.skeleton, clip_a.animated, clip_b.animated)
+    channels = _channels(out.skeleton, clip_a.animated, clip_b.animated, result.placed)
     new = write.write_action(obj, out, name, frames, channels, clip_a.modes)
     others = other_curves.other_fcurves(obj, clip_a.action)
     dropped = [] if not others else [

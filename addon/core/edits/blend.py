@@ -49,14 +49,14 @@ import numpy as np
 
 from .. import contacts, fk, timewarp
 from .. import transforms as tf
-from ..body import body_root
+from ..body import body_root, moving_joints, placement_joint
 from ..errors import InputError
 from ..motion import Motion, Pose, constant_channel, is_constant
 from ..options import Choice, Cli, MAX_FRAME, Options, option, parse_names
 from ..orientation import FORWARD, UP
 from ..transforms import Vector3
 from .splice import _columns, _with_columns
-from .transition import ALIGN_CHOICES, _pair_costs, features, ground_alignment, move_roots
+from .transition import ALIGN_CHOICES, _pair_costs, features, ground_alignment, move_body
 
 MODE_CHOICES = (Choice("mix", "Mix", "Play A and B together, weighted"),
                 Choice("add", "Add", "Add B's difference from a base onto A (an additive layer)"))
@@ -195,6 +195,9 @@ def identity_map(n_a: int) -> TimeMap:
     return TimeMap(np.arange(n_a, dtype=float), False)
 
 
+WARP_CONTACT_SPEED = 0.3    # skeleton sizes per second: a foot slower than this is planted, for the time warp
+
+
 def time_map(a: Motion, b: Motion, up: Vector3 = UP, forward: Vector3 = FORWARD, floor: float = 1e-3) -> TimeMap:
     """B registered to A by dynamic time warping on a grid of about WARP_FPS samples per second."""
     if b.n_frames < 2 or a.n_frames < 2:        # a single pose: nothing to register
@@ -221,11 +224,24 @@ def _grid_features(m: Motion, grid: np.ndarray, feet: list, up: Vector3, forward
     (speeds are then per grid step, the same on both clips' grids)."""
     taken = m.take(grid)
     on_grid = Motion(m.skeleton, m.fps / stride, taken.rotations, taken.locations, taken.scales)
-    values, weights = features(on_grid, np.arange(len(grid)), feet, up, forward, floor, FEATURE_BLEND)
+    values, weights = features(on_grid, np.arange(len(grid)), feet, up, forward, floor, FEATURE_BLEND,
+                               contact=_slow_feet(on_grid, feet))
     # Displacements (values 3J..6J) scale with each clip's pace: two paces of one motion must match.
     n = 3 * m.skeleton.n_joints
     weights[:, n:2 * n] = 0.0
     return values, weights
+
+
+def _slow_feet(m: Motion, feet: list) -> np.ndarray:
+    """(F, len(feet)) the feet slower than WARP_CONTACT_SPEED skeleton sizes per second in the world.
+
+    The time warp registers two takes of one kind of motion, which travel alike, so world speed tells
+    their plants apart well enough; ``core.contacts`` (height and speed relative to a moving ground)
+    registered the CMU walk with its 0.8 retime less closely (1.09 against 0.69 degrees off its poses).
+    """
+    p = _positions_of(m.skeleton, m)[:, feet]
+    speed = np.linalg.norm(np.gradient(p, axis=0), axis=-1) * m.fps if len(p) > 1 else np.zeros(p.shape[:2])
+    return speed < WARP_CONTACT_SPEED * m.skeleton.size()
 
 
 def _distances(values_a: np.ndarray, weights_a: np.ndarray, values_b: np.ndarray) -> np.ndarray:
@@ -313,9 +329,9 @@ def add_layer(pa, pb, pbase, w: np.ndarray, joints: list, roots: list) -> tuple:
             _replace(pa.scales, joints, scale))
 
 
-def _blend_travel(sk, channels: tuple, pa, pb, w: np.ndarray, up: Vector3) -> tuple:
-    """``channels`` with the roots moved on the ground so that the pelvis travels by the blended
-    per-frame displacements instead of lerping between the two paths.
+def _blend_travel(sk, channels: tuple, pa, pb, w: np.ndarray, up: Vector3, placed: int) -> tuple:
+    """``channels`` with the body moved on the ground (through ``placed``, the joint that places it) so
+    that the pelvis travels by the blended per-frame displacements instead of lerping between the paths.
 
     With D = B - A (the pelvis's ground positions) the lerp is A + w D; summing the lerped steps
     instead gives A + w D - sum_{i <= k} (w_i - w_{i-1}) D_{i-1} (summation by parts): the offset
@@ -329,12 +345,11 @@ def _blend_travel(sk, channels: tuple, pa, pb, w: np.ndarray, up: Vector3) -> tu
     offset = np.zeros_like(gap)
     offset[1:] = -np.cumsum(np.diff(w)[:, None] * gap[:-1], axis=0)
     rot, loc, scale = channels
+    g = fk.local2global(sk, rot, loc, scale)
+    parent = int(sk.parents[placed])
     loc = np.array(loc)
-    for r in sk.roots:
-        # A translation T of the skeleton-space transform: basis location + rest^-1 T for a location
-        # in the joint's rest axes, + T for one in its parent's (the skeleton's) axes.
-        rest_r = sk.rest_local2parent[r, :3, :3]
-        loc[:, r] += offset @ rest_r if sk.local_location[r] else offset
+    loc[:, placed] = fk.location_for_head(sk, placed, g[:, parent] if parent >= 0 else None,
+                                          g[:, placed, :3, 3] + offset)
     return rot, loc, scale
 
 
@@ -367,6 +382,7 @@ class BlendResult:
     b_frames: np.ndarray        # B's (fractional) frame of every output frame
     weights: np.ndarray         # the weight of every output frame
     timing: str                 # the timing used ('a' when a mask keeps A's timeline)
+    placed: int                 # the joint through which B's body was moved on the ground (``body.placement_joint``)
 
 
 def blend(a: Motion, b: Motion, weight: Weight, layer: Layer = Layer(), warp: str = "auto",
@@ -384,19 +400,23 @@ def blend(a: Motion, b: Motion, weight: Weight, layer: Layer = Layer(), warp: st
     t_a, t_b = output_times(tmap, weight, timing)
     w = weight.at(t_a)
     pa = played(a, t_a)
+    body = body_root(a.skeleton, _positions_of(a.skeleton, a, 1)[0], up)
+    placed = placement_joint(a.skeleton, body, moving_joints(a.rotations, a.locations)
+                             | moving_joints(b.rotations, b.locations))
     if layer.mode == "mix":
-        if align == "ground":
-            b = move_roots(b, ground_alignment(a, int(round(t_a[0])), b, int(round(t_b[0])), up, forward))
+        if align == "ground":      # B's pelvis onto A's, moved through the joint that places the body
+            b = move_body(b, placed, ground_alignment(a, int(round(t_a[0])), b, int(round(t_b[0])), up, forward,
+                                                      body))
         pb = played(b, t_b)
         channels = mix(pa, pb, w, joints)
-        if set(a.skeleton.roots) <= set(joints):
-            channels = _blend_travel(a.skeleton, channels, pa, pb, w, up)
+        if placed in joints:
+            channels = _blend_travel(a.skeleton, channels, pa, pb, w, up, placed)
     else:
         base = layer.base
         t_base = t_b if layer.base_frame is None else np.full(len(t_b), float(layer.base_frame))
         channels = add_layer(pa, played(b, t_b), played(base, t_base),
                              w, joints, list(a.skeleton.roots))
-    return BlendResult(Motion(a.skeleton, a.fps, *channels), tmap, t_a, b, t_b, w, timing)
+    return BlendResult(Motion(a.skeleton, a.fps, *channels), tmap, t_a, b, t_b, w, timing, placed)
 
 
 def played(m: Motion, frames: np.ndarray) -> Pose:

@@ -252,7 +252,7 @@ def test_no_pop_steps_stay_within_the_inputs_at_matching_times():
     b = walk(6.5, period=1.3, speed=1.0, heading=0.4, start=(1.0, 2.0), arm=0.8)
     weight = bl.Weight(((30.0, 0.0), (150.0, 1.0), (240.0, 0.3)))
     r = bl.blend(a, b, weight)
-    aligned = bl.move_roots(b, bl.ground_alignment(a, 0, b, 0))
+    aligned = r.b                                   # B as blended: moved on the ground onto A
     pa = positions(Motion(a.skeleton, FPS, *vars(a.sample(r.a_frames / FPS)).values()))
     pb = positions(Motion(a.skeleton, FPS, *vars(aligned.sample(r.b_frames / FPS)).values()))
     steps = [np.linalg.norm(np.diff(p, axis=0), axis=-1) for p in (positions(r.motion), pa, pb)]
