@@ -266,21 +266,6 @@ def quintic_decay(x0: np.ndarray, v0: np.ndarray, n: int, blend: int, fps: float
     return out
 
 
-def _rotation_vector(q: QuatWXYZ) -> Vector3:
-    """Shortest-path rotation vectors (angle * axis) of (..., 4) quaternions."""
-    q = np.where((q[..., :1] < 0), -q, q)
-    s = np.linalg.norm(q[..., 1:], axis=-1, keepdims=True)
-    angle = 2.0 * np.arctan2(s, q[..., :1])
-    return np.where(s > 1e-12, q[..., 1:] * (angle / np.where(s > 1e-12, s, 1.0)), 2.0 * q[..., 1:])
-
-
-def _quat_from_vector(v: Vector3) -> QuatWXYZ:
-    angle = np.linalg.norm(v, axis=-1, keepdims=True)
-    half = angle / 2.0
-    axis = v / np.where(angle > 0, angle, 1.0)
-    return np.concatenate([np.cos(half), axis * np.sin(half)], axis=-1)
-
-
 def _velocity(values: np.ndarray, k: int, fps: float, rotation: bool) -> np.ndarray:
     """Per-second velocity arriving at frame k: the backward difference (k-1 to k), or the forward
     one at a clip's first frame. Both clips use the same scheme, so a clip cut into itself at one
@@ -289,7 +274,7 @@ def _velocity(values: np.ndarray, k: int, fps: float, rotation: bool) -> np.ndar
     if hi >= len(values):
         return np.zeros(values.shape[1:-1] + (3,))
     if rotation:
-        return _rotation_vector(tf.quat_multiply(values[hi], tf.quat_conjugate(values[lo]))) * fps
+        return tf.quat_to_rotation_vector(tf.quat_multiply(values[hi], tf.quat_conjugate(values[lo]))) * fps
     return (values[hi] - values[lo]) * fps
 
 
@@ -297,10 +282,10 @@ def inertialize(a: Motion, cut_a: int, b: Motion, cut_b: int, blend: int) -> tup
     """(rotations, locations, scales) of the output from the cut on: B plus decaying offsets."""
     fps = a.fps
     qa, qb = a.rotations, b.rotations[cut_b:]
-    offset_q = _rotation_vector(tf.quat_multiply(qa[cut_a], tf.quat_conjugate(qb[0])))
+    offset_q = tf.quat_to_rotation_vector(tf.quat_multiply(qa[cut_a], tf.quat_conjugate(qb[0])))
     vel_q = _velocity(qa, cut_a, fps, True) - _velocity(b.rotations, cut_b, fps, True)
     decay_q = quintic_decay(offset_q, vel_q, len(qb), blend, fps)
-    rot = tf.quat_multiply(_quat_from_vector(decay_q), qb)
+    rot = tf.quat_multiply(tf.rotation_vector_to_quat(decay_q), qb)
     rot[blend:] = qb[blend:]                    # exactly B after the blend
     la, lb = a.locations, b.locations[cut_b:]
     offset_l = la[cut_a] - lb[0]
