@@ -980,20 +980,23 @@ class DaskRun:
         except BaseException as exc:  # noqa: BLE001 - handed to the main thread
             self.results.put(exc)
 
-    def close(self, cancel: bool = False, wait: float = 20.0) -> None:
+    def close(self, cancel: bool = False, wait: float = 20.0) -> bool:
         """Cancelling: the running tasks are told to stop (they kill their workers) and waited for
-        (up to ``wait`` seconds), the others cancelled, so that no task writes after the batch ends."""
-        import distributed
-        try:
-            if cancel:      # (tasks that had not started end at once: they find the event set)
-                self.stop.set()
-                with contextlib.suppress(distributed.TimeoutError, TimeoutError):
-                    distributed.wait(self.futures, timeout=wait)
-                self.client.cancel(self.futures)
-            else:
-                self.thread.join(timeout=30)
-        except Exception:  # noqa: BLE001 - closing is best effort
-            pass
+        (up to ``wait`` seconds), the others cancelled, so that no task writes after the batch ends.
+        True when every task has ended (then the parent may tidy the items' files)."""
+        if not cancel:
+            self.thread.join(timeout=30)
+            return True
+        deadline = time.monotonic() + wait
+        try:       # (tasks that had not started end at once: they find the event set)
+            self.stop.set()
+            while time.monotonic() < deadline and not all(f.done() for f in self.futures):
+                time.sleep(0.2)
+            ended = all(f.done() for f in self.futures)
+            self.client.cancel(self.futures)
+            return ended
+        except Exception:  # noqa: BLE001 - the scheduler is gone: its tasks stop by themselves
+            return False
 
 
 # --------------------------------------------------------------------------- the report
@@ -1174,9 +1177,8 @@ def _stop(pool: Any, dask: Any, todo: list[Item], complete: bool) -> None:
             pool.stop()
         for t in pool.threads:
             t.join(timeout=30)
-    if dask is not None:
-        dask.close(cancel=not complete)
-    if not complete:
+    ended = dask.close(cancel=not complete) if dask is not None else True
+    if not complete and ended:      # (a task that may still run keeps its claim: it is redone next time)
         for item in todo:
             if item.status != "done":
                 remove_leftovers(item.output, item.sidecar)

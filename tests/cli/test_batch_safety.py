@@ -349,18 +349,18 @@ def test_dask_gets_absolute_paths_and_the_scheduler_needs_no_repository(takes, t
     assert snapshot(elsewhere) == before        # nothing was written (or edited) where the workers run
 
 
-def _start_slow(tmp_path, address, takes, mocap_dir, n=3):
+def _start_slow(tmp_path, address, takes, mocap_dir, n=8):
+    """A batch of ``n`` 60 s takes on the cluster, returned once the first is done (the next ones run)."""
+    slow_take(takes, mocap_dir, seconds=60)
     for i in range(n):
-        slow_take(takes, mocap_dir, seconds=40)
-        (takes / "slow.bvh").rename(takes / f"slow{i}.bvh")
+        os.link(takes / "slow.bvh", takes / f"slow{i}.bvh")
     out = tmp_path / "out"
     proc = subprocess.Popen(batch_cmd(*[takes / f"slow{i}.bvh" for i in range(n)], "--out-dir", out, "--scheduler",
                                       address, *RESAMPLE), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             text=True, env=env(), cwd=REPO)
     for line in proc.stderr:
-        if " to do with " in line:
+        if line.startswith("[1/"):
             break
-    time.sleep(4)           # the tasks run (each Dask worker starts its bpy worker and imports the first take)
     return proc, out
 
 
