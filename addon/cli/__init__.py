@@ -98,8 +98,10 @@ def _interrupts_deferred() -> Iterator[threading.Event]:
             raise KeyboardInterrupt
         flag.set()
 
+    # (a handler Blender's C code installed reads as None: it is left as it is, Blender handles that signal)
+    ours = [s for s in (signal.SIGINT, signal.SIGTERM) if signal.getsignal(s) is not None]
     try:
-        previous = {s: signal.signal(s, note) for s in (signal.SIGINT, signal.SIGTERM)}
+        previous = {s: signal.signal(s, note) for s in ours}
     except ValueError:
         yield flag
         return
