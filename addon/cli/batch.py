@@ -9,25 +9,35 @@ error exits with 2 and one ``error:`` line, nothing written).
 
 Inputs are files, folders (searched recursively for .bvh, .fbx, .glb, .gltf and .blend, the output folder left
 out), glob patterns and ``@LIST`` files (one path per line, relative to the list's folder; blank
-lines and ``#`` comments skipped). Each output mirrors its input's relative path under DIR: a folder's
-files relative to the folder, a file or glob match as written when that is a relative path inside the
-current folder (else its name alone), a list's entries likewise relative to the list's folder; the
-suffix becomes .blend (``positions``: .npz, or .csv with ``--format csv``). Two inputs that would
-write one output are a usage error.
+lines and ``#`` comments skipped; UTF-8 with or without a byte order mark). Each output mirrors its
+input's relative path under DIR: a folder's files relative to the folder, a file or glob match as
+written when that is a relative path inside the current folder (else its name alone), a list's
+entries likewise relative to the list's folder; the suffix becomes .blend (``positions``: .npz, or
+.csv with ``--format csv``). Two inputs that would write one output are a usage error. Never taken
+as inputs (listed in the report's ``skipped`` with the reason): what is in DIR, an earlier batch's
+outputs (a file with a sidecar), what is not a regular file (a FIFO would hang the batch).
 
-Every output gets a sidecar ``OUT.motion.json`` (written atomically after the output) with what made
-it: the input's sha256, the command and its parsed options, the sha256 of files the options read
-(``--upper``, ``--to``), the add-on version, and the output's own sha256. A rerun skips items whose
-sidecar matches (``up-to-date``) and redoes the rest; ``--force`` redoes all.
+The batch writes only what it owns: DIR is locked (``DIR/.motion-batch.lock``: pid and host, flock)
+for one batch at a time; an existing file in DIR that no sidecar claims is a usage error unless
+``--force``; no output leads out of DIR through a symbolic link; ``--report`` is never a file the
+batch reads or writes, and is checked writable before any work.
+
+Every output gets a sidecar ``OUT.motion.json``, written atomically before the output (a pending
+claim) and after it, with what made it: the input's sha256, the command and its parsed options,
+every import option, the sha256 of files the options read (``--upper``, ``--to``), the add-on
+version, and the output's own sha256. A rerun skips items whose sidecar matches (``up-to-date``)
+and redoes the rest; ``--force`` redoes all.
 
 Work runs in worker processes (``addon.cli.worker``) that import bpy once and process many files
-each; a worker that dies is restarted and its file retried once, then recorded as failed. With
-``--scheduler`` the same requests go to a Dask distributed cluster instead: each Dask worker process
-keeps its own worker subprocesses (bpy never runs in Dask's threads).
+each; a worker that dies, or is killed while it starts, is replaced and its file retried once, then
+recorded as failed. With ``--scheduler`` the same requests (absolute paths) go to a Dask distributed
+cluster instead: each Dask worker process keeps its own worker subprocesses (bpy never runs in Dask's
+threads); the task is sent by value (the scheduler needs nothing of this package), and stops, killing
+its worker, when the batch sets its stop event (Ctrl+C) or the scheduler is gone.
 
 Exit status: 0 when every item is done or up to date, 3 when some failed (listed at the end), 2 for a
-usage error before any work, 1 for an unexpected failure (a worker that cannot start), 130 when
-interrupted (what was finished stays finished; a rerun resumes).
+usage error before any work, 1 for an unexpected failure (workers that never start), 130 when
+interrupted (one line; what was finished stays finished; a rerun resumes).
 """
 from __future__ import annotations
 
