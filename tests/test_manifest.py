@@ -15,12 +15,18 @@ def suffixes(text):
     return set(re.findall(r"\.[a-z0-9]+", text))
 
 
-@pytest.mark.skipif(_bpy is None, reason="the edit registry needs bpy (run scripts/setup.sh)")
-def test_the_tagline_names_every_edit_and_batch():
-    from addon.blender.edits import EDITS
+def test_the_tagline_says_motion_and_batch_in_blenders_length():
+    """64 characters cannot list every edit for long: the tagline says what kind of tool this is, and
+    the README (checked below) shows each edit's command."""
     tagline = MANIFEST["tagline"].lower()
-    assert [e.name for e in EDITS if e.name not in tagline] == []
-    assert "batch" in tagline and len(MANIFEST["tagline"]) <= 64
+    assert "motion" in tagline and "batch" in tagline and len(MANIFEST["tagline"]) <= 64
+
+
+@pytest.mark.skipif(_bpy is None, reason="the edit registry needs bpy (run scripts/setup.sh)")
+def test_the_readme_shows_every_edit_on_the_command_line():
+    from addon.blender.edits import EDITS
+    readme = (REPO / "README.md").read_text()
+    assert [e.name for e in EDITS if f"addon.cli {e.name} " not in readme] == []
 
 
 @pytest.mark.skipif(_bpy is None, reason="the CLI's modules need bpy (run scripts/setup.sh)")
