@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from addon.core.edits import specs
 from tests.conftest import REPO, _bpy
 
 BUILD = REPO / "scripts" / "build_extension.sh"
@@ -23,8 +24,9 @@ REPO_MODULE = "user_default"
 MODULE = f"bl_ext.{REPO_MODULE}.{PKG_ID}"
 SAMPLE = REPO / "sample_blends" / "humanoid_walk_wave.blend"
 MENUS = ("VIEW3D_MT_pose", "VIEW3D_MT_object_animation")
-PANELS = ("VIEW3D_PT_motion_resample", "VIEW3D_PT_motion_freeze", "VIEW3D_PT_motion_splice")
-OPERATORS = ["freeze_joints", "resample", "splice_upper_body", "transition"]
+# From the registry (read without bpy): every registered edit's operator and sidebar panel.
+PANELS = tuple(f"VIEW3D_PT_motion_{s.name}" for s in specs())
+OPERATORS = sorted(s.operator for s in specs())
 FORBIDDEN_TOP = ("tests", "sample_blends", "scripts", "bench", ".ci", "docs", "dist", "out", "README.md",
                  "pyproject.toml", ".gitignore", ".git")
 

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from addon.core.edits import specs
 from tests.conftest import REPO, in_ci
 
 pytestmark = pytest.mark.real_blender
@@ -305,7 +306,7 @@ def test_install_file_enables_extension_and_command_motion(box, ext_zip, samples
     state = installed_state(box)
     assert MODULE in state["addons"]
     assert state["file"] == str(box.root / "user" / "extensions" / "user_default" / "motion_toolkit" / "__init__.py")
-    assert state["operators"] == ["freeze_joints", "resample", "splice_upper_body", "transition"] and state["scene_settings"]
+    assert state["operators"] == sorted(s.operator for s in specs()) and state["scene_settings"]
 
     proc = ok(box.blender("--command", "motion", "info", WALK_WAVE, "--json"))
     data = json.loads(proc.stdout)  # all of stdout: Blender's own messages go to stderr

@@ -91,11 +91,14 @@ def run_edit(edit: Edit, args: argparse.Namespace) -> Result:
     options = options_from_args(edit.options, args)
     files.check_output(args.output, [args.input], args.in_place, other_inputs=option_files(edit, options))
     ob = files.open_armature(args.input, args.bvh_scale, args.armature, import_options(args))
+    why = edit.problem(ob, options)         # what greys the panel's button refuses here in the same words
+    if why is not None:
+        raise InputError(why)
     with files.FileActions(args.bvh_scale, import_options(args)) as resolve:
         result = edit(ob, options, EditContext(resolve=resolve))
     files.save_atomically(args.output)
-    lines = [f"warning: {w}" for w in result.warnings] + [result.report, f"Saved {args.output}"]
-    data = dict(result.data, output=str(args.output), warnings=result.warnings, command=edit.name,
+    lines = [f"warning: {w}" for w in result.warnings] + [edit.describe(result), f"Saved {args.output}"]
+    data = dict(result.to_json(), output=str(args.output), warnings=result.warnings, command=edit.name,
                 options=options.to_json())
     return Result("\n".join(lines), data)
 

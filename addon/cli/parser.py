@@ -1,5 +1,5 @@
 """The argument parser: ``info`` and ``positions``, and one subcommand per edit of the
-registry (``addon.blender.edits.EDITS``), generated from the edit's options
+registry (``addon.core.edits.EDIT_NAMES``, read without bpy), generated from the edit's options
 declaration (``addon.core.options``).
 """
 from __future__ import annotations
@@ -9,6 +9,7 @@ import re
 from collections.abc import Callable
 from typing import Any, NoReturn, TypeAlias
 
+from ..core.edits import spec_named, specs
 from ..core.errors import InputError
 from ..core.options import Field, Options, fields, parse_names
 
@@ -32,8 +33,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 
 def _check_repeated_required(args: argparse.Namespace) -> None:
     """A required list of names needs ``--bones A,B`` or ``--bone A`` (argparse cannot say "one or both")."""
-    from ..blender.edits import EDITS
-    edit = next((e for e in EDITS if e.name == getattr(args, "command", None)), None)
+    edit = spec_named(getattr(args, "command", None) or "")
     for f in fields(edit.options) if edit else ():
         repeat = _repeat_flag(f)
         if repeat and f.spec.cli.required and getattr(args, _dest(f, 0), None) is None \
@@ -56,9 +56,9 @@ _NEGATIVE = re.compile(r"^-[0-9.]")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from ..blender.edits import EDITS
+    edits = specs()             # the registry's words and options: no bpy to build the parser or --help
     p = _Parser(prog="motion", description="Edit armature motion: info, positions, "
-                                           + ", ".join(e.name for e in EDITS) + ".")
+                                           + ", ".join(e.name for e in edits) + ".")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     info = sub.add_parser("info", help="armatures, bones, actions and scene fps of a file")
@@ -76,7 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
     # Listed for --help; ``motion batch ...`` is dispatched before this parser (addon.cli.main).
     sub.add_parser("batch", add_help=False,
                    help="run one of these commands over a whole motion library, in parallel (batch --help)")
-    for edit in EDITS:
+    for edit in edits:
         e = sub.add_parser(edit.name, help=edit.description[0].lower() + edit.description[1:])
         add_input(e)
         add_armature(e)

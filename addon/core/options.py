@@ -18,6 +18,9 @@ from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any, Callable, Iterator, Mapping, Sequence
 
+import numpy as np
+
+from . import transforms
 from .errors import InputError
 
 # What a field holds, beyond its Python type; front ends choose their widgets from it.
@@ -91,6 +94,10 @@ class Spec:
     in_operator: bool = True         # a property of the operator (and its redo panel)
     in_panel: bool = True            # a sidebar setting
     shown: Callable[[Any], bool] | None = None   # whether it applies, given the options
+    # How front ends present it:
+    advanced: bool = False           # a rarer option: in the collapsed "Options" sub-panel or section
+    drawn: Callable[[Any], bool] | None = None   # drawn only when this holds too (Blend without a Range: no outside)
+    from_selection: bool = False     # empty means the selected bones: prefilled, greyed and reported from them
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -291,3 +298,20 @@ def parse_names(text: str, flag: str) -> tuple:
     if not names:
         raise InputError(f"{flag} needs at least one name")
     return names
+
+
+def parse_euler_degrees(text: str, flag: str) -> tuple:
+    """``X,Y,Z[:ORDER]`` in degrees (default order XYZ) to a w-first quaternion."""
+    angles, _, order = text.partition(":")
+    order = (order or "XYZ").upper()
+    if order not in transforms.EULER_ORDERS:
+        raise InputError(f"{flag} order must be one of {', '.join(transforms.EULER_ORDERS)}, got {order!r}")
+    return tuple(float(v) for v in transforms.euler_to_quat(np.radians(parse_numbers(angles, 3, flag)), order))
+
+
+def parse_quaternion(text: str, flag: str) -> tuple:
+    """``W,X,Y,Z``, normalised."""
+    q = np.array(parse_numbers(text, 4, flag))
+    if np.linalg.norm(q) == 0:
+        raise InputError(f"{flag} must not be all zeros")
+    return tuple(float(v) for v in q / np.linalg.norm(q))

@@ -20,7 +20,7 @@ the options that apply, and ``execute`` runs the same code path as the CLI.
 """
 from __future__ import annotations
 
-from collections.abc import Callable, Collection
+from collections.abc import Collection, Sequence
 from typing import Any
 
 import bpy
@@ -28,7 +28,8 @@ from bpy.props import BoolProperty
 
 from ..blender import write
 from ..blender.armature import edit_problem
-from ..blender.edits import EDITS, Edit, EditContext
+from ..blender.bones import selected_bones
+from ..blender.edits import EDITS, Edit, EditContext, EditResult
 from ..core.errors import InputError
 from ..core.options import Field, Options, applies, fields
 from . import props, sources
@@ -36,28 +37,11 @@ from . import props, sources
 # The wait between an interactive edit's steps (one per event-loop turn: Esc is read between them).
 STEP_SECONDS = 0.01
 
-# Rarer options: drawn in a collapsed "Options" sub-panel (sidebar) or section (dialogs, redo).
-ADVANCED = {
-    "resample": ("method", "lowpass"),
-    "freeze": ("frame_range", "blend", "offset", "children"),
-    "splice": ("space", "timing", "offset"),
-    "transition": ("window_a", "window_b", "method", "align", "set_scene"),
-}
-
-
-# Fields drawn only where they have an effect, beyond their declaration's ``shown``
-# (Blend fades in before the range and out after it: without a range there is no outside).
-UI_SHOWN: dict[tuple[str, str], Callable[[Options], bool]] = {
-    ("FreezeOptions", "blend"): lambda o: o.frame_range is not None,
-}
-
-
 def shown_in_ui(current: Options | None, f: Field) -> bool:
     """Whether the UI draws field ``f`` for ``current`` (all when None)."""
     if current is None:
         return True
-    rule = UI_SHOWN.get((type(current).__name__, f.name))
-    return applies(current, f) and (rule is None or rule(current))
+    return applies(current, f) and (f.spec.drawn is None or bool(f.spec.drawn(current)))
 
 
 def armature_poll(cls: type[bpy.types.Operator], context: bpy.types.Context) -> bool:
@@ -88,21 +72,22 @@ def ordered_fields(options_type: type[Options]) -> tuple[Field, ...]:
 
 def split_fields(edit: Edit) -> tuple[tuple[Field, ...], tuple[Field, ...]]:
     """(main fields, rarer fields) in drawing order."""
-    rare = ADVANCED.get(edit.name, ())
     fs = ordered_fields(edit.options)
-    return tuple(f for f in fs if f.name not in rare), tuple(f for f in fs if f.name in rare)
+    return tuple(f for f in fs if not f.spec.advanced), tuple(f for f in fs if f.spec.advanced)
 
 
 def button_description(edit: Edit, properties: Any) -> str:
-    """What the button will do with these properties (the tooltip's first line)."""
-    if edit.name == "resample":
-        target = getattr(properties, "target", "FPS")
-        if target == "DURATION":
-            return f"Stretch or squash the action to {properties.duration:g} s"
-        if target == "FACTOR":
-            return f"Play the action {properties.factor:g} times as fast"
-        return f"Rebuild the action at {properties.fps:g} fps, keeping its timing"
-    return edit.description
+    """What the button will do with these properties (the tooltip's first line: the edit's summary)."""
+    try:
+        options = props.options_from(edit.options, properties, validate=False)
+    except InputError:
+        options = None
+    return edit.spec.summarise(options)
+
+
+def selection_fields(edit: Edit) -> tuple[Field, ...]:
+    """The fields that, left empty, mean the selected bones."""
+    return tuple(f for f in fields(edit.options) if f.spec.from_selection)
 
 
 class MotionOperator:
@@ -149,8 +134,9 @@ class MotionOperator:
         for name, value in sources.clip_defaults(self.edit, sources.source_action(self.edit, ob), scene).items():
             if name in unset and not settings.is_property_set(name) and hasattr(self, name):
                 setattr(self, name, value)
-        if "bones" in unset and hasattr(self, "bones"):
-            self.bones = ",".join(sources.selected_bone_names(ob))
+        for f in selection_fields(self.edit):
+            if f.name in unset:
+                setattr(self, f.name, ",".join(selected_bones(ob)))
 
     def execute(self, context: bpy.types.Context) -> set[str]:
         """Check, then run the edit: in steps with a window (from ``invoke``), else at once (scripts,
@@ -161,11 +147,11 @@ class MotionOperator:
         except InputError as exc:
             self.report({"ERROR"}, sources.capitalised(str(exc)))
             return {"CANCELLED"}
-        why = sources.problem(self.edit, options, ob, context.scene, check_selection=False)
+        why = sources.problem(self.edit, options, ob, context.scene)
         if why is not None:
             self.report({"ERROR"}, why)
             return {"CANCELLED"}
-        self._selected = sources.selected_bone_names(ob) if hasattr(self, "bones") and not self.bones else []
+        self._selected = {f.name: selected_bones(ob) for f in selection_fields(self.edit) if not getattr(self, f.name)}
         wm = context.window_manager
         wm.progress_begin(0.0, 1.0)
         self._steps = self.edit.steps(ob, options, EditContext(scene=context.scene, progress=wm.progress_update))
@@ -217,11 +203,12 @@ class MotionOperator:
             self.report({"ERROR"}, f"{self.bl_label} failed: {type(exc).__name__}: {exc}")
             return {"CANCELLED"}
         self.finish(context)
-        self.remember(result.data, self._selected)
-        getattr(context.scene.motion_toolkit, self.edit.name).last_result = result.report
+        self.remember(result, self._selected)
+        report = self.edit.describe(result)
+        getattr(context.scene.motion_toolkit, self.edit.name).last_result = report
         for w in result.warnings:
             self.report({"WARNING"}, w)
-        self.report({"INFO"}, result.report)
+        self.report({"INFO"}, report)
         return {"FINISHED"}
 
     def finish(self, context: bpy.types.Context) -> None:
@@ -235,14 +222,14 @@ class MotionOperator:
             if context.window is not None:
                 context.window.cursor_modal_restore()
 
-    def remember(self, data: dict, selected: list[str]) -> None:
+    def remember(self, result: EditResult, selected: dict[str, Sequence[str]]) -> None:
         """Show in the redo panel what the edit used: the selected bones and the source action."""
-        if selected:
-            self.bones = ",".join(selected)
+        for name, bones in selected.items():
+            if bones:
+                setattr(self, name, ",".join(bones))
         first = next(iter(sources.action_fields(self.edit.options)), None)
-        used = data.get("source_actions") or []
-        if first is not None and not getattr(self, first.name) and used:
-            setattr(self, first.name, used[0])
+        if first is not None and not getattr(self, first.name) and result.sources:
+            setattr(self, first.name, result.sources[0].name)
 
     def draw(self, context: bpy.types.Context) -> None:
         """The dialog and the Adjust Last Operation panel: the options that apply, in sidebar order."""
@@ -265,19 +252,18 @@ class MotionOperator:
 
 
 def field_hints(edit: Edit, current: Options | None, ob: bpy.types.Object | None) -> dict[str, str]:
-    """{field name: text shown under it}: what an empty field will mean (the splice root chosen)."""
-    hints = {}
+    """{field name: text shown under it}: what an empty field will mean (the armature's own action,
+    and what the edit's ``hints`` say, such as the splice root it will choose)."""
+    hints: dict[str, str] = {}
     if current is None or ob is None or ob.type != "ARMATURE":
         return hints
     first = next(iter(sources.action_fields(edit.options)), None)
     ad = ob.animation_data
     if first is not None and not getattr(current, first.name) and ad and ad.action:
         hints[first.name] = f"Using {ad.action.name}"     # shown by the dialog (the panel draws its own)
-    if edit.name == "splice" and not current.root_bone:
-        try:
-            hints["root_bone"] = f"Automatic: {sources.default_root(ob)}"
-        except InputError as exc:
-            hints["root_bone"] = sources.capitalised(str(exc))
+    for hint in edit.hints(ob, current):
+        if hint.field is not None:
+            hints[hint.field] = sources.capitalised(hint.text)
     return hints
 
 

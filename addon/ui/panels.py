@@ -14,12 +14,13 @@ from typing import Any
 import bpy
 
 from ..blender import write
-from ..blender.edits import EDITS, Edit
+from ..blender.bones import selected_bones
+from ..blender.edits import EDITS, Edit, Hint
 from ..core.errors import InputError
 from ..core.options import Options
 from . import props, sources
 from .operators import (MOTION_OT_clean_up_results, OPERATORS, context_problem, draw_fields, field_hints,
-                        shown_in_ui, split_fields)
+                        selection_fields, shown_in_ui, split_fields)
 
 
 class MotionPanelBase:
@@ -66,13 +67,8 @@ class MotionPanel(MotionPanelBase):
         self.draw_sources(body, main, view, ob)
         draw_fields(body, settings, [f for f in main if f.spec.kind != "action"], current, panel=True,
                     hints=field_hints(self.edit, current, ob if unusable is None else None))
-        if self.edit.name == "freeze" and unusable is None:
-            bones = sources.selected_bone_names(ob)
-            if bones:
-                row = body.row()
-                row.alignment = "RIGHT"
-                row.label(text=("Bones: " + ", ".join(bones)) if len(bones) <= 3 else
-                          f"Bones: {len(bones)} selected", icon="BONE_DATA")
+        if unusable is None and current is not None:
+            draw_hints(body, self.edit, current, ob)
         if why is not None and unusable is None:
             body.label(text=why, icon="ERROR")
         row = body.row()
@@ -99,6 +95,21 @@ class MotionPanel(MotionPanelBase):
                     row.label(text=f"Using {ad.action.name}" if ad and ad.action else "No action assigned",
                               icon="ACTION")
             first = False
+
+
+def draw_hints(layout: bpy.types.UILayout, edit: Edit, current: Options, ob: bpy.types.Object) -> None:
+    """Under the settings: the selected bones an empty bones field means, and the edit's own hints
+    that belong to no field."""
+    lines = [h for h in edit.hints(ob, current) if h.field is None]
+    if any(not getattr(current, f.name) for f in selection_fields(edit)):
+        bones = selected_bones(ob)
+        if bones:
+            text = ("Bones: " + ", ".join(bones)) if len(bones) <= 3 else f"Bones: {len(bones)} selected"
+            lines.insert(0, Hint(text, None, "BONE_DATA"))
+    for hint in lines:
+        row = layout.row()
+        row.alignment = "RIGHT"
+        row.label(text=sources.capitalised(hint.text), icon=hint.icon)
 
 
 def draw_last_result(layout: bpy.types.UILayout, message: str) -> None:

@@ -7,7 +7,6 @@
   frame, Duration the clip's duration (``clip_defaults``).
 * Why an edit cannot run yet (``problem``): what the panel shows under its greyed
   button and the button's tooltip gives; the operator refuses the same in ``execute``.
-* The splice root the edit will choose, cached per armature.
 """
 from __future__ import annotations
 
@@ -17,11 +16,10 @@ from typing import Any
 import bpy
 from bpy.props import PointerProperty
 
-from ..blender import compat, read
+from ..blender import compat
 from ..blender.armature import nla_actions, no_action_message
 from ..blender.channels import bone_name_from_path
 from ..blender.edits import EDITS, Edit
-from ..core.edits import resample as core_resample
 from ..core.errors import InputError
 from ..core.options import Field, Options, fields
 
@@ -119,7 +117,7 @@ def source_action(edit: Edit, ob: bpy.types.Object | None, f: Field | None = Non
 # --------------------------------------------------------------------------- defaults from the clip
 
 def clip_defaults(edit: Edit, action: bpy.types.Action | None, scene: bpy.types.Scene) -> dict[str, Any]:
-    """{property name: value} that follow the clip: the freeze range, Frame, Duration."""
+    """{property name: value} that follow the clip: a frame range, a Frame, a Duration."""
     if action is None:
         return {}
     start, end = (int(round(v)) for v in action.frame_range)
@@ -151,53 +149,12 @@ def apply_clip_defaults(edit: Edit, owner: Any, ob: bpy.types.Object, scene: bpy
 
 # --------------------------------------------------------------------------- why an edit cannot run yet
 
-_RATES: dict[tuple, float] = {}
-
-
-def clip_rate(ob: bpy.types.Object, action: bpy.types.Action, scene: bpy.types.Scene) -> tuple[float, int]:
-    """(samples per second, samples) of ``action`` as Resample reads it (cached per action and rate)."""
-    fps = scene.render.fps / scene.render.fps_base
-    key = (action.as_pointer(), action.name, fps, len(compat.all_fcurves(action)), tuple(action.frame_range))
-    if key not in _RATES:
-        src = read.open_action(ob, action, scene)
-        grid = src.grid()
-        _RATES.clear() if len(_RATES) > 64 else None
-        _RATES[key] = (float(src.grid_fps(grid)), len(grid))
-        src.release()
-    return _RATES[key]
-
-
-def no_change(edit: Edit, options: Options, ob: bpy.types.Object, scene: bpy.types.Scene) -> str | None:
-    """Why the edit would change nothing (a resample to the clip's own rate), or None."""
-    if edit.name != "resample":
-        return None
-    action = source_action(edit, ob) if not options.action else bpy.data.actions.get(options.action)
-    if action is None:
-        return None
-    try:
-        rate, n = clip_rate(ob, action, scene)
-    except InputError:
-        return None
-    if options.target == "FPS" and abs(core_resample.standard_rate(options.fps) - rate) < 1e-6:
-        return f"{action.name} is already at {rate:.4g} fps"
-    if options.target == "FACTOR" and options.factor == 1.0:
-        return "A speed of 1 changes nothing"
-    if options.target == "DURATION" and n > 1 and abs(options.duration - (n - 1) / rate) < 0.5 / rate:
-        return f"{action.name} already lasts {options.duration:g} s"
-    return None
-
-
-def selected_bone_names(ob: bpy.types.Object) -> list[str]:
-    return [pb.name for pb in ob.pose.bones if compat.is_pose_bone_selected(pb)]
-
-
-def problem(edit: Edit, options: Options, ob: bpy.types.Object, scene: bpy.types.Scene,
-            check_selection: bool = True) -> str | None:
+def problem(edit: Edit, options: Options, ob: bpy.types.Object, scene: bpy.types.Scene) -> str | None:
     """Why valid ``options`` cannot run on ``ob`` yet (what greys the panel's button), or None.
 
-    An empty source action field means the armature's own action, which it must have;
-    a freeze without bones needs selected ones (``check_selection``; the edit itself
-    refuses too); an edit that would change nothing is refused.
+    An empty source action field means the armature's own action, which it must have; then
+    the edit's own reasons (``Edit.problem``: bones to select, its ``preflight``) and why it
+    would change nothing (``Edit.unchanged``); the operator refuses the same in ``execute``.
     """
     ad = ob.animation_data
     for f in action_fields(edit.options):
@@ -205,30 +162,8 @@ def problem(edit: Edit, options: Options, ob: bpy.types.Object, scene: bpy.types
             if nla_actions(ob):     # its motion is in NLA strips: say so, and what to do
                 return capitalised(no_action_message(ob))
             return f"Armature {ob.name!r} has no action to edit: assign one or pick one"
-    if check_selection and edit.name == "freeze" and not getattr(options, "bones", ()) \
-            and not selected_bone_names(ob):
-        return "Select the bones to freeze"
-    return no_change(edit, options, ob, scene)
-
-
-# --------------------------------------------------------------------------- the splice root
-
-_ROOTS: dict[tuple, str] = {}
-
-
-def default_root(ob: bpy.types.Object) -> str:
-    """The splice root the edit chooses on ``ob`` (cached per armature); raises InputError."""
-    from ..blender.edits import splice
-    key = (ob.data.as_pointer(), ob.data.name, len(ob.data.bones))
-    if key not in _ROOTS:
-        try:
-            _ROOTS[key] = splice.default_root(ob)
-        except InputError as exc:
-            _ROOTS[key] = "!" + str(exc)
-    root = _ROOTS[key]
-    if root.startswith("!"):
-        raise InputError(root[1:])
-    return root
+    why = edit.problem(ob, options) or edit.unchanged(ob, options)
+    return capitalised(why) if why is not None else None
 
 
 _CLI_HINT = re.compile(r"\s*\((?:--|see motion )[^)]*\)")
@@ -254,5 +189,3 @@ def register() -> None:
 def unregister() -> None:
     del bpy.types.Object.motion_toolkit
     _unregister_classes()
-    _RATES.clear()
-    _ROOTS.clear()

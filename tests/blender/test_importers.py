@@ -135,7 +135,7 @@ def test_transition_of_an_imported_character_aligns_on_the_world_ground(bpy, exp
                       blend=4.0)
     out = world_heads(bpy, ob, [first + 14])[hips][0]
     np.testing.assert_allclose(out[:2], at_cut[:2], atol=1e-5)
-    assert result.data["quality"]["feet"], result.data["quality"]
+    assert result.quality["feet"], result.quality
 
 
 @pytest.mark.parametrize("name, data, message", [

@@ -148,7 +148,7 @@ def test_freeze_local_holds_the_bone_and_keeps_every_other_curve(bpy, seed):
     got = blender_basis_matrices(bpy, ob, times)
     # The range holds the action's frames inside it (half frames where every curve is keyed on them)
     # and the times between them; the frames outside it play as before.
-    held_from, held_to = result.data["frozen_frames"]
+    held_from, held_to = result.details.frozen_frames
     after = curves_by_path(ob, result.action)
     written = next(k for (p, _), k in after.items() if f'["{bone}"].rotation' in p)[:, 0]
     inside = (times >= held_from) & (times <= held_to)
@@ -236,7 +236,7 @@ def test_transition_is_a_before_the_cut_and_b_after_the_blend(bpy, seed):
     compat.assign_action(ob, a)
     a_pose = blender_basis_matrices(bpy, ob, np.arange(1, 13))
     result = run_edit("transition", ob, to_action="B", cut=(13.0, 5.0), blend=4.0, align="none")
-    assert result.data["frame_start"] == 1.0
+    assert result.frame_start == 1.0
     got = blender_basis_matrices(bpy, ob, np.arange(1, 13))
     assert close(got, a_pose)
     # Output frame 13 + k shows B at 5 + k: from the blend's end (k >= 4) exactly B.

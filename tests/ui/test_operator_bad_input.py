@@ -170,9 +170,12 @@ def scene(bpy, addon):
     return make_scene(bpy)
 
 
-def test_the_table_covers_every_edit_operator():
+def test_the_table_names_registered_operators():
+    """Hand-written cases for the edits' own rules; the generic ones (every number field of every
+    registered edit) are generated from the registry in test_every_edit."""
+    from addon.core.edits import specs
     assert len(CASES) >= 30
-    assert {op for op, _, _ in CASES} == {"resample", "freeze_joints", "splice_upper_body", "transition"}
+    assert {op for op, _, _ in CASES} <= {s.operator for s in specs()}
 
 
 @pytest.mark.parametrize("operator, props, message", CASES,

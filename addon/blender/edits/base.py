@@ -1,9 +1,11 @@
 """What every edit on Blender data shares: its registry entry, its context and its result.
 
-An edit is one ``Edit``: its options dataclass (``addon.core.edits.<name>``) and a
-``run(obj, options, context)`` that reads the action, calls the core edit and writes a
-new action. The CLI, the operators and the panels are made from these entries
-(``addon.blender.edits.EDITS``); nothing else names an edit.
+An edit is one ``Edit``: its ``SPEC`` (name, options dataclass and words, declared in
+``addon.core.edits.<name>`` and readable without bpy), a ``run(obj, options, context)``
+that reads the action, calls the core edit and writes a new action, and its hooks
+(``preflight``, ``unchanged``, ``describe``, ``hints``). The CLI, the operators and the
+panels are made from these entries (``addon.blender.edits.EDITS``); nothing else names an
+edit.
 
 ``run`` returns the ``EditResult``, or is a generator that yields its progress (0..1)
 between phases and returns the result: ``Edit.steps`` hands those steps to the sidebar's
@@ -17,33 +19,79 @@ import inspect
 import time
 from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass, field
-from typing import TypeAlias
+from typing import Any, TypeAlias
 
 import bpy
 import numpy as np
 
-from ...core.options import Options
+from ...core.edit import Details, EditSpec
+from ...core.options import Options, fields
 from .. import write
 from ..armature import require_editable
+from ..bones import selected_bones, selection_problem
 from ..read import ActionRef, find_action
 
 
 @dataclass
 class EditResult:
-    """What an edit made: the new action, and what front ends report about it."""
+    """What an edit made: the fields every edit has, and its own typed ``details``.
+
+    ``to_json`` gives the ``--json`` keys: the common ones, the edit's details in their
+    declaration order, then ``quality`` when the edit measured it (``blender.quality``).
+    """
     action: bpy.types.Action        # the new action, assigned to the armature
-    message: str                    # one line for the report / CLI
-    data: dict                      # the --json keys
+    message: str                    # one line for the report / CLI (``Edit.describe`` adds the quality headline)
+    armature: str
+    sources: list[bpy.types.Action]  # what it read, its main source first (the result is named after it)
+    frame_start: float
+    frame_end: float
+    fps: float
+    details: Details = field(default_factory=Details)
+    quality: dict[str, Any] | None = None
     warnings: list[str] = field(default_factory=list)
 
-    @property
-    def report(self) -> str:
-        """The message with the quality headline when the edit measured one (blender.quality)."""
-        q = self.data.get("quality") or {}
-        if "source" not in q.get("foot_slide_cm_s", {}):
-            return self.message          # the transition's message carries its own numbers
-        from ..quality import headline
-        return f"{self.message}; {headline(q)}"
+    def to_json(self) -> dict[str, Any]:
+        """The --json keys of the result (the CLI adds the command's own)."""
+        out: dict[str, Any] = {"armature": self.armature, "action": self.action.name,
+                               "source_actions": [a.name for a in self.sources],
+                               "frame_start": self.frame_start, "frame_end": self.frame_end, "fps": self.fps}
+        out.update(self.details.to_json())
+        if self.quality is not None:
+            out["quality"] = self.quality
+        return out
+
+
+def new_result(obj: bpy.types.Object, action: bpy.types.Action, sources: Sequence[bpy.types.Action],
+               frames: np.ndarray, fps: float, message: str, details: Details = Details(),
+               quality: dict[str, Any] | None = None, warnings: Sequence[str] = ()) -> EditResult:
+    """The result of an edit that wrote ``action`` on ``frames`` at ``fps`` from ``sources``."""
+    return EditResult(action, message, obj.name, list(sources), float(frames[0]), float(frames[-1]), float(fps),
+                      details, quality, list(warnings))
+
+
+def describe(result: EditResult) -> str:
+    """The default report line: the message with the quality headline when the edit measured one."""
+    q = result.quality or {}
+    if "source" not in q.get("foot_slide_cm_s", {}):
+        return result.message          # the transition's message carries its own numbers
+    from ..quality import headline
+    return f"{result.message}; {headline(q)}"
+
+
+@dataclass(frozen=True)
+class Hint:
+    """A line the panel and dialog show: under ``field`` (its name), or under the settings (None)."""
+    text: str
+    field: str | None = None
+    icon: str = "INFO"
+
+
+def no_reason(_obj: bpy.types.Object, _options: Options) -> str | None:
+    return None
+
+
+def no_hints(_obj: bpy.types.Object, _options: Options) -> tuple[Hint, ...]:
+    return ()
 
 
 def action_in_file(name: str) -> ActionRef:
@@ -90,16 +138,57 @@ Steps: TypeAlias = Generator["float | None", None, "EditResult"]
 
 @dataclass(frozen=True)
 class Edit:
-    """One edit: its options, what runs it, and how front ends present it."""
-    name: str                       # CLI command and JSON "command"
-    options: type[Options]          # an Options dataclass
-    run: Callable[[bpy.types.Object, Options, EditContext], "EditResult | Steps"]
-    label: str                      # operator and panel title
-    description: str                # operator tooltip, CLI help
-    operator: str                   # bl_idname suffix: bpy.ops.motion.<operator>
-    icon: str = "NONE"
-    button: str = ""                # the panel button's text (default: the label)
-    needs_action: bool = True       # poll: the armature must have an action (or one be chosen)
+    """One edit: its SPEC (name, options, words: readable without bpy), what runs it, and its hooks.
+
+    * ``preflight(obj, options)``: why it cannot run on ``obj`` (a one-line reason) or None; it
+      greys the panel's button, gives the tooltip, and the operator and the CLI refuse with it.
+    * ``unchanged(obj, options)``: why it would change nothing, or None: the panel greys the
+      button and the operator refuses; the CLI and batch run it anyway (a library's copy).
+    * ``describe(result)``: the report line and the panel's last-result text.
+    * ``hints(obj, options)``: what the panel and the dialog show under the settings.
+    """
+    spec: EditSpec
+    run: Callable[[bpy.types.Object, Any, EditContext], "EditResult | Steps"]
+    preflight: Callable[[bpy.types.Object, Any], str | None] = no_reason
+    unchanged: Callable[[bpy.types.Object, Any], str | None] = no_reason
+    describe: Callable[[EditResult], str] = describe
+    hints: Callable[[bpy.types.Object, Any], Sequence[Hint]] = no_hints
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def options(self) -> type[Options]:
+        return self.spec.options
+
+    @property
+    def label(self) -> str:
+        return self.spec.label
+
+    @property
+    def description(self) -> str:
+        return self.spec.description
+
+    @property
+    def operator(self) -> str:
+        return self.spec.operator
+
+    @property
+    def icon(self) -> str:
+        return self.spec.icon
+
+    @property
+    def button(self) -> str:
+        return self.spec.button or self.spec.label
+
+    def problem(self, obj: bpy.types.Object, options: Options) -> str | None:
+        """Why the edit cannot run on ``obj`` with ``options`` (lower case, as the CLI says it), or None: a
+        field filled from the selection left empty with no bone selected, then the edit's ``preflight``."""
+        for f in fields(type(options)):
+            if f.spec.from_selection and not getattr(options, f.name) and not selected_bones(obj):
+                return selection_problem(self.spec.verb or self.name)
+        return self.preflight(obj, options)
 
     def __call__(self, obj: bpy.types.Object, options: Options, context: EditContext | None = None) -> EditResult:
         """Run the edit on ``obj`` with ``options`` validated first, to the end (``steps``)."""
@@ -115,15 +204,13 @@ class Edit:
         require_editable(obj)       # linked or in NLA tweak mode: refused before anything changes
         out = self.run(obj, options, context or EditContext())
         result = (yield from out) if inspect.isgenerator(out) else out
-        sources = [a for a in (bpy.data.actions.get(n) for n in result.data.get("source_actions", ())) if a]
-        source = sources[0] if sources else None
+        source = result.sources[0] if result.sources else None
         if source is not None:
             name = write.unstacked_name(source.name, result.action.name)
             if name != result.action.name:
                 old = result.action.name
                 result.action.name = name
                 result.message = result.message.replace(old, result.action.name)
-                result.data["action"] = result.action.name
         write.mark_result(result.action, self.name, source)
         return result
 
@@ -135,10 +222,3 @@ def run_to_end(steps: Steps) -> EditResult:
             next(steps)
         except StopIteration as stop:
             return stop.value
-
-
-def common_data(obj: bpy.types.Object, action: bpy.types.Action, sources: Sequence[bpy.types.Action],
-                frames: np.ndarray, fps: float) -> dict:
-    """The --json keys every edit has."""
-    return {"armature": obj.name, "action": action.name, "source_actions": [a.name for a in sources],
-            "frame_start": float(frames[0]), "frame_end": float(frames[-1]), "fps": float(fps)}

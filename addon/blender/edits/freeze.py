@@ -22,7 +22,7 @@ What is read and written (the keys are the data; a manual frame range is playbac
 """
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import bpy
@@ -31,21 +31,25 @@ import numpy as np
 from ...core import Motion
 from ...core import transforms as tf
 from ...core.edits import freeze as core
+from ...core.edit import Details
 from ...core.edits.freeze import FreezeOptions
 from ...core.errors import InputError
-from .. import compat, quality, read, write
+from .. import quality, read, write
 from ..armature import require_armature
 from ..channels import ChannelValues, rotation_prop
-from .base import Edit, EditContext, EditResult, Steps, common_data
+from ..bones import expand_bones
+from .base import Edit, EditContext, Steps, new_result
 
 BETWEEN_FRAMES_TOL = 1e-4   # radians a WORLD hold may drift between two keys, at their midpoint
 MAX_SPLITS = 5              # halvings of a segment between two keys at most (keys 1/32 frame apart)
 CHUNK = 1 << 15             # samples solved at once: bounds the memory of a long take (a read passes over its keys)
 
 
-def selected_bones(obj: bpy.types.Object) -> tuple[str, ...]:
-    """The armature's selected pose bones, in armature order."""
-    return tuple(pb.name for pb in obj.pose.bones if compat.is_pose_bone_selected(pb))
+@dataclass(frozen=True)
+class FreezeDetails(Details):
+    """Freeze's own --json keys."""
+    bones: list[str]                    # the bones rewritten (mirror counterparts included)
+    frozen_frames: list[float]          # the first and last frames the range holds
 
 
 @dataclass(frozen=True)
@@ -66,7 +70,7 @@ def freeze_action(obj: bpy.types.Object, options: FreezeOptions, context: EditCo
     """Freeze (or offset) the options' bones in a copy of the action, assigned to ``obj`` (steps: read,
     core, write; nothing is written before the last)."""
     require_armature(obj)
-    bones = _expand_bones(obj, options.bones or selected_bones(obj), options.children)
+    bones = expand_bones(obj, options.bones, options.children, verb=core.SPEC.verb or core.SPEC.name)
     mirror = mirror_pairs(obj, bones) if options.mirror else {}
     src = read.open_action(obj, context.resolve(options.action).action, context.scene)
     plan = make_plan(src, bones, mirror, options)
@@ -86,12 +90,11 @@ def freeze_action(obj: bpy.types.Object, options: FreezeOptions, context: EditCo
     yield context.mark("core", 0.6)
     new = write.rewrite_channels(obj, src.action, f"{src.action.name}_frozen", frames, values)
     context.mark("write", 1.0)
-    data = common_data(obj, new, [src.action], plan.base, fps)
-    data["bones"] = list(plan.frozen)
-    data["frozen_frames"] = [plan.span[0], plan.span[1]]
-    data["quality"] = quality.measure(obj, before, quality.with_channels(before, after), new)
+    measured = quality.measure(obj, before, quality.with_channels(before, after), new)
     warnings = list(src.warnings) + _residual_warning(residual, options.space)
-    return EditResult(new, _message(src.action.name, new.name, bones, mirror, plan, options), data, warnings)
+    return new_result(obj, new, [src.action], plan.base, fps, _message(src.action.name, new.name, bones, mirror,
+                                                                       plan, options),
+                      FreezeDetails(list(plan.frozen), [plan.span[0], plan.span[1]]), measured, warnings)
 
 
 def make_plan(src: read.ActionSource, bones: Sequence[str], mirror: dict[str, str], options: FreezeOptions) -> Plan:
@@ -395,19 +398,4 @@ def current_pose(obj: bpy.types.Object, motion: Motion) -> Motion:
     return Motion(motion.skeleton, motion.fps, rot, loc, scale)
 
 
-def _expand_bones(obj: bpy.types.Object, bones: Iterable[str], children: bool) -> list[str]:
-    if not bones:
-        raise InputError("select the bones to freeze (none are selected)")
-    names = []
-    for b in bones:
-        if b not in obj.pose.bones:
-            raise InputError(f"armature {obj.name!r} has no bone named {b!r}")
-        names.append(b)
-        if children:
-            names.extend(c.name for c in obj.data.bones[b].children_recursive)
-    return list(dict.fromkeys(names))
-
-
-EDIT = Edit(name="freeze", options=FreezeOptions, run=freeze_action, label="Freeze Joints",
-            description="Hold the selected bones at a constant rotation, or add a constant offset to them",
-            operator="freeze_joints", icon="FREEZE", button="Freeze Selected Bones")
+EDIT = Edit(core.SPEC, run=freeze_action)

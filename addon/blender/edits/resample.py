@@ -15,6 +15,8 @@ so a retime retimes them like the bones.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
 
 import bpy
 import numpy as np
@@ -22,14 +24,24 @@ import numpy as np
 from ...core.edits import resample as core
 from ...core.motion import Motion
 from ...core.edits.resample import ResampleOptions
+from ...core.edit import Details
+from ...core.errors import InputError
 from .. import compat, other_curves, quality, read, write
-from .base import Edit, EditContext, EditResult, Steps, common_data
+from ..channels import ChannelValues
+from .base import Edit, EditContext, Steps, new_result
 
 
 def scene_rate(fps: float) -> tuple[int, float]:
     """(fps, fps_base) for Blender: integer fps over a base, e.g. 29.97 -> (30, 1.001); a rate no scene
     can play is an InputError (``core.edits.resample.scene_rate``)."""
     return core.scene_rate(fps)
+
+
+@dataclass(frozen=True)
+class ResampleDetails(Details):
+    """Resample's own --json keys."""
+    source_fps: float           # the clip's rate as read (samples per second of its keys' grid)
+    extra_curves: int           # the action's curves besides the bones' transforms, resampled too
 
 
 def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: EditContext) -> Steps:
@@ -44,53 +56,74 @@ def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: Ed
     others = other_curves.other_fcurves(obj, src.action)
     other_keys = [read.checked_keys(fc, src.action) for fc in others]
     yield context.mark("read", 0.3)
-    # Without a target rate the output plays at the scene's rate (sub-frame keys become whole frames).
-    fps = src.fps if options.target_fps() is None else core.standard_rate(options.target_fps())
-    timing = core.plan((frame_end - frame_start) / src.fps, src.fps, fps, options.target_duration(),
-                       options.target_factor(), first_frame=frame_start, curves=len(src.curves) + len(others))
-    if options.set_scene:
-        scene_rate(timing.fps)      # the scene can be set to the result's rate (checked before writing)
+    timing = _timing(src, options, frame_start, len(others))
     frames = float(np.round(frame_start)) + np.arange(timing.n)
     # The quality window, every joint: the source in the middle of its grid, and the result there
     # (the values written, or the core's resampled motion).
     before = src.read(grid[quality.window(len(grid), clip_fps)]).motion
-    out_window = quality.window(timing.n, timing.fps)
-    name = _resampled_name(src.action.name, fps if fps != src.fps else None,
+    name = _resampled_name(src.action.name, timing.fps if timing.fps != src.fps else None,
                            options.target_duration(), options.target_factor())
     source_frames = frame_start + timing.source_times * src.fps        # where each output frame reads the source
     values, channels = _resampled(src, grid, clip_fps, frame_start, timing, options)
     yield context.mark("core", 0.6)
     with write.undo_on_failure(obj):        # the bones' curves and the others, or nothing
         if channels is None:
-            new, written = write.write_channels(obj, name, frames, values), values
+            new = write.write_channels(obj, name, frames, values)
         else:
-            new, written = write.write_action(obj, values, name, frames, channels, src.modes), values
+            new = write.write_action(obj, values, name, frames, channels, src.modes)
         other_curves.resample(others, other_keys, source_frames, compat.channels_for(obj, new), frames)
     warnings = list(src.warnings) + other_curves.resample_warnings(src.action, others, other_keys, frame_start,
                                                                    frame_end)
     del other_keys
-    after = written.take(out_window) if isinstance(written, Motion) else \
-        read.motion_from_values(obj, src.skeleton, written, out_window, src.modes, timing.fps)
-    retime = lambda f: core.retime_frame(f, frame_start, src.fps, timing.fps, timing.retime_speed)  # noqa: E731
-    _copy_markers(src.action, new, retime)
-    if src.action.use_frame_range:      # playback, not data: the manual range is kept, retimed like the keys
-        new.use_frame_range = True
-        new.frame_start, new.frame_end = retime(src.action.frame_start), retime(src.action.frame_end)
+    _retime_playback(src, new, frame_start, timing)
     if options.set_scene:
         scene.render.fps, scene.render.fps_base = scene_rate(timing.fps)
         scene.frame_start, scene.frame_end = int(frames[0]), int(frames[-1])
     context.mark("write", 1.0)
+    measured = _quality(obj, src, before, values, new, timing)
+    return new_result(obj, new, [src.action], frames, timing.fps, _message(src, grid, clip_fps, timing, new, others),
+                      ResampleDetails(clip_fps, len(others)), measured, warnings)
+
+
+def _timing(src: read.ActionSource, options: ResampleOptions, frame_start: float, extra_curves: int) -> core.Plan:
+    """The output's timing; without a target rate it plays at the scene's rate (sub-frame keys become
+    whole frames). With Set Scene FPS, a rate the scene cannot be set to is refused before writing."""
+    fps = src.fps if options.target_fps() is None else core.standard_rate(options.fps)
+    frame_end = src.key_range()[1]
+    timing = core.plan((frame_end - frame_start) / src.fps, src.fps, fps, options.target_duration(),
+                       options.target_factor(), first_frame=frame_start, curves=len(src.curves) + extra_curves)
+    if options.set_scene:
+        scene_rate(timing.fps)
+    return timing
+
+
+def _retime_playback(src: read.ActionSource, new: bpy.types.Action, frame_start: float, timing: core.Plan) -> None:
+    """Markers and a manual frame range (playback, not data) retimed like the keys."""
+    retime = lambda f: core.retime_frame(f, frame_start, src.fps, timing.fps, timing.retime_speed)  # noqa: E731
+    _copy_markers(src.action, new, retime)
+    if src.action.use_frame_range:
+        new.use_frame_range = True
+        new.frame_start, new.frame_end = retime(src.action.frame_start), retime(src.action.frame_end)
+
+
+def _quality(obj: bpy.types.Object, src: read.ActionSource, before: Motion, written: Motion | ChannelValues,
+             new: bpy.types.Action, timing: core.Plan) -> dict[str, Any]:
+    """The quality numbers of the result on its quality window (``blender.quality``)."""
+    out_window = quality.window(timing.n, timing.fps)
+    after = written.take(out_window) if isinstance(written, Motion) else \
+        read.motion_from_values(obj, src.skeleton, written, out_window, src.modes, timing.fps)
+    return quality.measure(obj, before, Motion(after.skeleton, timing.fps, after.rotations, after.locations,
+                                               after.scales), new,
+                           written=written if isinstance(written, dict) else None)
+
+
+def _message(src: read.ActionSource, grid: np.ndarray, clip_fps: float, timing: core.Plan, new: bpy.types.Action,
+             others: list[Any]) -> str:
     message = (f"Resampled {src.action.name}: {len(grid)} frames at {clip_fps:.4g} fps to "
                f"{timing.n} frames at {timing.fps:.4g} fps ({new.name})")
     if others:
         message += f", with {other_curves.count(len(others))} (properties besides the bones' transforms)"
-    data = common_data(obj, new, [src.action], frames, timing.fps)
-    data["source_fps"] = clip_fps
-    data["extra_curves"] = len(others)
-    data["quality"] = quality.measure(obj, before, Motion(after.skeleton, timing.fps, after.rotations,
-                                                          after.locations, after.scales), new,
-                                      written=written if isinstance(written, dict) else None)
-    return EditResult(new, message, data, warnings)
+    return message
 
 
 def _resampled(src: read.ActionSource, grid: np.ndarray, clip_fps: float, frame_start: float, timing: core.Plan,
@@ -126,6 +159,42 @@ def _copy_markers(source: bpy.types.Action, target: bpy.types.Action, remap: Cal
         target.pose_markers.new(m.name).frame = int(round(float(remap(m.frame))))
 
 
-EDIT = Edit(name="resample", options=ResampleOptions, run=resample_action, label="Resample Motion",
-            description="Rebuild the action at another frame rate, duration or speed",
-            operator="resample", icon="TIME", button="Resample")
+# --------------------------------------------------------------------------- what the panel knows first
+
+_RATES: dict[tuple[Any, ...], tuple[float, int]] = {}
+
+
+def clip_rate(obj: bpy.types.Object, action: bpy.types.Action, scene: bpy.types.Scene) -> tuple[float, int]:
+    """(samples per second, samples) of ``action`` as Resample reads it (cached per action and rate)."""
+    fps = scene.render.fps / scene.render.fps_base
+    key = (action.as_pointer(), action.name, fps, len(compat.all_fcurves(action)), tuple(action.frame_range))
+    if key not in _RATES:
+        src = read.open_action(obj, action, scene)
+        grid = src.grid()
+        if len(_RATES) > 64:
+            _RATES.clear()
+        _RATES[key] = (float(src.grid_fps(grid)), len(grid))
+        src.release()
+    return _RATES[key]
+
+
+def unchanged(obj: bpy.types.Object, options: ResampleOptions) -> str | None:
+    """Why the resample would change nothing (to the clip's own rate, speed 1, its own duration), or None."""
+    ad = obj.animation_data
+    action = bpy.data.actions.get(options.action) if options.action else (ad.action if ad else None)
+    if action is None:
+        return None
+    try:
+        rate, n = clip_rate(obj, action, bpy.context.scene)
+    except InputError:
+        return None
+    if options.target == "FPS" and abs(core.standard_rate(options.fps) - rate) < 1e-6:
+        return f"{action.name} is already at {rate:.4g} fps"
+    if options.target == "FACTOR" and options.factor == 1.0:
+        return "A speed of 1 changes nothing"
+    if options.target == "DURATION" and n > 1 and abs(options.duration - (n - 1) / rate) < 0.5 / rate:
+        return f"{action.name} already lasts {options.duration:g} s"
+    return None
+
+
+EDIT = Edit(core.SPEC, run=resample_action, unchanged=unchanged)

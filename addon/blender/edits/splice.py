@@ -12,18 +12,30 @@ a warning names those that differ from the lower's.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any
+
 import bpy
 import numpy as np
 
 from ...core import Skeleton
 from ...core import transforms as tf
+from ...core.edit import Details
 from ...core.edits import splice as core
 from ...core.edits.splice import SpliceOptions
 from ...core.errors import InputError
 from .. import other_curves, quality, read, write
 from ..positions import motion_world_positions
 from ..armature import WORLD_UP, armature_axes, owner_armature, require_armature, skeleton_from_armature
-from .base import Edit, EditContext, EditResult, Steps, common_data
+from .base import Edit, EditContext, Hint, Steps, new_result
+
+
+@dataclass(frozen=True)
+class SpliceDetails(Details):
+    """Splice's own --json keys."""
+    root_bone: str              # the splice root used (given, or chosen from the lower action's first frame)
+    lower_action: str
+    upper_action: str
 
 
 def splice_action(obj: bpy.types.Object, options: SpliceOptions, context: EditContext) -> Steps:
@@ -61,12 +73,12 @@ def splice_action(obj: bpy.types.Object, options: SpliceOptions, context: EditCo
     context.mark("write", 1.0)
     message = (f"Spliced {upper.action.name} (from {root} up, {options.space}, weight {options.weight:g}) onto "
                f"{lower.action.name} as {new.name}")
-    data = common_data(obj, new, [lower.action, upper.action], lower.frames, lower.motion.fps)
-    data.update(root_bone=root, lower_action=lower.action.name, upper_action=upper.action.name,
-                quality=quality.measure(obj, before, quality.with_channels(before, out.take(win)), new))
+    measured = quality.measure(obj, before, quality.with_channels(before, out.take(win)), new)
     subtree = {lower_src.skeleton.names[j] for j in lower_src.skeleton.subtree(root)}
     dropped = _upper_curves_not_carried(obj, lower.action, upper_obj, upper.action, subtree)
-    return EditResult(new, message, data, lower.warnings + upper.warnings + dropped)
+    return new_result(obj, new, [lower.action, upper.action], lower.frames, lower.motion.fps, message,
+                      SpliceDetails(root, lower.action.name, upper.action.name), measured,
+                      lower.warnings + upper.warnings + dropped)
 
 
 def _check_fit(lower: read.ActionSource, offset: float) -> None:
@@ -128,6 +140,32 @@ def _subtree_ids(sk_lower: Skeleton, sk_upper: Skeleton, root: str,
     return lower_ids, upper_ids
 
 
-EDIT = Edit(name="splice", options=SpliceOptions, run=splice_action, label="Splice Upper Body",
-            description="Splice the upper body of one action onto the lower body of another",
-            operator="splice_upper_body", icon="MOD_ARMATURE", button="Splice", needs_action=False)
+_ROOTS: dict[tuple[Any, ...], str] = {}
+
+
+def cached_default_root(obj: bpy.types.Object) -> str:
+    """``default_root`` cached per armature (the panel draws often); raises InputError."""
+    key = (obj.data.as_pointer(), obj.data.name, len(obj.data.bones))
+    if key not in _ROOTS:
+        try:
+            _ROOTS[key] = default_root(obj)
+        except InputError as exc:
+            _ROOTS[key] = "!" + str(exc)
+    root = _ROOTS[key]
+    if root.startswith("!"):
+        raise InputError(root[1:])
+    return root
+
+
+def hints(obj: bpy.types.Object, options: SpliceOptions) -> tuple[Hint, ...]:
+    """Under an empty Root Bone, the root the edit will choose (or why none fits)."""
+    if options.root_bone:
+        return ()
+    try:
+        text = f"Automatic: {cached_default_root(obj)}"
+    except InputError as exc:
+        text = str(exc)
+    return (Hint(text, "root_bone", "BONE_DATA"),)
+
+
+EDIT = Edit(core.SPEC, run=splice_action, hints=hints)

@@ -11,10 +11,13 @@ B-Bone properties, the object's channels) are not carried, and a warning names t
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import bpy
 import numpy as np
 
 from ...core import fk, quality
+from ...core.edit import Details
 from ...core.edits import transition as core
 from ...core.edits.transition import Cut, TransitionOptions
 from ...core.errors import InputError
@@ -25,7 +28,7 @@ from .. import other_curves, read, write
 from ..channels import rotation_prop
 from ..positions import motion_world_positions
 from ..armature import WORLD_UP, armature_axes, owner_armature, require_armature
-from .base import Edit, EditContext, EditResult, Steps, common_data
+from .base import Edit, EditContext, EditResult, Steps, new_result
 
 MILLIMETRE = 0.001                            # metres: the smallest per-frame motion the cut search counts
 QUALITY_SECONDS = 1.0                         # the quality numbers look this far before and after the blend
@@ -52,6 +55,18 @@ class _Clip:
 
     def seconds_of(self, frame: float) -> float:
         return (float(frame) - float(self.grid[0])) / self.scene_fps
+
+
+@dataclass(frozen=True)
+class TransitionDetails(Details):
+    """Transition's own --json keys."""
+    from_action: str
+    to_action: str
+    cut_a: float                # the cut, in each clip's own frames (B's: not whole when the rates differ)
+    cut_b: float
+    blend_frames: float         # frames of A
+    method: str
+    align: str
 
 
 def transition_action(obj: bpy.types.Object, options: TransitionOptions, context: EditContext) -> Steps:
@@ -220,10 +235,10 @@ def _result(obj: bpy.types.Object, new: bpy.types.Action, clip_a: _Clip, clip_b:
     message = (f"Transition {clip_a.action.name} to {clip_b.action.name} at {cut_a:g}/{cut_b:g} "
                f"({options.method}, {blend_frames:g} frames) as {new.name}: seam {seam['step_cm']:.1f} cm/frame, "
                f"A {seam['a_step_cm']:.1f}, B {seam['b_step_cm']:.1f}; foot slide {slide['result']:.1f} cm/s")
-    data = common_data(obj, new, [clip_a.action, clip_b.action], frames, clip_a.motion.fps)
-    data.update(from_action=clip_a.action.name, to_action=clip_b.action.name, cut_a=cut_a, cut_b=cut_b,
-                blend_frames=blend_frames, method=options.method, align=options.align, quality=report)
-    return EditResult(new, message, data, clip_a.warnings + clip_b.warnings + _not_carried(clip_a, clip_b))
+    details = TransitionDetails(from_action=clip_a.action.name, to_action=clip_b.action.name, cut_a=cut_a,
+                                cut_b=cut_b, blend_frames=blend_frames, method=options.method, align=options.align)
+    return new_result(obj, new, [clip_a.action, clip_b.action], frames, clip_a.motion.fps, message, details,
+                      report, clip_a.warnings + clip_b.warnings + _not_carried(clip_a, clip_b))
 
 
 def _not_carried(clip_a: _Clip, clip_b: _Clip) -> list[str]:
@@ -238,6 +253,4 @@ def _not_carried(clip_a: _Clip, clip_b: _Clip) -> list[str]:
     return out
 
 
-EDIT = Edit(name="transition", options=TransitionOptions, run=transition_action, label="Transition",
-            description="Join two clips into one continuous motion: A up to a cut, then B, aligned and blended",
-            operator="transition", icon="NLA_PUSHDOWN", button="Transition", needs_action=True)
+EDIT = Edit(core.SPEC, run=transition_action)

@@ -41,7 +41,9 @@ from .. import fk
 from .. import transforms as tf
 from ..errors import InputError
 from ..motion import Motion
-from ..options import Choice, Cli, Options, option, parse_frame_range, parse_names, parse_numbers
+from ..edit import EditSpec
+from ..options import (Choice, Cli, Options, option, parse_euler_degrees, parse_frame_range, parse_names,
+                       parse_quaternion)
 from ..orientation import basis_for_world, mean_rotation, rest_rotations, world_rotations_of_poses
 from ..skeleton import Skeleton
 from ..transforms import QuatWXYZ
@@ -57,28 +59,11 @@ VALUES = tuple(c.id for c in VALUE_CHOICES)
 SPACES = tuple(c.id for c in SPACE_CHOICES)
 
 
-def parse_euler_degrees(text: str, flag: str) -> tuple:
-    """``X,Y,Z[:ORDER]`` in degrees (default order XYZ) to a w-first quaternion."""
-    angles, _, order = text.partition(":")
-    order = (order or "XYZ").upper()
-    if order not in tf.EULER_ORDERS:
-        raise InputError(f"{flag} order must be one of {', '.join(tf.EULER_ORDERS)}, got {order!r}")
-    return tuple(float(v) for v in tf.euler_to_quat(np.radians(parse_numbers(angles, 3, flag)), order))
-
-
-def parse_quaternion(text: str, flag: str) -> tuple:
-    """``W,X,Y,Z``, normalised."""
-    q = np.array(parse_numbers(text, 4, flag))
-    if np.linalg.norm(q) == 0:
-        raise InputError(f"{flag} must not be all zeros")
-    return tuple(float(v) for v in q / np.linalg.norm(q))
-
-
 @dataclass(frozen=True)
 class FreezeOptions(Options):
     """Freeze joints: hold bones at a constant rotation, or add a constant offset to them."""
     bones: tuple = option((), "bones", "Bones", "Bones to freeze, comma-separated (default: the selected bones)",
-                          in_panel=False,
+                          in_panel=False, from_selection=True,
                           cli=Cli(metavar="A,B", required=True, parse=parse_names, help="bone names, comma-separated"))
     action: str = option("", "action", "Action", "Source action (default: the armature's current one)",
                          cli=Cli(flags=("--action",), metavar="X", help="action to read (default: the armature's)"))
@@ -104,16 +89,18 @@ class FreezeOptions(Options):
                           "with the rotation mirrored across the armature's X axis",
                           cli=Cli(help="also freeze the bones' mirror counterparts, mirrored across X"))
     space: str = option("LOCAL", "choice", "Space", "Where the rotation is held", choices=SPACE_CHOICES)
-    frame_range: tuple | None = option(None, "frame_range", "Range", "Freeze only a frame range",
+    frame_range: tuple | None = option(None, "frame_range", "Range", "Freeze only a frame range", advanced=True,
                                        cli=Cli(flags=("--range",), metavar="A:B", parse=parse_frame_range,
                                                help="freeze the frames inside A:B (3.5:8.5 freezes 4..8; "
                                                     "default: all)"))
     blend: float = option(0.0, "frames", "Blend", "Frames over which the freeze fades in before the range "
                           "and out after it", unit="FRAMES", min=0.0,
+                          advanced=True, drawn=lambda o: o.frame_range is not None,
                           cli=Cli(metavar="N", help="blend-in and blend-out frames"))
     offset: bool = option(False, "bool", "Offset", "Add a constant offset to the joints' motion instead of holding",
+                          advanced=True,
                           cli=Cli(help="add a constant offset instead of holding"))
-    children: bool = option(False, "bool", "Children", "Also freeze the bones' children",
+    children: bool = option(False, "bool", "Children", "Also freeze the bones' children", advanced=True,
                             cli=Cli(help="also freeze the bones' children"))
 
     def check(self) -> None:
@@ -125,6 +112,11 @@ class FreezeOptions(Options):
                              "--quat W,X,Y,Z")
         if self.value == "custom" and self.rotation_wxyz is None:
             raise InputError("a custom freeze value needs a rotation")
+
+
+SPEC = EditSpec(name="freeze", options=FreezeOptions, label="Freeze Joints",
+                description="Hold the selected bones at a constant rotation, or add a constant offset to them",
+                operator="freeze_joints", icon="FREEZE", button="Freeze Selected Bones")
 
 
 def freeze(motion: Motion, joints: Iterable, value: str = "frame", frame: float = 0,

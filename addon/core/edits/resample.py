@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import transforms as tf
+from ..edit import EditSpec
 from ..errors import InputError
 from ..motion import Motion
 from ..options import MAX_FRAME, Choice, Cli, Options, option, parse_rate
@@ -55,8 +56,8 @@ class ResampleOptions(Options):
                            cli=Cli(metavar="K", group="target", sets={"target": "FACTOR"},
                                    help="speed factor (2 = twice as fast)"))
     method: str = option("slerp", "choice", "Method", "How poses between source frames are made",
-                         choices=METHOD_CHOICES)
-    lowpass: bool = option(False, "bool", "Low-pass", "Filter before downsampling",
+                         choices=METHOD_CHOICES, advanced=True)
+    lowpass: bool = option(False, "bool", "Low-pass", "Filter before downsampling", advanced=True,
                            cli=Cli(help="low-pass filter before downsampling"))
     set_scene: bool = option(True, "bool", "Set Scene FPS",
                              "Set the scene's fps and frame range so timing is unchanged",
@@ -75,6 +76,20 @@ class ResampleOptions(Options):
 
     def target_factor(self) -> float | None:
         return self.factor if self.target == "FACTOR" else None
+
+
+def summary(options: ResampleOptions) -> str:
+    """What a resample with ``options`` will do (the button's tooltip)."""
+    if options.target == "DURATION":
+        return f"Stretch or squash the action to {options.duration:g} s"
+    if options.target == "FACTOR":
+        return f"Play the action {options.factor:g} times as fast"
+    return f"Rebuild the action at {options.fps:g} fps, keeping its timing"
+
+
+SPEC = EditSpec(name="resample", options=ResampleOptions, label="Resample Motion",
+                description="Rebuild the action at another frame rate, duration or speed",
+                operator="resample", icon="TIME", button="Resample", summary=summary)
 
 
 @dataclass(frozen=True)

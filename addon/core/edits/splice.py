@@ -29,6 +29,7 @@ from .. import transforms as tf
 from ..body import common_ancestor
 from ..errors import InputError
 from ..motion import Motion, constant_channel, is_constant
+from ..edit import EditSpec
 from ..options import Choice, Cli, Options, option
 from ..orientation import FORWARD, UP, basis_for_world, heading_quat, rest_rotations, world_rotations
 from ..skeleton import Skeleton
@@ -57,15 +58,21 @@ class SpliceOptions(Options):
                             cli=Cli(metavar="B", help="splice root (default: the lowest joint above the legs)"))
     weight: float = option(1.0, "float", "Weight", "Blend weight of the upper motion", unit="FACTOR",
                            min=0.0, max=1.0, cli=Cli(metavar="W", help="blend weight 0..1 (default 1)"))
-    space: str = option("LOCAL", "choice", "Space", "How the upper torso is oriented", choices=SPACE_CHOICES)
+    space: str = option("LOCAL", "choice", "Space", "How the upper torso is oriented", choices=SPACE_CHOICES,
+                        advanced=True)
     timing: str = option("hold", "choice", "Timing", "What the upper motion does when it is shorter",
-                         choices=TIMING_CHOICES, cli=Cli(flags=("--time",)))
+                         choices=TIMING_CHOICES, advanced=True, cli=Cli(flags=("--time",)))
     offset: float = option(0.0, "frames", "Offset", "Start the upper motion this many frames later",
-                           unit="FRAMES", cli=Cli(metavar="FRAMES", help="start the upper motion later"))
+                           unit="FRAMES", advanced=True, cli=Cli(metavar="FRAMES", help="start the upper motion later"))
 
     def check(self) -> None:
         if not self.upper_action:
             raise InputError("choose the upper-body action")
+
+
+SPEC = EditSpec(name="splice", options=SpliceOptions, label="Splice Upper Body",
+                description="Splice the upper body of one action onto the lower body of another",
+                operator="splice_upper_body", icon="MOD_ARMATURE", button="Splice")
 
 
 LEG_BAND = 0.25   # legs end in the lowest quarter of the body's height, that far below the root

@@ -38,6 +38,7 @@ from .. import fk, retarget
 from .. import transforms as tf
 from ..errors import InputError
 from ..motion import Motion
+from ..edit import EditSpec
 from ..options import Choice, Cli, Options, option, parse_frame_range
 from ..orientation import FORWARD, UP, heading_quat
 from ..skeleton import Skeleton
@@ -80,22 +81,29 @@ class TransitionOptions(Options):
                                cli=Cli(metavar="auto|A:B", parse=parse_cut,
                                        help="source frames of the cut in A and in B (default: auto)"))
     window_a: tuple | None = option(None, "frame_range", "Window A", "Frames of A where the cut is searched "
-                                    "(default: its last half)", shown=lambda o: o.cut is None,
+                                    "(default: its last half)", shown=lambda o: o.cut is None, advanced=True,
                                     cli=Cli(flags=("--window-a",), metavar="A0:A1", parse=parse_frame_range))
     window_b: tuple | None = option(None, "frame_range", "Window B", "Frames of B where the cut is searched "
-                                    "(default: its first half)", shown=lambda o: o.cut is None,
+                                    "(default: its first half)", shown=lambda o: o.cut is None, advanced=True,
                                     cli=Cli(flags=("--window-b",), metavar="B0:B1", parse=parse_frame_range))
     blend: float | None = option(None, "frames", "Blend", "Blend length in frames of A (default: about 0.2 s)",
                                  unit="FRAMES", min=0.0, cli=Cli(metavar="FRAMES"))
-    method: str = option("inertialize", "choice", "Method", "How A turns into B", choices=METHOD_CHOICES)
-    align: str = option("ground", "choice", "Align", "Where B is placed", choices=ALIGN_CHOICES)
+    method: str = option("inertialize", "choice", "Method", "How A turns into B", choices=METHOD_CHOICES,
+                         advanced=True)
+    align: str = option("ground", "choice", "Align", "Where B is placed", choices=ALIGN_CHOICES, advanced=True)
     set_scene: bool = option(True, "bool", "Set Frame Range", "Set the scene's frame range to the result",
+                             advanced=True,
                              cli=Cli(flags=("--keep-frame-range",), invert=True,
                                      help="leave the scene's frame range alone"))
 
     def check(self) -> None:
         if not self.to_action:
             raise InputError("choose the clip to transition to (--to)")
+
+
+SPEC = EditSpec(name="transition", options=TransitionOptions, label="Transition",
+                description="Join two clips into one continuous motion: A up to a cut, then B, aligned and blended",
+                operator="transition", icon="NLA_PUSHDOWN", button="Transition")
 
 
 @dataclass(frozen=True)

@@ -106,8 +106,8 @@ def test_manual_frame_range_never_changes_frames_outside_the_range(bpy):
     for space in ("LOCAL", "WORLD"):
         ob.animation_data.action = source
         result = run_edit("freeze", ob, bones=("Arm",), value="rest", space=space, frame_range=(12.0, 14.0))
-        assert (result.data["frame_start"], result.data["frame_end"]) == (1.0, 30.0)     # the keys' span
-        assert result.data["frozen_frames"] == [12.0, 14.0] and "frames 12..14" in result.message
+        assert (result.frame_start, result.frame_end) == (1.0, 30.0)     # the keys' span
+        assert result.details.frozen_frames == [12.0, 14.0] and "frames 12..14" in result.message
         assert result.action.use_frame_range and result.action.frame_range[:] == (10.0, 20.0)
         after = blender_basis_matrices(bpy, ob, frames)
         np.testing.assert_array_equal(after[outside], before[outside])
@@ -209,7 +209,7 @@ def test_range_holds_the_frames_inside_it_and_a_frame_between_keys_is_played(bpy
     world_at = blender_orientations(bpy, ob, ["Arm"], [2.5])["Arm"][0]
     arm = [pb.name for pb in ob.pose.bones].index("Arm")
     result = run_edit("freeze", ob, bones=("Arm",), value="rest", frame_range=(3.5, 8.5))
-    assert "frames 4..8" in result.message and result.data["frozen_frames"] == [4.0, 8.0]
+    assert "frames 4..8" in result.message and result.details.frozen_frames == [4.0, 8.0]
     after = blender_basis_matrices(bpy, ob, frames)
     assert np.abs(after[3:8, arm, :3, :3] - np.eye(3)).max() < 1e-6
     np.testing.assert_array_equal(after[[0, 1, 2, 8, 9, 10, 11]], before[[0, 1, 2, 8, 9, 10, 11]])

@@ -89,7 +89,7 @@ def test_resample_samples_the_other_curves_as_blender_plays_them(bpy, options, s
 
     result = run_edit("resample", ob, set_scene=False, **options)
     assert ob.animation_data.action == result.action != source
-    assert result.data["extra_curves"] == 8
+    assert result.details.extra_curves == 8
     assert "with 8 other F-curves" in result.message
     assert ("resampled as they play, without their modifiers: 1 other F-curve of 'Walk' "
             '(pose.bones["Head"]["noisy"])') in result.warnings
@@ -119,7 +119,7 @@ def test_resample_of_other_curves_keyed_past_the_bones_says_so(bpy):
     key_curve(bpy, compat.channels_for(ob, source), ob, 'pose.bones["Hips"]["late"]', 0, "Hips", [20, 40],
               [0.0, 4.0])
     result = run_edit("resample", ob, fps=30.0)
-    assert result.data["extra_curves"] == 9
+    assert result.details.extra_curves == 9
     assert ("resampled over the bones' keys, frames 1..31, only: 1 other F-curve of 'Walk' keyed outside them "
             '(pose.bones["Hips"]["late"])') in result.warnings
 

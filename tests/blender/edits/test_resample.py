@@ -97,7 +97,7 @@ def test_resample_spans_the_keys_not_a_manual_frame_range(bpy, sparse, method, f
     times[-1] = 30.0                                   # README: it ends on the source's last pose
     want = blender_basis_matrices(bpy, ob, times)
     result = run_edit("resample", ob, fps=float(fps), method=method, set_scene=False)
-    assert (result.data["frame_start"], result.data["frame_end"]) == (1.0, float(n_out))
+    assert (result.frame_start, result.frame_end) == (1.0, float(n_out))
     got = blender_basis_matrices(bpy, ob, 1 + np.arange(n_out))
     np.testing.assert_allclose(got, want, rtol=0, atol=2e-5 * max(1.0, np.abs(want).max()))
     assert source.use_frame_range and source.frame_range[:] == (10.0, 20.0)       # the source is untouched

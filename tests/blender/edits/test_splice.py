@@ -14,7 +14,7 @@ def test_splice_wave_onto_walk_two_imports(bpy, mocap_dir, walk):
     lower = walk.animation_data.action
     before = curves_by_path(walk, lower)
     result = run_edit("splice", walk, upper_action=wave.animation_data.action.name, space="LOCAL")
-    assert result.data["root_bone"] == "Spine1"
+    assert result.details.root_bone == "Spine1"
     sub = {walk.data.bones["Spine1"].name} | {b.name for b in walk.data.bones["Spine1"].children_recursive}
     after = curves_by_path(walk, result.action)
     for key, keys in before.items():
@@ -67,7 +67,7 @@ def test_default_root_on_other_studios_skeletons(bpy, mocap_dir, name, root, hol
     from addon.blender.files import import_bvh
     ob = import_bvh(mocap_dir / name, scale=CMU_METRES)
     result = run_edit("splice", ob, upper_action=ob.animation_data.action.name)
-    assert result.data["root_bone"] == root
+    assert result.details.root_bone == root
     inside = {root} | {b.name for b in ob.data.bones[root].children_recursive}
     assert set(holds) <= inside
     # The two end bones lowest in the world at frame 1 (the feet) are left out.
@@ -92,6 +92,6 @@ def test_heading_splice_and_its_root_do_not_depend_on_the_armatures_up(bpy, moca
             make_y_up(bpy, wave)
         result = run_edit("splice", walk, upper_action=wave.animation_data.action.name, space="HEADING")
         pose = np.array(walk.matrix_world) @ blender_pose_matrices(bpy, walk, np.arange(1, 525, 9))
-        results.append((result.data["root_bone"], pose[..., :3, 3]))
+        results.append((result.details.root_bone, pose[..., :3, 3]))
     assert results[0][0] == results[1][0] == "Spine1"
     np.testing.assert_allclose(results[1][1], results[0][1], atol=1e-5 * 1.7)

@@ -42,12 +42,12 @@ def test_frames_before_the_cut_are_a_and_after_the_blend_are_b(bpy, two_walks):
     result = run_edit("transition", walk, to_action=other.animation_data.action.name, cut=(300.0, 40.0),
                       blend=24.0)
     assert walk.animation_data.action == result.action != source
-    assert result.data["cut_a"] == 300.0 and result.data["blend_frames"] == 24.0
+    assert result.details.cut_a == 300.0 and result.details.blend_frames == 24.0
     np.testing.assert_allclose(world_pose(bpy, walk, frames_a), before, atol=1e-5)
     # From cut + blend on: each bone's rotation relative to its parent, in armature axes, is B's at the
     # same time (B's rests differ, and B is resampled from 120.0048 to 120.00048 fps).
-    k = np.arange(300 + 24, result.data["frame_end"] + 1, 5)
-    b_frames = result.data["cut_b"] + (k - 300) * (other_fps(bpy, other) / fps_a)
+    k = np.arange(300 + 24, result.frame_end + 1, 5)
+    b_frames = result.details.cut_b + (k - 300) * (other_fps(bpy, other) / fps_a)
     out = blender_pose_matrices(bpy, walk, k)
     ob_b = blender_pose_matrices(bpy, other, b_frames)
     names_a, names_b = [b.name for b in walk.data.bones], [b.name for b in other.data.bones]
@@ -83,8 +83,8 @@ def test_ground_alignment_at_the_cut_and_a_rigid_path_after(bpy, two_walks):
     assert abs(math.degrees(h_out[0] - h_a[0])) < 0.01
     # After the blend the root's ground path is B's under one rigid motion: distances between frames
     # kept; its height is B's.
-    k = np.arange(330, result.data["frame_end"] + 1, 10)
-    b_frames = result.data["cut_b"] + (k - 300) * (other_fps(bpy, other) / fps_a)
+    k = np.arange(330, result.frame_end + 1, 10)
+    b_frames = result.details.cut_b + (k - 300) * (other_fps(bpy, other) / fps_a)
     p_out = world_pose(bpy, walk, k)[:, 0, :3, 3]
     p_b = world_pose(bpy, other, b_frames)[:, 0, :3, 3]
     d = lambda p: np.linalg.norm(p[:, None, :2] - p[None, :, :2], axis=-1)
@@ -96,16 +96,16 @@ def test_auto_cut_has_no_pop_over_the_blend_window(bpy, two_walks):
     walk, other = two_walks
     src_a = world_pose(bpy, walk, np.arange(1, 525))
     result = run_edit("transition", walk, to_action=other.animation_data.action.name)
-    cut_a, blend = int(result.data["cut_a"]), int(result.data["blend_frames"])
+    cut_a, blend = int(result.details.cut_a), int(result.details.blend_frames)
     out = world_pose(bpy, walk, np.arange(cut_a - 1, cut_a + blend + 1))[..., :3, 3]
     step = np.linalg.norm(np.diff(out, axis=0), axis=-1)                        # (frames, joints)
     near_a = np.linalg.norm(np.diff(src_a[cut_a - 1 - blend:cut_a + blend, :, :3, 3], axis=0), axis=-1).max(0)
-    cut_b = result.data["cut_b"]
+    cut_b = result.details.cut_b
     b = world_pose(bpy, other, np.arange(max(1, cut_b - blend), cut_b + blend + 1))[..., :3, 3]
     near_b = np.linalg.norm(np.diff(b, axis=0), axis=-1).max(0)
     limit = 1.5 * np.maximum(near_a, near_b) + 0.001
     assert np.all(step <= limit[None]), (step / limit).max()
-    q = result.data["quality"]
+    q = result.details.quality
     assert q["feet"] == ["LeftToeBase", "RightToeBase"] and q["sign_flips"] == 0
     assert q["seam"]["step_cm"] <= 1.5 * max(q["seam"]["a_step_cm"], q["seam"]["b_step_cm"]) + 0.1
 
@@ -114,7 +114,7 @@ def test_a_clip_into_itself_at_the_same_frame_changes_nothing(bpy, walk):
     source = walk.animation_data.action
     before = world_pose(bpy, walk, np.arange(1, 525, 3))
     result = run_edit("transition", walk, to_action=source.name, cut=(200.0, 200.0))
-    assert result.data["frame_end"] == 524.0
+    assert result.frame_end == 524.0
     np.testing.assert_allclose(world_pose(bpy, walk, np.arange(1, 525, 3)), before, atol=2e-5)
 
 
@@ -131,7 +131,7 @@ def test_y_up_armature_gives_the_same_world_motion(bpy, mocap_dir):
             for ob in (walk, other):
                 make_y_up(bpy, ob)
         result = run_edit("transition", walk, to_action=other.animation_data.action.name, cut=(300.0, 40.0))
-        results.append(world_pose(bpy, walk, np.arange(290, result.data["frame_end"], 7))[..., :3, 3])
+        results.append(world_pose(bpy, walk, np.arange(290, result.frame_end, 7))[..., :3, 3])
     np.testing.assert_allclose(results[1], results[0], atol=1e-5 * 1.7)
 
 
@@ -167,7 +167,7 @@ def test_same_rate_clips_b_exactly_after_the_blend(bpy, mocap_dir, walk):
     bpy.context.view_layer.objects.active = walk
     result = run_edit("transition", walk, to_action=wave.animation_data.action.name, cut=(400.0, 900.0),
                       blend=24.0)
-    assert result.data["cut_b"] == 900.0
+    assert result.details.cut_b == 900.0
     k = np.arange(424, 524)
     out, ob_b = blender_pose_matrices(bpy, walk, k), blender_pose_matrices(bpy, wave, 900 + (k - 400))
     names_a, names_b = [b.name for b in walk.data.bones], [b.name for b in wave.data.bones]
