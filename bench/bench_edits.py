@@ -372,8 +372,8 @@ def baseline_bake_splice(w):
     ob, wave = w.walk, w.wave
     restore = Restore(ob)
     sk = skeleton_from_armature(ob)
-    from addon.core import edits
-    root = edits.splice.default_splice_root(sk)
+    from addon.core.edits import freeze as core_freeze, splice as core_splice  # noqa: F401
+    root = core_splice.default_splice_root(sk)
     upper_bones = {sk.names[j] for j in sk.subtree(root)}
     upper = wave.animation_data.action.copy()
     upper.name = "wave_upper_only"
@@ -524,8 +524,8 @@ def bench_size(label, seconds, args):
     # I/O floors (always measured: they are cheap).
     print("   I/O floors ...", flush=True)
     sk = skeleton_from_armature(w.walk)
-    from addon.core import edits
-    root = edits.splice.default_splice_root(sk)
+    from addon.core.edits import freeze as core_freeze, splice as core_splice  # noqa: F401
+    root = core_splice.default_splice_root(sk)
     subtree = {sk.names[j] for j in sk.subtree(root)}
     frozen_world = set(FREEZE_BONES) | {sk.names[a] for b in FREEZE_BONES for a in sk.ancestors(sk.index(b))}
     n_out = core_resample.plan((w.n_frames - 1) / workload.FPS, workload.FPS, 30.0).n
@@ -580,11 +580,12 @@ def bench_size(label, seconds, args):
         base["keyframe_insert_resample"] = baseline_keyframe_insert(
             w.walk, out, 1.0 + np.arange(out.n_frames), channels, src.modes)
         full = src.read(grid)
-        frozen = edits.freeze.freeze(full.motion, FREEZE_BONES)
+        held = core_freeze.FreezeOptions(bones=tuple(FREEZE_BONES), frame=0.0).validate()
+        frozen = core_freeze.freeze(full.motion, held)
         base["keyframe_insert_freeze"] = baseline_keyframe_insert(
             w.walk, frozen, grid, {b: {"rotation"} for b in FREEZE_BONES}, src.modes)
         upper = read.open_action(w.wave).read()
-        spliced = edits.splice.splice(full.motion, upper.motion, root=root)
+        spliced = core_splice.splice(full.motion, upper.motion, root=root)
         base["keyframe_insert_splice"] = baseline_keyframe_insert(
             w.walk, spliced, grid, {b: {"rotation"} for b in subtree}, src.modes)
     return {"info": info, "ops": ops, "baselines": base}, w

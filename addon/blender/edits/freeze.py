@@ -136,9 +136,8 @@ def _hold(src: read.ActionSource, base: Motion, plan: Plan, options: FreezeOptio
             frame = float(plan.base[k])       # on a frame: that sample, bit for bit
         else:
             reference = src.read(np.array([plan.reference]), joints=plan.needed).motion
-    return core.hold(base, bones, value=options.value, frame=frame, rotation_wxyz=options.rotation_wxyz,
-                     space=options.space, frame_range=plan.span, offset=options.offset, pose=pose, mirror=mirror,
-                     times=plan.base, reference=reference)
+    on_frames = options.replace(frame=frame, frame_range=plan.span)     # the adapter's frames, checked above
+    return core.hold(base, on_frames, joints=bones, mirror=mirror, pose=pose, times=plan.base, reference=reference)
 
 
 def _message(action: str, new: str, bones: Sequence[str], mirror: dict[str, str], plan: Plan,

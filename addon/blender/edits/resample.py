@@ -139,7 +139,7 @@ def _resampled(src: read.ActionSource, grid: np.ndarray, clip_fps: float, frame_
     src.release()
     # The grid's whole frames may run past a last key on a sub-frame (held there, as played):
     # the output plans on the keys' span, so the motion is resampled to exactly that many frames.
-    out = core.resample(motion, method=options.method, lowpass=options.lowpass, timing=timing)
+    out = core.resample(motion, options, timing=timing)
     return out, {b: props for b, props in animated.items() if props}
 
 

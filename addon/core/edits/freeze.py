@@ -119,14 +119,16 @@ SPEC = EditSpec(name="freeze", options=FreezeOptions, label="Freeze Joints",
                 operator="freeze_joints", icon="FREEZE", button="Freeze Selected Bones")
 
 
-def freeze(motion: Motion, joints: Iterable, value: str = "frame", frame: float = 0,
-           rotation_wxyz: QuatWXYZ | None = None, space: str = "LOCAL", frame_range: tuple | None = None,
-           blend_in: float = 0, blend_out: float = 0, offset: bool = False, pose: Motion | None = None,
-           mirror: dict | None = None, times: np.ndarray | None = None, reference: Motion | None = None) -> Motion:
-    """A new Motion whose ``joints`` hold a rotation (or carry an offset) in ``space``.
+def freeze(motion: Motion, options: FreezeOptions, *, joints: Iterable[str | int] | None = None,
+           mirror: dict[str | int, str | int] | None = None, times: np.ndarray | None = None,
+           pose: Motion | None = None, reference: Motion | None = None) -> Motion:
+    """A new Motion whose joints hold a rotation (or carry an offset) in ``options.space``.
 
-    ``times`` (N,) increasing: the time of each sample in frames (default 0..N-1, the motion's
-    frame indices); ``frame``, ``frame_range`` and the blends are in the same units.
+    ``options`` are validated options (``FreezeOptions.validate``: choices and the rules between
+    fields are checked there, once). ``joints``: the joints frozen (names or ids; default
+    ``options.bones``; the adapter passes them expanded with their children). ``times`` (N,)
+    increasing: the time of each sample in frames (default 0..N-1, the motion's frame indices);
+    ``options.frame`` (default: the first sample), ``frame_range`` and ``blend`` are in the same units.
     ``frame`` is the reference frame for ``value='frame'`` and for ``offset`` (a sample's time;
     ``reference``, a one-frame Motion, gives the pose there instead, e.g. between samples);
     ``frame_range`` is (a, b), default all: it holds the samples inside it (see
@@ -135,9 +137,9 @@ def freeze(motion: Motion, joints: Iterable, value: str = "frame", frame: float 
     source's target mirrored across X (they are frozen too; see the module docstring).
     """
     times = sample_times(motion, times)
-    rng = covered_range(times, frame_range)
-    held = hold(motion, joints, value, frame, rotation_wxyz, space, rng, offset, pose, mirror, times, reference)
-    return apply_hold(motion, held, weights_at(times, rng[0], rng[1], blend_in, blend_out), times)
+    rng = covered_range(times, options.frame_range)
+    held = hold(motion, options, joints=joints, mirror=mirror, times=times, pose=pose, reference=reference)
+    return apply_hold(motion, held, weights_at(times, rng[0], rng[1], options.blend, options.blend), times)
 
 
 @dataclass(frozen=True)
@@ -188,28 +190,28 @@ def covered_range(times: np.ndarray, frame_range: tuple | None) -> tuple[float, 
     return float(inside[0]), float(inside[-1])
 
 
-def hold(motion: Motion, joints: Iterable, value: str = "frame", frame: float = 0,
-         rotation_wxyz: QuatWXYZ | None = None, space: str = "LOCAL", frame_range: tuple | None = None,
-         offset: bool = False, pose: Motion | None = None, mirror: dict | None = None,
-         times: np.ndarray | None = None, reference: Motion | None = None) -> Hold:
+def hold(motion: Motion, options: FreezeOptions, *, joints: Iterable[str | int] | None = None,
+         mirror: dict[str | int, str | int] | None = None, times: np.ndarray | None = None,
+         pose: Motion | None = None, reference: Motion | None = None) -> Hold:
     """What ``freeze`` holds (its arguments, see there), from the motion's frames: 'mean' averages
-    the samples inside ``frame_range``; the reference pose is only read for 'frame' and offsets."""
-    space = space.upper()
+    the samples inside ``options.frame_range``; the reference pose is only read for 'frame' and offsets."""
+    space, value, offset = options.space, options.value, options.offset
     sk = motion.skeleton
-    mirror = {_joint_id(sk, d): _joint_id(sk, s) for d, s in (mirror or {}).items()}
-    ids = sorted({sk.index(j) for j in joints} | set(mirror))
+    mirror_ids = {_joint_id(sk, d): _joint_id(sk, s) for d, s in (mirror or {}).items()}
+    ids = sorted({_joint_id(sk, j) for j in (options.bones if joints is None else joints)} | set(mirror_ids))
     times = sample_times(motion, times)
-    a, b = covered_range(times, frame_range)
-    rotation = _check_arguments(sk, ids, value, space, rotation_wxyz, offset, pose)
+    a, b = covered_range(times, options.frame_range)
+    rotation = _check_arguments(sk, ids, options, pose)
+    frame = times[0] if options.frame is None else options.frame
     ref = _reference(motion, times, frame, reference) if value == "frame" or offset else None
     rest_rot = rest_rotations(sk)
     inside = (times >= a - ON_FRAME) & (times <= b + ON_FRAME)
     known = {"mean": motion.take(np.flatnonzero(inside)) if value == "mean" else None, "frame": ref, "pose": pose}
     targets = {}
-    for j in sorted(set(ids) - set(mirror)):
+    for j in sorted(set(ids) - set(mirror_ids)):
         own = _orientations(known.get(value), j, space, rest_rot)
         targets[j] = _target(own, value, rotation)
-    for j, src in mirror.items():
+    for j, src in mirror_ids.items():
         targets[j] = mirror_world(targets[src]) if space == "WORLD" else \
             mirror_local(targets[src], rest_rot[src], rest_rot[j])
     if offset:
@@ -244,25 +246,15 @@ def _orientations(m: Motion | None, j: int, space: str, rest_rot: QuatWXYZ) -> Q
     return world_rotations_of_poses(g[:, kept.index(j)], rest_rot[j])
 
 
-def _check_arguments(sk: Skeleton, ids: list, value: str, space: str, rotation_wxyz, offset: bool,
-                     pose: Motion | None) -> QuatWXYZ | None:
-    """Refuse arguments freeze cannot use (InputError); returns the custom rotation, normalised."""
-    if value not in VALUES:
-        raise InputError(f"freeze value must be one of {', '.join(VALUES)}, got {value!r}")
-    if space not in SPACES:
-        raise InputError(f"freeze space must be LOCAL or WORLD, got {space!r}")
+def _check_arguments(sk: Skeleton, ids: list[int], options: FreezeOptions, pose: Motion | None) -> QuatWXYZ | None:
+    """Refuse what validated options still leave open (InputError); returns the custom rotation, normalised."""
     if not ids:
         raise InputError("choose at least one joint to freeze")
-    if value == "pose" and (pose is None or pose.n_frames < 1 or pose.skeleton.names != sk.names):
+    if options.value == "pose" and (pose is None or pose.n_frames < 1 or pose.skeleton.names != sk.names):
         raise InputError("the current-pose freeze value needs the pose (a one-frame motion of the same skeleton)")
-    if offset and value == "frame":
-        raise InputError("an offset needs a target other than the reference frame itself "
-                         "(rest, mean or a custom rotation)")
-    if value != "custom":
+    if options.value != "custom" or options.rotation_wxyz is None:
         return None
-    if rotation_wxyz is None:
-        raise InputError("a custom freeze value needs a rotation")
-    return tf.quat_normalize(np.asarray(rotation_wxyz, float).reshape(4))
+    return tf.quat_normalize(np.asarray(options.rotation_wxyz, float).reshape(4))
 
 
 def _joint_id(sk, j) -> int:

@@ -193,16 +193,17 @@ def _check_size(steps: float, first_frame: float, curves: int) -> None:
                          f"{keys:,} keys: more than the {MAX_KEYS:,} an edit writes")
 
 
-def resample(source: Motion, fps: float | None = None, duration: float | None = None, factor: float | None = None,
-             method: str = "slerp", lowpass: bool = False, timing: Plan | None = None) -> Motion:
-    """A new Motion at ``fps`` (default: the source's) retimed by ``duration`` or ``factor``.
+def resample(source: Motion, options: ResampleOptions, *, timing: Plan | None = None) -> Motion:
+    """A new Motion at the options' target: a frame rate, a duration or a speed factor (validated
+    ``ResampleOptions``: its choices are checked there, once).
 
     ``timing``: a Plan made by the caller (the adapter plans on the keys' span, which may end
     before the source's last sampled frame); by default ``plan`` on the whole source.
     """
-    if method not in METHODS:
-        raise InputError(f"resample method must be one of {', '.join(METHODS)}, got {method!r}")
-    timing = plan(source.duration, source.fps, fps, duration, factor) if timing is None else timing
+    if timing is None:
+        timing = plan(source.duration, source.fps, options.target_fps(), options.target_duration(),
+                      options.target_factor())
+    method, lowpass = options.method, options.lowpass
     fps_out, times = timing.fps, timing.source_times
     src = source
     rate_out = fps_out / timing.speed  # source seconds per output sample, as a rate

@@ -30,6 +30,15 @@ W_A, W_B = 2.0, -1.5                       # rad/s: A about Z, B about X
 VELOCITY = np.array([1.0, -2.0, 0.5])      # m/s of A's location
 
 
+def resample(src, **kw):
+    """The core resample with the options the loose keywords describe (a duration or a factor is the
+    target when given, else the frame rate, by default the source's), validated."""
+    target = "FACTOR" if "factor" in kw else "DURATION" if "duration" in kw else "FPS"
+    if target == "FPS":
+        kw.setdefault("fps", src.fps)
+    return rs.resample(src, rs.ResampleOptions(target=target, **kw).validate())
+
+
 def analytic(t):
     """(rotations, locations, scales) at times t (s), (len(t), 2, ...)."""
     t = np.asarray(t, float)
@@ -59,7 +68,7 @@ def assert_shows_times(out, t, atol=1e-12):
 @pytest.mark.parametrize("fps, n", [(30, 31), (24, 25), (240, 241), (50, 51), (7, 8)])
 def test_frame_rate_change_keeps_timing(fps, n):
     # 1 s of source: n = fps + 1 output frames, frame k at k / fps seconds.
-    out = rs.resample(analytic_motion(), fps=fps)
+    out = resample(analytic_motion(), fps=fps)
     assert out.fps == fps and out.start_time == 0.0
     assert_shows_times(out, np.arange(n) / fps)
 
@@ -68,7 +77,7 @@ def test_frame_rate_change_keeps_timing(fps, n):
 def test_frame_rate_whose_grid_overshoots_the_end(fps):
     # 1 s * 29.97 (or 29.6) rounds to 30 intervals, 31 frames; frames 0..29 at k / fps, and
     # frame 30 (whose grid time 30 / fps is past the end) shows the source's last pose.
-    out = rs.resample(analytic_motion(), fps=fps)
+    out = resample(analytic_motion(), fps=fps)
     assert_shows_times(out, np.r_[np.arange(30) / fps, 1.0])
 
 
@@ -78,7 +87,7 @@ def test_frame_counts_first_and_last_pose(fps, n):
     # -> 105; x 29.97 = 130.62 -> 131; x 240 = 1046 (README: "524 frames at 120 fps to 132 at 30").
     src = smooth_motion(humanoid(), n=524)
     before = src.rotations.copy()
-    out = rs.resample(src, fps=fps)
+    out = resample(src, fps=fps)
     assert out.n_frames == n and out.fps == fps
     assert out.duration == pytest.approx((n - 1) / fps)
     for name in ("rotations", "locations", "scales"):
@@ -89,21 +98,21 @@ def test_frame_counts_first_and_last_pose(fps, n):
 
 def test_same_rate_is_bit_identical():
     src = smooth_motion(humanoid(), n=97, fps=30.0, seed=3)
-    for out in (rs.resample(src), rs.resample(src, fps=30.0, lowpass=True)):   # no decimation: no filter
+    for out in (resample(src), resample(src, fps=30.0, lowpass=True)):   # no decimation: no filter
         assert out.n_frames == 97 and out.fps == 30.0
         for name in ("rotations", "locations", "scales"):
             np.testing.assert_array_equal(getattr(out, name), getattr(src, name), err_msg=name)
     # Cubic through the same poses: equal up to the normalisation's rounding.
-    out = rs.resample(src, method="cubic")
+    out = resample(src, method="cubic")
     assert tf.quat_angle(out.rotations, src.rotations).max() < 1e-12
     np.testing.assert_allclose(out.locations, src.locations, rtol=0, atol=1e-15)
 
 
 def test_factor_two_then_half_gives_back_the_on_grid_poses():
     src = smooth_motion(humanoid(), n=121, fps=120.0, seed=4)
-    fast = rs.resample(src, factor=2.0)          # 61 frames: source frames 0, 2, 4, ...
+    fast = resample(src, factor=2.0)          # 61 frames: source frames 0, 2, 4, ...
     assert fast.n_frames == 61
-    back = rs.resample(fast, factor=0.5)         # 121 frames: even ones are fast's frames
+    back = resample(fast, factor=0.5)         # 121 frames: even ones are fast's frames
     assert back.n_frames == 121 and back.fps == 120.0
     for name in ("rotations", "locations", "scales"):
         np.testing.assert_array_equal(getattr(fast, name), getattr(src, name)[::2], err_msg=name)
@@ -118,11 +127,11 @@ def test_factor_two_then_half_gives_back_the_on_grid_poses():
     ({"factor": 0.5}, 241, 1 / 240),              # half speed at 120 fps: frame k shows k / 240 s
     ({"factor": 2.0}, 61, 1 / 60),                # double speed
     ({"factor": 3.0}, 41, 1 / 40),
-    ({"duration": 2.0, "fps": 30}, 61, 1 / 60),   # 1 s stretched to 2 s at 30 fps: k / 30 s shows k / 60 s
+    ({"duration": 2.0}, 241, 1 / 240),            # 1 s stretched to 2 s at 120 fps: k / 120 s shows k / 240 s
     ({"duration": 0.25}, 31, 1 / 30),             # squashed 4x at 120 fps
 ])
 def test_duration_and_factor(kw, n, source_time_per_frame):
-    out = rs.resample(analytic_motion(), **kw)
+    out = resample(analytic_motion(), **kw)
     assert out.fps == kw.get("fps", 120.0)
     assert_shows_times(out, np.arange(n) * source_time_per_frame)
     if "duration" in kw:
@@ -132,14 +141,14 @@ def test_duration_and_factor(kw, n, source_time_per_frame):
 def test_factor_whose_last_frame_is_snapped_to_the_end():
     # Factor 7 at 120 fps: 120 / 7 = 17.14 -> 17 intervals; frame k shows 7k / 120 s, except the
     # last (7 * 17 / 120 = 0.9917 s), which shows the source's last pose (1 s).
-    out = rs.resample(analytic_motion(), factor=7.0)
+    out = resample(analytic_motion(), factor=7.0)
     assert_shows_times(out, np.r_[7 * np.arange(17) / 120, 1.0])
 
 
 def test_single_pose_motion_stays_one_pose():
     one = Motion(two_joints(), 24, *analytic([0.3]))
     for kw in ({}, {"fps": 60}, {"factor": 2.0}, {"method": "cubic"}, {"fps": 10, "lowpass": True}):
-        out = rs.resample(one, **kw)
+        out = resample(one, **kw)
         assert out.n_frames == 1
         np.testing.assert_allclose(out.rotations, one.rotations, rtol=0, atol=1e-15)
         np.testing.assert_array_equal(out.locations, one.locations)
@@ -154,29 +163,29 @@ def test_cubic_reproduces_a_quadratic_and_passes_through_the_poses():
     loc = np.zeros((121, 2, 3))
     loc[:, 0, 0] = t * t
     src = Motion(two_joints(), 120, analytic(t)[0], loc)
-    cub = rs.resample(src, fps=50, method="cubic")
+    cub = resample(src, fps=50, method="cubic")
     t_out = np.arange(51) / 50
     np.testing.assert_allclose(cub.locations[:, 0, 0], t_out * t_out, rtol=0, atol=1e-14)
-    lin = rs.resample(src, fps=50)
+    lin = resample(src, fps=50)
     assert np.abs(lin.locations[:, 0, 0] - t_out * t_out).max() > 1e-6   # slerp/lerp cannot: the test discriminates
     # Constant-speed rotations: close to exact (normalised Catmull-Rom on quaternion components).
     rot = analytic(t_out)[0]
     assert tf.quat_angle(cub.rotations, rot).max() < 1e-7
     # On the source grid (120 -> 30 fps) it passes through the source poses.
-    on_grid = rs.resample(src, fps=30, method="cubic")
+    on_grid = resample(src, fps=30, method="cubic")
     assert tf.quat_angle(on_grid.rotations, src.rotations[::4]).max() < 1e-12
     np.testing.assert_allclose(on_grid.locations, src.locations[::4], rtol=0, atol=1e-15)
 
 
 def test_cubic_and_lowpass_stay_close_on_smooth_motion():
     src = smooth_motion(humanoid(), n=241)
-    lin = rs.resample(src, fps=50)                        # off the source grid
-    cub = rs.resample(src, fps=50, method="cubic")
+    lin = resample(src, fps=50)                        # off the source grid
+    cub = resample(src, fps=50, method="cubic")
     between = tf.quat_angle(cub.rotations, lin.rotations)
     assert between.max() < math.radians(0.1)
     assert between.max() > math.radians(1e-4)             # it is another interpolant, not slerp
-    low = rs.resample(src, fps=30, lowpass=True)
-    assert tf.quat_angle(low.rotations, rs.resample(src, fps=30).rotations).max() < math.radians(3)
+    low = resample(src, fps=30, lowpass=True)
+    assert tf.quat_angle(low.rotations, resample(src, fps=30).rotations).max() < math.radians(3)
 
 
 def test_lowpass_keeps_linear_channels_and_constant_speed_rotation_inside():
@@ -184,7 +193,7 @@ def test_lowpass_keeps_linear_channels_and_constant_speed_rotation_inside():
     # source frame 4k, so frames 2..28 see no padding. A symmetric normalised kernel keeps a
     # linear channel, and scales (cos, sin) of a constant-speed rotation by one factor (removed
     # by normalising): both are exact there.
-    out = rs.resample(analytic_motion(), fps=30, lowpass=True)
+    out = resample(analytic_motion(), fps=30, lowpass=True)
     rot, loc, scale = analytic(np.arange(31) / 30)
     inside = slice(2, 29)
     np.testing.assert_allclose(out.locations[inside], loc[inside], rtol=0, atol=1e-12)
@@ -202,7 +211,7 @@ def test_lowpass_damps_noise_that_decimation_would_alias():
         return np.abs(np.diff(m.locations[:, 0, 2], 2)).mean()
 
     # White noise through a Gaussian of sigma = 2 frames: about 0.38x.
-    assert jitter(rs.resample(noisy, fps=30, lowpass=True)) < 0.5 * jitter(rs.resample(noisy, fps=30))
+    assert jitter(resample(noisy, fps=30, lowpass=True)) < 0.5 * jitter(resample(noisy, fps=30))
 
 
 def test_constant_channels_resample_like_dense_ones():
@@ -211,7 +220,7 @@ def test_constant_channels_resample_like_dense_ones():
     dense = Motion(src.skeleton, src.fps, src.rotations, np.repeat(src.locations[:1], src.n_frames, 0),
                    np.ones_like(src.scales))
     for kw in ({"fps": 50}, {"fps": 50, "method": "cubic"}, {"fps": 30, "lowpass": True}):
-        a, b = rs.resample(dense, **kw), rs.resample(compact, **kw)
+        a, b = resample(dense, **kw), resample(compact, **kw)
         for name in ("rotations", "locations", "scales"):
             np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=0, atol=1e-15, err_msg=name)
 
@@ -220,18 +229,19 @@ def test_constant_channels_resample_like_dense_ones():
 
 def test_resample_rejects_bad_targets():
     src = smooth_motion(humanoid(), n=10)
-    with pytest.raises(InputError, match="target frame rate must be positive"):
-        rs.resample(src, fps=0)
-    with pytest.raises(InputError, match="speed factor must be positive"):
-        rs.resample(src, factor=-1)
-    with pytest.raises(InputError, match="target duration must be positive"):
-        rs.resample(src, duration=0)
+    # The options (validated once) refuse bad targets; they hold one target, never two.
+    with pytest.raises(InputError, match="FPS must be between 1e-06 and 32767, got 0"):
+        resample(src, fps=0)
+    with pytest.raises(InputError, match="Speed must be positive, got -1"):
+        resample(src, factor=-1)
+    with pytest.raises(InputError, match="Duration must be positive, got 0"):
+        resample(src, duration=0)
     with pytest.raises(InputError, match="not both"):
-        rs.resample(src, duration=1, factor=2)
-    with pytest.raises(InputError, match="resample method must be one of"):
-        rs.resample(src, method="linear")
+        rs.plan(1.0, 30.0, duration=1, factor=2)
+    with pytest.raises(InputError, match="Method must be one of slerp, cubic, got 'linear'"):
+        resample(src, method="linear")
     with pytest.raises(InputError, match="single-pose motion has no duration"):
-        rs.resample(Motion(src.skeleton, 30, src.rotations[:1]), duration=2.0)
+        resample(Motion(src.skeleton, 30, src.rotations[:1]), duration=2.0)
 
 
 def test_standard_rates():
