@@ -50,10 +50,7 @@ def splice_action(obj: bpy.types.Object, options: SpliceOptions, context: EditCo
     upper_obj = upper_ref.owner or owner_armature(upper_ref.action, obj)
     require_armature(upper_obj)
     upper_src = read.open_action(upper_obj, upper_ref.action, scene, fps=upper_ref.fps)
-    root = options.root_bone or None
-    if root is not None and root not in obj.pose.bones:
-        raise InputError(f"armature {obj.name!r} has no bone named {root!r}")
-    root = root or _default_root_of_clip(obj, lower_src)
+    root = _root_bone(obj, options, lower_src)
     lower_ids, upper_ids = _subtree_ids(lower_src.skeleton, upper_src.skeleton, root, options.space)
     lower = lower_src.read(joints=lower_ids)
     win = quality.window(lower.motion.n_frames, lower.motion.fps)
@@ -79,6 +76,13 @@ def splice_action(obj: bpy.types.Object, options: SpliceOptions, context: EditCo
     return new_result(obj, new, [lower.action, upper.action], lower.frames, lower.motion.fps, message,
                       SpliceDetails(root, lower.action.name, upper.action.name), measured,
                       lower.warnings + upper.warnings + dropped)
+
+
+def _root_bone(obj: bpy.types.Object, options: SpliceOptions, lower: read.ActionSource) -> str:
+    """The Root Bone given (a bone of ``obj``), else the one chosen from the lower action's first frame."""
+    if options.root_bone and options.root_bone not in obj.pose.bones:
+        raise InputError(f"armature {obj.name!r} has no bone named {options.root_bone!r}")
+    return options.root_bone or _default_root_of_clip(obj, lower)
 
 
 def _check_fit(lower: read.ActionSource, offset: float) -> None:
