@@ -105,7 +105,7 @@ def test_auto_cut_has_no_pop_over_the_blend_window(bpy, two_walks):
     near_b = np.linalg.norm(np.diff(b, axis=0), axis=-1).max(0)
     limit = 1.5 * np.maximum(near_a, near_b) + 0.001
     assert np.all(step <= limit[None]), (step / limit).max()
-    q = result.details.quality
+    q = result.quality
     assert q["feet"] == ["LeftToeBase", "RightToeBase"] and q["sign_flips"] == 0
     assert q["seam"]["step_cm"] <= 1.5 * max(q["seam"]["a_step_cm"], q["seam"]["b_step_cm"]) + 0.1
 
