@@ -107,7 +107,7 @@ def option_files(edit: Edit, options: Options) -> dict[str, list[Path]]:
     """{flag: files} of the files the edit's action options name (``FILE[:ACTION]``)."""
     out: dict[str, list[Path]] = {}
     for f in fields(edit.options):
-        if f.spec.kind == "action" and f.spec.cli is not None:
+        if f.kind.holds_action and f.spec.cli is not None:
             path = files.action_option_file(getattr(options, f.name))
             if path is not None:
                 out.setdefault(f.flag, []).append(path)

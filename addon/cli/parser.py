@@ -11,7 +11,7 @@ from typing import Any, NoReturn, TypeAlias
 
 from ..core.edits import spec_named, specs
 from ..core.errors import InputError
-from ..core.options import Field, Options, fields, parse_names
+from ..core.options import Field, Options, fields
 
 
 class UsageError(Exception):
@@ -133,12 +133,11 @@ def _spellings(f: Field) -> list[_Spelling]:
 
 
 def _repeat_flag(f: Field) -> str | None:
-    """A list of names (kind ``bones``) can also be given one name per flag, ``--bone NAME`` repeated
-    (the singular of its flag), so that a name with a comma in it can be given."""
-    if f.spec.kind != "bones" or f.spec.cli is None or f.spec.cli.parse not in (None, parse_names):
+    """A second flag of the field giving one value per use (``--bone NAME`` repeated for ``--bones``: a
+    name with a comma in it can be given), when its kind has one and the field no parser of its own."""
+    if f.spec.cli is None or f.spec.cli.parse is not None:
         return None
-    flag = f.flag
-    return flag[:-1] if flag.endswith("s") and len(flag) > 3 else flag + "-name"
+    return f.kind.repeat_flag(f.flag)
 
 
 def add_options(p: argparse.ArgumentParser, options_type: type[Options]) -> None:
@@ -164,16 +163,8 @@ def add_options(p: argparse.ArgumentParser, options_type: type[Options]) -> None
                                     or f"{f.spec.label.lower()}: {by_id[cid].description.lower()}")
             continue
         for i, (flag, metavar, help_text, _parse) in enumerate(_spellings(f)):
-            kw: dict = {"dest": _dest(f, i), "help": help_text}
-            if f.spec.kind == "bool":
-                kw["action"] = "store_true"
-            elif f.spec.kind == "choice":
-                kw["choices"] = [c.id.lower() for c in f.spec.choices]
-                kw["default"] = None
-            else:
-                kw["metavar"] = metavar or f.name.upper()
-                kw["required"] = cli.required and not cli.group and not repeat
-            target.add_argument(flag, **kw)
+            kw = f.kind.cli_arguments(metavar or f.name.upper(), cli.required and not cli.group and not repeat)
+            target.add_argument(flag, dest=_dest(f, i), help=help_text, **kw)
         if repeat:
             target.add_argument(repeat, dest=_dest(f, "each"), action="append", metavar="NAME",
                                 help=f"one name (repeat the flag for more; the name may hold commas): "
@@ -210,27 +201,7 @@ def options_from_args(options_type: type[Options], args: argparse.Namespace) -> 
 
 
 def _value(f: Field, raw: Any, flag: str, parse: Callable[[str, str], Any] | None) -> Any:
-    kind = f.spec.kind
-    if kind == "bool":
-        return not f.spec.cli.invert
-    if kind == "choice":
-        return next(c.id for c in f.spec.choices if c.id.lower() == raw)
+    """The value of what argparse read for ``flag``: the field's own parser, else its kind's."""
     if parse is not None:
         return parse(raw, flag)
-    if kind in ("float", "frame", "frames"):
-        return _number(raw, flag)
-    if kind == "int":
-        try:
-            return int(raw)
-        except ValueError:
-            raise InputError(f"{flag} expects a whole number, got {raw!r}") from None
-    if kind == "bones":
-        return parse_names(raw, flag)
-    return raw
-
-
-def _number(text: str, flag: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise InputError(f"{flag} expects a number, got {text!r}") from None
+    return f.kind.from_cli(raw, flag, f.spec.cli is not None and f.spec.cli.invert)

@@ -22,24 +22,17 @@ import numpy as np
 
 from . import transforms
 from .errors import InputError
+from .kinds import MAX_FRAME, KIND_TYPES, ChoiceKind, Kind, parse_names
 
-# What a field holds, beyond its Python type; front ends choose their widgets from it.
-KINDS = (
-    "bool", "int", "float", "str",
-    "choice",       # one of ``choices`` (ids)
-    "frame",        # a Blender frame number (float; the UI shows whole frames)
-    "frames",       # a number of frames (float; the UI shows whole frames)
-    "frame_range",  # (start, end) Blender frames, or None for the whole action
-    "frame_pair",   # (frame of one clip, frame of another), or None for automatic
-    "rotation",     # a w-first unit quaternion (w, x, y, z), or None
-    "action",       # an action's name ("" = the armature's own)
-    "bone",         # a bone name ("" = chosen automatically)
-    "bones",        # a tuple of bone names (empty = the selected bones)
-)
+__all__ = ["MAX_FRAME", "MAX_TYPED_NUMBER", "KINDS", "Choice", "Cli", "Spec", "Field", "Options", "option", "fields",
+           "field", "applies", "iter_shown", "choice_ids", "parse_rate", "parse_frame_range", "parse_numbers",
+           "parse_names", "parse_euler_degrees", "parse_quaternion"]
+
+# What a field holds, beyond its Python type: the names of the kinds (``core.kinds``), which front ends
+# choose their widgets and parsers from.
+KINDS = tuple(KIND_TYPES)
 UNITS = ("NONE", "FRAMES", "SECONDS", "FPS", "FACTOR")
 
-# What Blender can hold (its DNA limits), shared by every front end's checks.
-MAX_FRAME = 1048574             # MAXFRAME: the last frame a scene or a key can have (and -MAX_FRAME the first)
 MAX_TYPED_NUMBER = 1e9          # the size of a number typed in a list (angles, quaternion components)
 
 
@@ -99,11 +92,16 @@ class Spec:
     drawn: Callable[[Any], bool] | None = None   # drawn only when this holds too (Blend without a Range: no outside)
     from_selection: bool = False     # empty means the selected bones: prefilled, greyed and reported from them
 
-    def __post_init__(self):
-        if self.kind not in KINDS:
+    type: Kind = dataclasses.field(init=False, repr=False, compare=False)    # the kind itself
+
+    def __post_init__(self) -> None:
+        if self.kind not in KIND_TYPES:
             raise ValueError(f"unknown option kind {self.kind!r}")
         if self.unit not in UNITS:
             raise ValueError(f"unknown unit {self.unit!r}")
+        kind_type = KIND_TYPES[self.kind]
+        kind = kind_type(tuple(c.id for c in self.choices)) if kind_type is ChoiceKind else kind_type()
+        object.__setattr__(self, "type", kind)
 
 
 def option(default: Any, kind: str, label: str, description: str, **spec: Any) -> Any:
@@ -116,6 +114,11 @@ class Field:
     name: str
     default: Any
     spec: Spec
+
+    @property
+    def kind(self) -> Kind:
+        """What the field holds: its checks and parsing (``core.kinds``)."""
+        return self.spec.type
 
     @property
     def flag(self) -> str:
@@ -161,7 +164,7 @@ class Options:
         unknown = sorted(set(data) - set(known))
         if unknown:
             raise InputError(f"unknown option(s) for {cls.__name__}: {', '.join(unknown)}")
-        values = {k: _from_jsonable(known[k].spec.kind, v) for k, v in data.items()}
+        values = {k: known[k].kind.from_json(v) for k, v in data.items()}
         return cls(**values).validate()
 
     def replace(self, **changes: Any) -> "Options":
@@ -172,67 +175,8 @@ def _jsonable(value: Any) -> Any:
     return list(value) if isinstance(value, tuple) else value
 
 
-def _from_jsonable(kind: str, value: Any) -> Any:
-    if kind in ("frame_range", "frame_pair", "rotation", "bones") and value is not None:
-        return tuple(value)
-    return value
-
-
-def _label(f: Field) -> str:
-    return f.spec.label
-
-
 def _check_field(f: Field, value: Any) -> None:
-    spec = f.spec
-    if value is None:
-        return
-    if spec.kind == "choice":
-        ids = [c.id for c in spec.choices]
-        if value not in ids:
-            raise InputError(f"{_label(f)} must be one of {', '.join(ids)}, got {value!r}")
-        return
-    if spec.kind in ("int", "float", "frame", "frames"):
-        _check_number(f, value)
-    elif spec.kind in ("frame_range", "frame_pair"):
-        for v in value:
-            _check_number(f, v)
-        if spec.kind == "frame_range" and float(value[1]) < float(value[0]):
-            raise InputError(f"{_label(f)} {float(value[0]):g}..{float(value[1]):g}: the end is before the start")
-    elif spec.kind == "rotation":
-        if len(value) != 4 or not all(math.isfinite(float(v)) for v in value):
-            raise InputError(f"{_label(f)} must be 4 finite numbers (w, x, y, z), got {value!r}")
-        if not math.isfinite(math.hypot(*(float(v) for v in value))) or not any(float(v) for v in value):
-            raise InputError(f"{_label(f)} must be a rotation (w, x, y, z) of unit length, got {value!r}")
-
-
-# The largest size of a number of each frame kind: a frame, or a number of frames between two frames.
-_FRAME_REACH = {"frame": MAX_FRAME, "frame_range": MAX_FRAME, "frame_pair": MAX_FRAME, "frames": 2 * MAX_FRAME}
-
-
-def _check_number(f: Field, value: Any) -> None:
-    spec = f.spec
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{_label(f)} must be a number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise InputError(f"{_label(f)} must be a finite number, got {value!r}")
-    reach = _FRAME_REACH.get(spec.kind)
-    if reach is not None and abs(v) > reach:
-        raise InputError(f"{_label(f)} {v:g} is past what Blender can hold: frames go from {-MAX_FRAME} to "
-                         f"{MAX_FRAME}")
-    low = spec.min is not None and (v <= spec.min if spec.min_exclusive else v < spec.min)
-    high = spec.max is not None and v > spec.max
-    if not (low or high):
-        return
-    if spec.min is not None and spec.max is not None:
-        raise InputError(f"{_label(f)} must be between {spec.min:g} and {spec.max:g}, got {v:g}")
-    if spec.max is not None:
-        raise InputError(f"{_label(f)} must be at most {spec.max:g}, got {v:g}")
-    if spec.min_exclusive and spec.min == 0:
-        raise InputError(f"{_label(f)} must be positive, got {v:g}")
-    raise InputError(f"{_label(f)} must be {'more than' if spec.min_exclusive else 'at least'} {spec.min:g}, "
-                     f"got {v:g}")
+    f.kind.check(f.spec, value)
 
 
 def choice_ids(options_type: type, name: str) -> tuple:
@@ -290,14 +234,6 @@ def parse_numbers(text: str, n: int, flag: str) -> tuple:
     if max(abs(v) for v in values) > MAX_TYPED_NUMBER:
         raise InputError(f"{flag} {text}: each number must be at most {MAX_TYPED_NUMBER:g} in size")
     return values
-
-
-def parse_names(text: str, flag: str) -> tuple:
-    """Comma-separated names, blanks dropped."""
-    names = tuple(b.strip() for b in text.split(",") if b.strip())
-    if not names:
-        raise InputError(f"{flag} needs at least one name")
-    return names
 
 
 def parse_euler_degrees(text: str, flag: str) -> tuple:

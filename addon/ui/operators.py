@@ -33,6 +33,7 @@ from ..blender.edits import EDITS, Edit, EditContext, EditResult
 from ..core.errors import InputError
 from ..core.options import Field, Options, applies, fields
 from . import props, sources
+from .kinds import ui_kind
 
 # The wait between an interactive edit's steps (one per event-loop turn: Esc is read between them).
 STEP_SECONDS = 0.01
@@ -67,7 +68,7 @@ def context_problem(context: bpy.types.Context) -> str | None:
 def ordered_fields(options_type: type[Options]) -> tuple[Field, ...]:
     """Fields in the order the sidebar, dialogs and redo panels draw them: actions first."""
     fs = fields(options_type)
-    return tuple(f for f in fs if f.spec.kind == "action") + tuple(f for f in fs if f.spec.kind != "action")
+    return tuple(f for f in fs if f.kind.holds_action) + tuple(f for f in fs if not f.kind.holds_action)
 
 
 def split_fields(edit: Edit) -> tuple[tuple[Field, ...], tuple[Field, ...]]:
@@ -277,28 +278,11 @@ def draw_fields(layout: bpy.types.UILayout, owner: Any, field_list: Collection[F
     for f in field_list:
         if not props.in_owner(f, panel) or f.name in skip or not shown_in_ui(current, f):
             continue
-        names = props.prop_names(f)
-        if f.spec.kind in ("frame_range", "frame_pair") or len(names) == 2:
-            use, *values = names
-            layout.prop(owner, use)
-            if getattr(owner, use):
-                col = layout.column(align=True)
-                for name in values:
-                    col.prop(owner, name)
-        elif f.spec.kind == "rotation":
-            order, euler, quaternion = props.prop_names(f)
-            layout.prop(owner, order)
-            layout.prop(owner, quaternion if getattr(owner, order) == "QUATERNION" else euler)
-        elif f.spec.kind == "bone" and ob is not None:
-            layout.prop_search(owner, f.name, ob.data, "bones")
-        elif f.spec.kind == "action" and not panel:
-            layout.prop_search(owner, f.name, bpy.data, "actions")
-        else:
-            layout.prop(owner, f.name)
+        ui_kind(f).draw(layout, owner, f, panel, ob)
         if hints and f.name in hints:
             row = layout.row()
             row.alignment = "RIGHT"
-            row.label(text=hints[f.name], icon="ACTION" if f.spec.kind == "action" else "BONE_DATA")
+            row.label(text=hints[f.name], icon="ACTION" if f.kind.holds_action else "BONE_DATA")
 
 
 def context_armature() -> bpy.types.Object | None:

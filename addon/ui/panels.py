@@ -65,7 +65,7 @@ class MotionPanel(MotionPanelBase):
             body.enabled = False
         main, _ = split_fields(self.edit)
         self.draw_sources(body, main, view, ob)
-        draw_fields(body, settings, [f for f in main if f.spec.kind != "action"], current, panel=True,
+        draw_fields(body, settings, [f for f in main if not f.kind.holds_action], current, panel=True,
                     hints=field_hints(self.edit, current, ob if unusable is None else None))
         if unusable is None and current is not None:
             draw_hints(body, self.edit, current, ob)
@@ -84,7 +84,7 @@ class MotionPanel(MotionPanelBase):
         """The action pickers (remembered per armature); under the first, what an empty one means."""
         first = True
         for f in main:
-            if f.spec.kind != "action" or not f.spec.in_panel:
+            if not f.kind.holds_action or not f.spec.in_panel:
                 continue
             if view.sources is not None:
                 body.prop(view.sources, sources.source_prop(self.edit, f), text=f.spec.label)

@@ -22,12 +22,13 @@ from ..blender.channels import bone_name_from_path
 from ..blender.edits import EDITS, Edit
 from ..core.errors import InputError
 from ..core.options import Field, Options, fields
+from .kinds import ui_kind
 
 
 # --------------------------------------------------------------------------- sources per armature
 
 def action_fields(options_type: type[Options]) -> tuple[Field, ...]:
-    return tuple(f for f in fields(options_type) if f.spec.kind == "action")
+    return tuple(f for f in fields(options_type) if f.kind.holds_action)
 
 
 def source_prop(edit: Edit, f: Field) -> str:
@@ -120,18 +121,9 @@ def clip_defaults(edit: Edit, action: bpy.types.Action | None, scene: bpy.types.
     """{property name: value} that follow the clip: a frame range, a Frame, a Duration."""
     if action is None:
         return {}
-    start, end = (int(round(v)) for v in action.frame_range)
-    out = {}
+    out: dict[str, Any] = {}
     for f in fields(edit.options):
-        if f.spec.kind == "frame_range":
-            out[f"{f.name}_start"], out[f"{f.name}_end"] = start, end
-        elif f.spec.kind == "frame":
-            out[f.name] = int(min(max(scene.frame_current, start), end))
-        elif f.spec.unit == "SECONDS" and f.spec.kind == "float":
-            fps = scene.render.fps / scene.render.fps_base
-            seconds = (action.frame_range[1] - action.frame_range[0]) / fps
-            if seconds > 0:
-                out[f.name] = round(float(seconds), 3)
+        out.update(ui_kind(f).clip_values(f, action, scene))
     return out
 
 

@@ -42,8 +42,7 @@ from .. import transforms as tf
 from ..errors import InputError
 from ..motion import Motion
 from ..edit import EditSpec
-from ..options import (Choice, Cli, Options, option, parse_euler_degrees, parse_frame_range, parse_names,
-                       parse_quaternion)
+from ..options import Choice, Cli, Options, option, parse_euler_degrees, parse_frame_range, parse_quaternion
 from ..orientation import basis_for_world, mean_rotation, rest_rotations, world_rotations_of_poses
 from ..skeleton import Skeleton
 from ..transforms import QuatWXYZ
@@ -64,7 +63,7 @@ class FreezeOptions(Options):
     """Freeze joints: hold bones at a constant rotation, or add a constant offset to them."""
     bones: tuple = option((), "bones", "Bones", "Bones to freeze, comma-separated (default: the selected bones)",
                           in_panel=False, from_selection=True,
-                          cli=Cli(metavar="A,B", required=True, parse=parse_names, help="bone names, comma-separated"))
+                          cli=Cli(metavar="A,B", required=True, help="bone names, comma-separated"))
     action: str = option("", "action", "Action", "Source action (default: the armature's current one)",
                          cli=Cli(flags=("--action",), metavar="X", help="action to read (default: the armature's)"))
     value: str = option("frame", "choice", "Hold", "What the bones hold (or, with Offset, move toward)",
