@@ -814,7 +814,7 @@ def main(argv=None):
             if op in ops:
                 ob = w.walk_quat if op.endswith("_quat") else w.walk
                 restore = Restore(ob)
-                profiles[op] = profile_top(lambda: ops[op]({}))
+                profiles[op] = profile_top(lambda op=op: ops[op]({}))
                 restore()
     t = targets_text(targets)
     print(t)
@@ -841,7 +841,7 @@ def main(argv=None):
                "io_floor": "foreach_get('co') (and 'interpolation' where the operation evaluates between keys) "
                            "of the curves the operation reads + new F-curves with keyframe_points.add and "
                            "foreach_set('co'/'interpolation') of the keys it writes, into a new action",
-               "wall_s": f"best of --repeat runs (time.perf_counter), the file already open",
+               "wall_s": "best of --repeat runs (time.perf_counter), the file already open",
                "fk_core": f"fk.local2global of the whole walk into a reused output array (best of at least "
                           f"{FK_REPEAT}); fk_new_output: the same allocating its output each call; first_touch: "
                           "np.empty + fill of arrays of the output's size, each kept (memory not used before)"},

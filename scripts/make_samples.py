@@ -354,7 +354,7 @@ def wave(rig):
         head_yaw = -18 * up + 6 * math.sin(2 * math.pi * 0.4 * t)
         pose["Neck"] = rig.local("Neck", (Z, 0.4 * head_yaw))
         pose["Head"] = rig.local("Head", (Z, 0.6 * head_yaw), (Y, -4 * up))
-        for side, sgn in (("Left", 1), ("Right", -1)):
+        for side in ("Left", "Right"):
             pose[f"{side}UpLeg"] = rig.local(f"{side}UpLeg", (Y, 2 * lean))  # under the tilted pelvis
             pose[f"{side}Leg"] = rig.local(f"{side}Leg", (X, 2.0))
             pose[f"{side}Foot"] = rig.local(f"{side}Foot", (Y, -lean), (X, -2.0))

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Create (once) a virtualenv with the pinned bpy module from PyPI, numpy and pytest.
-# Usage: scripts/setup.sh [BPY_VERSION]     (prints the venv's python on the last line)
+# Usage: scripts/setup.sh [BPY_VERSION] [lint]   (prints the venv's python on the last line;
+#        "lint" also installs the pinned checkers, ruff and pyright, that scripts/test.sh runs)
 # Venvs live outside the checkout so fresh clones reuse them:
 #   $MOTION_TOOLKIT_VENVS (default ~/.cache/motion-toolkit/venvs)/bpy-<version>
 set -euo pipefail
@@ -28,5 +29,14 @@ if [ ! -f "$VENV/.ready-distributed" ]; then
     if "$VENV/bin/python" -c "import distributed" 2>/dev/null; then
         touch "$VENV/.ready-distributed"
     fi
+fi
+# The checkers scripts/test.sh runs (pinned): ruff (lint) and pyright (types; its npm package is fetched
+# once by the pyright wrapper with the system's node). A third marker, for venvs made before them.
+LINT_PINS="ruff==0.17.5 pyright==1.1.414"
+if [ "${2:-}" = "lint" ] && { [ ! -f "$VENV/.ready-lint" ] || [ "$(cat "$VENV/.ready-lint")" != "$LINT_PINS" ]; }; then
+    echo "setup: installing $LINT_PINS into $VENV" >&2
+    # shellcheck disable=SC2086
+    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check $LINT_PINS >&2
+    echo "$LINT_PINS" > "$VENV/.ready-lint"
 fi
 echo "$VENV/bin/python"

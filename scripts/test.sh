@@ -6,12 +6,25 @@
 #   MOTION_TOOLKIT_MATRIX=full ...  every test on 5.0.1, 4.5.15 and 4.2.23, and inside 4.3.2
 #   scripts/test.sh --fast          the fast suite only: core, adapter, UI and parser tests on bpy 5.0.1
 #                                   (no subprocesses, no slow or real-Blender tests; under a minute)
+#   scripts/test.sh --lint          ruff and pyright only (the full run starts with them)
 #   scripts/test.sh -k splice       extra arguments go to pytest (main version only)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export OPENBLAS_NUM_THREADS=1
 START=$SECONDS
 trap 'echo "== scripts/test.sh: $((SECONDS - START)) s in all" >&2' EXIT
+# Lint and types first (pyproject.toml: [tool.ruff], [tool.pyright]): zero findings, or the run fails.
+lint() {
+    local bin
+    bin="$(dirname "$1")"
+    echo "== ruff and pyright" >&2
+    "$bin/ruff" check addon tests scripts bench
+    "$bin/pyright" --pythonpath "$1" addon
+}
+if [ "${1:-}" = "--lint" ]; then
+    lint "$(scripts/setup.sh 5.0.1 lint | tail -n 1)"
+    exit $?
+fi
 if [ "${1:-}" = "--fast" ]; then
     shift
     py="$(scripts/setup.sh 5.0.1 | tail -n 1)"
@@ -26,6 +39,7 @@ run_version() {
     echo "== tests on bpy $version" >&2
     "$py" -m pytest -p no:cacheprovider -q "$@"
 }
+lint "$(scripts/setup.sh 5.0.1 lint | tail -n 1)"
 if [ "${MOTION_TOOLKIT_MATRIX:-}" = "full" ]; then
     for v in 5.0.1 4.5.15 4.2.23; do run_version "$v" "$@"; done
 else

@@ -20,7 +20,6 @@ from ..blender import compat
 from ..blender.armature import nla_actions, no_action_message
 from ..blender.channels import bone_name_from_path
 from ..blender.edits import EDITS, Edit
-from ..core.errors import InputError
 from ..core.options import Field, Options, fields
 from .kinds import ui_kind
 

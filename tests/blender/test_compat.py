@@ -406,7 +406,7 @@ def test_channelbag_fallbacks_agree_with_anim_utils(bpy):
     _needs_slots()
     from bpy_extras import anim_utils
     compat = _compat()
-    a, b = _rig(bpy, "A"), _rig(bpy, "B")
+    a, _ = _rig(bpy, "A"), _rig(bpy, "B")
     action, bag_a = compat.new_action_for(a, "Two")
     slot_b = action.slots.new(id_type="OBJECT", name="B")
     made = compat._ensure_channelbag_for_slot(action, slot_b)

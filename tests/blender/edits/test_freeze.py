@@ -1,11 +1,10 @@
 """Freeze on Blender data, checked with Blender's own evaluation (frame_set + pose bones)."""
-import math
 
 import numpy as np
 import pytest
 
 from tests.conftest import CMU_METRES
-from tests.builders import blender_pose_matrices, curves_by_path, rotation_angle, run_edit, world_heads_and_rotations
+from tests.builders import blender_pose_matrices, curves_by_path, rotation_angle, run_edit
 
 
 def test_freeze_local_and_world_on_real_mocap(bpy, walk):

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from tests.conftest import CMU_METRES
-from tests.builders import (blender_basis_matrices, blender_pose_matrices, curves_by_path, rotation_angle, run_edit,
+from tests.builders import (blender_basis_matrices, curves_by_path, rotation_angle, run_edit,
                             world_heads_and_rotations)
 
 

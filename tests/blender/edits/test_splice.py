@@ -1,5 +1,4 @@
 """Splice on Blender data, checked with Blender's own evaluation (frame_set + pose bones)."""
-import math
 
 import numpy as np
 import pytest
