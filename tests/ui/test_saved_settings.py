@@ -53,7 +53,8 @@ def test_the_rna_identifiers_are_those_of_3f4015f(bpy, addon):
         assert identifiers(getattr(settings, name).bl_rna) == expected, name
     for name, expected in OPERATORS.items():
         assert identifiers(getattr(bpy.ops.motion, name).get_rna_type()) == expected, name
-    assert identifiers(bpy.types.Object.bl_rna.properties["motion_toolkit"].fixed_type) == SOURCES
+    # Each edit added since has its own source properties besides these.
+    assert set(SOURCES) <= set(identifiers(bpy.types.Object.bl_rna.properties["motion_toolkit"].fixed_type))
 
 
 def test_settings_stored_under_the_old_names_open_with_their_values(bpy, addon, tmp_path):
