@@ -192,7 +192,7 @@ def save_atomically(path: str | os.PathLike) -> None:
     _write_atomically(path, save, ".blend", leftovers=("1",))  # Blender may leave a backup of the temporary
 
 
-def write_atomically(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> None:
+def write_atomically(path: str | os.PathLike, write: Callable[[IO[bytes]], object]) -> None:
     """Write ``path`` with ``write(binary file)`` through a temporary file in its folder and a rename
     (as ``save_atomically``): on any failure ``path`` is untouched and nothing is left behind."""
     def fill(tmp: str) -> None:

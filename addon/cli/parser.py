@@ -34,9 +34,11 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 def _check_repeated_required(args: argparse.Namespace) -> None:
     """A required list of names needs ``--bones A,B`` or ``--bone A`` (argparse cannot say "one or both")."""
     edit = spec_named(getattr(args, "command", None) or "")
-    for f in fields(edit.options) if edit else ():
+    if edit is None:
+        return
+    for f in fields(edit.options):
         repeat = _repeat_flag(f)
-        if repeat and f.spec.cli.required and getattr(args, _dest(f, 0), None) is None \
+        if repeat and f.spec.cli is not None and f.spec.cli.required and getattr(args, _dest(f, 0), None) is None \
                 and not getattr(args, _dest(f, "each"), None):
             raise UsageError(f"the following arguments are required: {f.flag} (or {repeat} NAME, repeatable) "
                              f"(see motion {edit.name} --help)")
@@ -122,13 +124,15 @@ def add_output(p: argparse.ArgumentParser) -> None:
 _Spelling: TypeAlias = tuple[str, str | None, str, Callable[[str, str], Any] | None]
 
 
-def _dest(f: Field, spelling: int = 0) -> str:
+def _dest(f: Field, spelling: int | str = 0) -> str:
     return f"opt.{f.name}.{spelling}"
 
 
 def _spellings(f: Field) -> list[_Spelling]:
     """(flag, metavar, help, parse) of every way the CLI writes the field."""
     cli = f.spec.cli
+    if cli is None:
+        return []
     return [(f.flag, cli.metavar, cli.help or f.spec.description.lower(), cli.parse)] + list(cli.extra)
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from .options import Options
 
@@ -33,7 +34,7 @@ class EditSpec:
     icon: str = "NONE"
     button: str = ""                # the panel button's text (default: the label)
     verb: str = ""                  # what it does to the selection: "Select the bones to <verb>" (default: name)
-    summary: Callable[[Options], str] | None = None   # what a run with these options will do (the button's tooltip)
+    summary: Callable[[Any], str] | None = None      # what a run with its options will do (the button's tooltip)
 
     def summarise(self, options: Options | None) -> str:
         """The tooltip's first line for ``options`` (the description when there is no summary)."""

@@ -19,10 +19,14 @@ MAX_FRAME = 1048574             # MAXFRAME: the last frame a scene or a key can 
 
 class Limits(Protocol):
     """What a kind reads of a field's declaration (``options.Spec``)."""
-    label: str
-    min: float | None
-    max: float | None
-    min_exclusive: bool
+    @property
+    def label(self) -> str: ...
+    @property
+    def min(self) -> float | None: ...
+    @property
+    def max(self) -> float | None: ...
+    @property
+    def min_exclusive(self) -> bool: ...
 
 
 class Kind:
@@ -72,21 +76,24 @@ class Number(Kind):
         if value is not None:
             check_number(spec, value, self.reach)
 
+    expects: ClassVar[str] = "a number"
+
     def from_cli(self, raw: Any, flag: str, invert: bool) -> Any:
         try:
-            return float(raw)
+            return self.convert(raw)
         except ValueError:
-            raise InputError(f"{flag} expects a number, got {raw!r}") from None
+            raise InputError(f"{flag} expects {self.expects}, got {raw!r}") from None
+
+    def convert(self, raw: str) -> float:
+        return float(raw)
 
 
 class Int(Number):
     name = "int"
+    expects = "a whole number"
 
-    def from_cli(self, raw: Any, flag: str, invert: bool) -> Any:
-        try:
-            return int(raw)
-        except ValueError:
-            raise InputError(f"{flag} expects a whole number, got {raw!r}") from None
+    def convert(self, raw: str) -> int:
+        return int(raw)
 
 
 class Frame(Number):

@@ -16,7 +16,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Any, Callable, Iterator, Mapping, Sequence
+from typing import Any, Callable, Iterator, Mapping, Self, Sequence, cast
 
 import numpy as np
 
@@ -145,7 +145,7 @@ def applies(options: Any, f: Field) -> bool:
 class Options:
     """Base of every edit's options: validation, JSON and copies with changes."""
 
-    def validate(self) -> "Options":
+    def validate(self) -> Self:
         """Check every field against its declaration, then the edit's own rules; returns self."""
         for f in fields(type(self)):
             _check_field(f, getattr(self, f.name))
@@ -167,8 +167,8 @@ class Options:
         values = {k: known[k].kind.from_json(v) for k, v in data.items()}
         return cls(**values).validate()
 
-    def replace(self, **changes: Any) -> "Options":
-        return dataclasses.replace(self, **changes)
+    def replace(self, **changes: Any) -> Self:
+        return dataclasses.replace(cast(Any, self), **changes)     # every Options subclass is a dataclass
 
 
 def _jsonable(value: Any) -> Any:

@@ -424,6 +424,7 @@ def euler_to_matrix(e: EulerRadians, order: EulerOrder = "XYZ") -> Matrix3:
     for axis in order:
         r = rotation_about_axis(axis, e[..., "XYZ".index(axis)])
         m = r if m is None else r @ m
+    assert m is not None        # an order has three axes
     return m
 
 

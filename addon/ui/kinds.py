@@ -235,10 +235,10 @@ class UiRotation(UiKind):
         if max(abs(v) for v in values) > MAX_TYPED_NUMBER:
             raise InputError(f"{what}: each number must be at most {MAX_TYPED_NUMBER:g} in size, got ({shown})")
         if not is_quat:
-            return tuple(float(v) for v in tf.euler_to_quat(values, getattr(owner, order)))
+            return tuple(float(v) for v in tf.euler_to_quat(np.array(values), getattr(owner, order)))
         if not any(values):
             raise InputError("the custom quaternion must not be all zeros")
-        return tuple(float(v) for v in tf.quat_normalize(values))
+        return tuple(float(v) for v in tf.quat_normalize(np.array(values)))
 
     def draw(self, layout: Any, owner: Any, f: Field, panel: bool, ob: Any) -> None:
         order, euler, quaternion = self.prop_names(f)

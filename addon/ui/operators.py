@@ -20,8 +20,8 @@ the options that apply, and ``execute`` runs the same code path as the CLI.
 """
 from __future__ import annotations
 
-from collections.abc import Collection, Sequence
-from typing import Any
+from collections.abc import Collection
+from typing import TYPE_CHECKING, Any
 
 import bpy
 from bpy.props import BoolProperty
@@ -91,7 +91,12 @@ def selection_fields(edit: Edit) -> tuple[Field, ...]:
     return tuple(f for f in fields(edit.options) if f.spec.from_selection)
 
 
-class MotionOperator:
+# The mixins' attributes (layout, report, properties, ...) are the Operator's: to the type checker it is
+# their base (bpy is Any to it), at run time the generated classes add bpy.types.Operator.
+_Operator: Any = bpy.types.Operator if TYPE_CHECKING else object
+
+
+class MotionOperator(_Operator):
     """The behaviour every edit operator shares; ``edit`` is set on each generated class."""
     bl_options = {"REGISTER", "UNDO"}
     edit: Edit
@@ -223,7 +228,7 @@ class MotionOperator:
             if context.window is not None:
                 context.window.cursor_modal_restore()
 
-    def remember(self, result: EditResult, selected: dict[str, Sequence[str]]) -> None:
+    def remember(self, result: EditResult, selected: dict[str, tuple[str, ...]]) -> None:
         """Show in the redo panel what the edit used: the selected bones and the source action."""
         for name, bones in selected.items():
             if bones:

@@ -9,7 +9,8 @@ its tooltip. Rarer options are in a collapsed "Options" sub-panel.
 from __future__ import annotations
 
 import textwrap
-from typing import Any
+from collections.abc import Collection
+from typing import TYPE_CHECKING, Any
 
 import bpy
 
@@ -17,13 +18,17 @@ from ..blender import write
 from ..blender.bones import selected_bones
 from ..blender.edits import EDITS, Edit, Hint
 from ..core.errors import InputError
-from ..core.options import Options
+from ..core.options import Field, Options
 from . import props, sources
 from .operators import (MOTION_OT_clean_up_results, OPERATORS, context_problem, draw_fields, field_hints,
                         selection_fields, shown_in_ui, split_fields)
 
 
-class MotionPanelBase:
+# As for the operators' mixin (ui.operators): the Panel's attributes, to the type checker.
+_Panel: Any = bpy.types.Panel if TYPE_CHECKING else object
+
+
+class MotionPanelBase(_Panel):
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
     bl_category = "Motion"
@@ -80,7 +85,8 @@ class MotionPanel(MotionPanelBase):
         if settings.last_result:
             draw_last_result(body, settings.last_result)
 
-    def draw_sources(self, body: bpy.types.UILayout, main: list, view: Any, ob: bpy.types.Object) -> None:
+    def draw_sources(self, body: bpy.types.UILayout, main: Collection[Field], view: Any,
+                     ob: bpy.types.Object) -> None:
         """The action pickers (remembered per armature); under the first, what an empty one means."""
         first = True
         for f in main:

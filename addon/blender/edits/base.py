@@ -15,7 +15,6 @@ it there leaves the file as it was.
 """
 from __future__ import annotations
 
-import inspect
 import time
 from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass, field
@@ -203,7 +202,7 @@ class Edit:
         options = options.validate()
         require_editable(obj)       # linked or in NLA tweak mode: refused before anything changes
         out = self.run(obj, options, context or EditContext())
-        result = (yield from out) if inspect.isgenerator(out) else out
+        result = out if isinstance(out, EditResult) else (yield from out)
         source = result.sources[0] if result.sources else None
         if source is not None:
             name = write.unstacked_name(source.name, result.action.name)

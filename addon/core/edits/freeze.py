@@ -119,7 +119,7 @@ SPEC = EditSpec(name="freeze", options=FreezeOptions, label="Freeze Joints",
 
 
 def freeze(motion: Motion, options: FreezeOptions, *, joints: Iterable[str | int] | None = None,
-           mirror: dict[str | int, str | int] | None = None, times: np.ndarray | None = None,
+           mirror: dict[str, str] | dict[int, int] | None = None, times: np.ndarray | None = None,
            pose: Motion | None = None, reference: Motion | None = None) -> Motion:
     """A new Motion whose joints hold a rotation (or carry an offset) in ``options.space``.
 
@@ -190,7 +190,7 @@ def covered_range(times: np.ndarray, frame_range: tuple | None) -> tuple[float, 
 
 
 def hold(motion: Motion, options: FreezeOptions, *, joints: Iterable[str | int] | None = None,
-         mirror: dict[str | int, str | int] | None = None, times: np.ndarray | None = None,
+         mirror: dict[str, str] | dict[int, int] | None = None, times: np.ndarray | None = None,
          pose: Motion | None = None, reference: Motion | None = None) -> Hold:
     """What ``freeze`` holds (its arguments, see there), from the motion's frames: 'mean' averages
     the samples inside ``options.frame_range``; the reference pose is only read for 'frame' and offsets."""

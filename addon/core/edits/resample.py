@@ -258,7 +258,8 @@ def _cubic_sample(motion, times):
     w = [(-u3 + 2 * u2 - u) / 2, (3 * u3 - 5 * u2 + 2) / 2, (-3 * u3 + 4 * u2 + u) / 2, (u3 - u2) / 2]
 
     def spline(a: np.ndarray) -> np.ndarray:
-        return sum(wi[:, None, None] * a[i] for wi, i in zip(w, idx))
+        terms = [wi[:, None, None] * a[i] for wi, i in zip(w, idx)]
+        return terms[0] + terms[1] + terms[2] + terms[3]
 
     rot = spline(_continuous(motion.rotations))
     rot /= np.linalg.norm(rot, axis=-1, keepdims=True)
