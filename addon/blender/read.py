@@ -68,13 +68,16 @@ class ActionRead:
         return float(self.frames[1] - self.frames[0]) if len(self.frames) > 1 else 1.0
 
 
+NO_KEYS = np.empty((0, 2), np.float32)      # a curve's keys before they are read and once released
+
+
 @dataclass
 class _Curve:
     fcurve: bpy.types.FCurve
     bone: str
     prop: str
     index: int
-    co: np.ndarray | None = None        # (K, 2) float32 frames, values, as Blender stores them
+    co: np.ndarray = field(default_factory=lambda: NO_KEYS)   # (K, 2) float32 frames, values, as stored
     shared: bool = False                # keyed on exactly the same frames as every other curve
     interpolation: str | None = None    # 'LINEAR', 'CONSTANT' (every key) or 'OTHER', once read
 
@@ -130,7 +133,8 @@ class ActionSource:
         for name in self.skeleton.names:
             if name not in by_bone or (bones is not None and name not in bones):
                 continue
-            arrays = {"location": None, rotation_prop(self.modes[name]): None, "scale": None}
+            arrays: dict[str, np.ndarray | None] = {"location": None, rotation_prop(self.modes[name]): None,
+                                                    "scale": None}
             done = _sample_bone(self.obj.pose.bones[name], by_bone[name], frames, samplers, arrays)
             if done:
                 out[name] = {p: a for p, a in arrays.items() if p in done}
@@ -140,7 +144,7 @@ class ActionSource:
         """Drop the keys read, but those of the bones ``keep`` (the source can then sample only those)."""
         for c in self.curves:
             if c.bone not in keep:
-                c.co = None
+                c.co = NO_KEYS
 
     def read(self, grid: np.ndarray | None = None, joints: Iterable[int] | None = None) -> ActionRead:
         """The action sampled on ``grid`` (default: ``self.grid()``), for ``joints`` (default: all)."""
@@ -207,8 +211,9 @@ def open_action(obj: bpy.types.Object, action: bpy.types.Action | None = None, s
         raise InputError(f"action {action.name!r} is empty: it has no F-curves (no keys) to read")
     if container is None or not len(container.fcurves):
         # A slot for the armature that holds nothing yet (other slots have the curves): no keys, not no slot.
+        slot = compat.slot_for(obj, action)
         raise InputError(f"action {action.name!r} has no F-curves (no keys) for armature {obj.name!r}: "
-                         f"its slot {compat.slot_for(obj, action).identifier!r} holds none")
+                         f"its slot {slot.identifier if slot is not None else ''!r} holds none")
     fps = effective_fps(scene) if fps is None else float(fps)
     if not np.isfinite(fps) or fps <= 0:
         raise InputError(f"frame rate must be positive, got {fps:g}")
@@ -239,8 +244,8 @@ def _sub_skeleton(skeleton: Skeleton, joints: Iterable[int]) -> Skeleton:
         else:
             parents.append(-1)
             rest.append(rest_global[j])
-    return Skeleton([skeleton.names[j] for j in ids], parents, np.array(rest),
-                    inherit_rotation=skeleton.inherit_rotation[ids], inherit_scale=[skeleton.inherit_scale[j] for j in ids],
+    return Skeleton(tuple(skeleton.names[j] for j in ids), np.array(parents), np.array(rest),
+                    inherit_rotation=skeleton.inherit_rotation[ids], inherit_scale=tuple(skeleton.inherit_scale[j] for j in ids),
                     local_location=skeleton.local_location[ids], connected=skeleton.connected[ids])
 
 
@@ -335,7 +340,7 @@ def _unreproduced_effects(obj: bpy.types.Object) -> list[str]:
                    "pose; bake the action (Pose > Animation > Bake Action) to include them")
     ad = obj.animation_data
     if ad is not None:
-        driven = sorted({bone_name_from_path(d.data_path)[0] for d in ad.drivers} - {None})
+        driven = sorted({b for b in (bone_name_from_path(d.data_path)[0] for d in ad.drivers) if b is not None})
         if driven:
             out.append(f"bones of {obj.name!r} are driven ({', '.join(driven[:5])}): drivers are not applied; "
                        "bake the action to include them")
@@ -550,10 +555,11 @@ def _sample_bone(pose_bone: bpy.types.PoseBone, curves: list[_Curve], grid: np.n
     for c in curves:
         if c.prop not in arrays or c.index >= CHANNEL_SIZES[c.prop]:
             continue
-        if arrays[c.prop] is None:
-            arrays[c.prop] = np.empty((len(grid), CHANNEL_SIZES[c.prop]))
-            arrays[c.prop][...] = np.array(getattr(pose_bone, c.prop), np.float64)
-        arrays[c.prop][:, c.index] = _curve_on_grid(c, grid, samplers)
+        array = arrays[c.prop]
+        if array is None:
+            array = arrays[c.prop] = np.empty((len(grid), CHANNEL_SIZES[c.prop]))
+            array[...] = np.array(getattr(pose_bone, c.prop), np.float64)
+        array[:, c.index] = _curve_on_grid(c, grid, samplers)
         done.add(c.prop)
     return done
 

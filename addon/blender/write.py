@@ -233,7 +233,7 @@ def write_action(obj: bpy.types.Object, motion: Motion, name: str, frames: npt.A
     for jid, bone in enumerate(motion.skeleton.names):
         props = channels.get(bone)
         if props:
-            mode = (rotation_modes or {}).get(bone, obj.pose.bones[bone].rotation_mode)
+            mode = (rotation_modes or {}).get(bone) or obj.pose.bones[bone].rotation_mode
             values[bone] = joint_channel_arrays(motion, jid, mode, props, rotations.get(jid))
     return write_channels(obj, name, frames, values)
 

@@ -256,6 +256,8 @@ def rotscale_from_parent(skeleton: Skeleton, j: int, parent_pose: Matrix4 | None
     offs = skeleton.rest_local2parent[j]
     if p < 0:
         return np.broadcast_to(offs, np.shape(parent_pose)[:-2] + (4, 4)) if parent_pose is not None else offs
+    if parent_pose is None:
+        raise ValueError(f"joint {skeleton.names[j]!r} has a parent: its rotscale needs the parent's pose")
     return _parent_transform(parent_pose, skeleton.rest_global[p], offs, bool(skeleton.inherit_rotation[j]),
                              skeleton.inherit_scale[j], bool(skeleton.local_location[j]))[0]
 

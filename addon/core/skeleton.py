@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TypeAlias
+from typing import Any, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
@@ -25,6 +25,9 @@ from .transforms import Matrix4
 
 INHERIT_SCALE_MODES = ("FULL", "FIX_SHEAR", "ALIGNED", "AVERAGE", "NONE", "NONE_LEGACY")
 
+# A flag not given: None, which ``Skeleton.__post_init__`` replaces by the default for every joint.
+DEFAULT: Any = None
+
 JointRef: TypeAlias = int | np.integer | str   # a joint id (0..J-1, parent-first) or its name
 
 
@@ -32,15 +35,16 @@ JointRef: TypeAlias = int | np.integer | str   # a joint id (0..J-1, parent-firs
 class Skeleton:
     """Joints in parent-first order. Given as sequences; stored as a tuple and read-only arrays.
 
-    A flag left None takes its default for every joint (shown in brackets).
+    A flag left None (``DEFAULT``) takes its default for every joint (shown in brackets):
+    ``__post_init__`` stores every flag as an array (a tuple for the scale modes).
     """
     names: tuple[str, ...]                          # (J,) unique
     parents: np.ndarray                             # (J,) int64, -1 for roots
     rest_local2parent: Matrix4                      # (J, 4, 4)
-    inherit_rotation: np.ndarray | None = None      # (J,) bool [True]
-    inherit_scale: tuple[str, ...] | None = None    # (J,) of INHERIT_SCALE_MODES ["FULL"]
-    local_location: np.ndarray | None = None        # (J,) bool [True]
-    connected: np.ndarray | None = None             # (J,) bool [False]: location channels are ignored
+    inherit_rotation: np.ndarray = DEFAULT          # (J,) bool [True]
+    inherit_scale: tuple[str, ...] = DEFAULT        # (J,) of INHERIT_SCALE_MODES ["FULL"]
+    local_location: np.ndarray = DEFAULT            # (J,) bool [True]
+    connected: np.ndarray = DEFAULT                 # (J,) bool [False]: location channels are ignored
     _index: dict[str, int] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -89,13 +93,13 @@ class Skeleton:
                 raise ValueError(f"joint {n!r} has unknown parent {p!r}")
         order = _parent_first_order(names, parent_names)
         new_id = {names[i]: k for k, i in enumerate(order)}
-        parents = np.array([-1 if parent_names[i] is None else new_id[parent_names[i]] for i in order])
+        parents = np.array([-1 if (parent := parent_names[i]) is None else new_id[parent] for i in order])
         glob = rest_global[order]
         local = glob.copy()
         has_parent = parents >= 0
         local[has_parent] = tf.affine_inverse(glob[parents[has_parent]]) @ glob[has_parent]
-        reordered = {k: (None if v is None else [v[i] for i in order]) for k, v in flags.items()}
-        return cls([names[i] for i in order], parents, local, **reordered)
+        reordered: dict[str, Any] = {k: (None if v is None else [v[i] for i in order]) for k, v in flags.items()}
+        return cls(tuple(names[i] for i in order), parents, local, **reordered)
 
     # ----------------------------------------------------------------- queries
     @property

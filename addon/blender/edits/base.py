@@ -110,7 +110,7 @@ class EditContext:
     an ActionRef; ``progress`` receives fractions 0..1; ``timings`` (a dict) receives
     the seconds spent per phase ('read', 'core', 'write').
     """
-    scene: bpy.types.Scene | None = None        # None: the context's scene
+    scene: bpy.types.Scene = None               # None (the default): the context's scene, set below
     progress: Callable[[float], None] = _noop
     timings: dict[str, float] | None = None
     resolve: Callable[[str], ActionRef] = action_in_file

@@ -154,7 +154,7 @@ def _resampled_name(src: str, fps: float | None, duration: float | None, factor:
     return "_".join(parts) if len(parts) > 1 else src + "_resampled"
 
 
-def _copy_markers(source: bpy.types.Action, target: bpy.types.Action, remap: Callable[[float], float]) -> None:
+def _copy_markers(source: bpy.types.Action, target: bpy.types.Action, remap: Callable[[float], Any]) -> None:
     for m in source.pose_markers:
         target.pose_markers.new(m.name).frame = int(round(float(remap(m.frame))))
 

@@ -214,7 +214,7 @@ def hold(motion: Motion, options: FreezeOptions, *, joints: Iterable[str | int] 
         targets[j] = mirror_world(targets[src]) if space == "WORLD" else \
             mirror_local(targets[src], rest_rot[src], rest_rot[j])
     if offset:
-        targets = {j: tf.quat_multiply(q, tf.quat_inverse(_orientations(ref, j, space, rest_rot)[0]))
+        targets = {j: tf.quat_multiply(q, tf.quat_inverse(_reference_orientation(ref, j, space, rest_rot)))
                    for j, q in targets.items()}
     return Hold(space, bool(offset), targets)
 
@@ -231,6 +231,13 @@ def _reference(motion: Motion, times: np.ndarray, frame: float, reference: Motio
         raise InputError(f"reference frame {float(frame):g} is {where} the motion's frames "
                          f"{times[0]:g}..{times[-1]:g}")
     return motion.take([k])
+
+
+def _reference_orientation(ref: Motion | None, j: int, space: str, rest_rot: QuatWXYZ) -> QuatWXYZ:
+    """(4,) joint j's orientation in the one-frame reference pose (an offset is measured from it)."""
+    own = _orientations(ref, j, space, rest_rot)
+    assert own is not None                      # an offset always reads its reference pose
+    return own[0]
 
 
 def _orientations(m: Motion | None, j: int, space: str, rest_rot: QuatWXYZ) -> QuatWXYZ | None:
@@ -307,15 +314,17 @@ def _smoothstep(x):
 def _target(own: QuatWXYZ | None, value: str, custom: QuatWXYZ | None) -> QuatWXYZ:
     """The held rotation, from the joint's (F, 4) rotations ``own`` in the chosen space: the range's
     samples for 'mean', the reference (or current) pose for 'frame' and 'pose'."""
+    if value == "rest":
+        return np.array([1.0, 0, 0, 0])
+    if value == "custom":
+        assert custom is not None               # validate: a custom value has its rotation
+        return custom
+    assert own is not None                      # hold reads the rotations its value needs
     if value == "frame":
         return np.asarray(own[0], float)            # the sample itself, bit for bit
     if value == "pose":
         return tf.quat_normalize(np.asarray(own[0], float))
-    if value == "rest":
-        return np.array([1.0, 0, 0, 0])
-    if value == "mean":
-        return mean_rotation(own)
-    return custom
+    return mean_rotation(own)
 
 
 def apply_hold(motion: Motion, held: Hold, weight: np.ndarray, times: np.ndarray | None = None,
