@@ -12,6 +12,7 @@ import math
 from typing import Any, ClassVar, Protocol
 
 from .errors import InputError
+from .parsing import parse_euler_degrees
 
 # What Blender can hold (its DNA limits), shared by every front end's checks.
 MAX_FRAME = 1048574             # MAXFRAME: the last frame a scene or a key can have (and -MAX_FRAME the first)
@@ -162,6 +163,10 @@ class Rotation(Kind):
 
     def from_json(self, value: Any) -> Any:
         return tuple(value) if value is not None else None
+
+    def from_cli(self, raw: Any, flag: str, invert: bool) -> Any:
+        """``X,Y,Z[:ORDER]`` in degrees (a field may add other spellings, such as ``--quat W,X,Y,Z``)."""
+        return parse_euler_degrees(raw, flag)
 
 
 class ActionKind(Kind):

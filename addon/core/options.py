@@ -18,11 +18,9 @@ from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any, Callable, Iterator, Mapping, Self, Sequence, cast
 
-import numpy as np
-
-from . import transforms
 from .errors import InputError
-from .kinds import MAX_FRAME, KIND_TYPES, ChoiceKind, Kind, parse_names
+from .kinds import KIND_TYPES, MAX_FRAME, ChoiceKind, Kind, parse_names
+from .parsing import MAX_TYPED_NUMBER, parse_euler_degrees, parse_numbers, parse_quaternion
 
 __all__ = ["MAX_FRAME", "MAX_TYPED_NUMBER", "KINDS", "Choice", "Cli", "Spec", "Field", "Options", "option", "fields",
            "field", "applies", "iter_shown", "choice_ids", "parse_rate", "parse_frame_range", "parse_numbers",
@@ -32,9 +30,6 @@ __all__ = ["MAX_FRAME", "MAX_TYPED_NUMBER", "KINDS", "Choice", "Cli", "Spec", "F
 # choose their widgets and parsers from.
 KINDS = tuple(KIND_TYPES)
 UNITS = ("NONE", "FRAMES", "SECONDS", "FPS", "FACTOR")
-
-MAX_TYPED_NUMBER = 1e9          # the size of a number typed in a list (angles, quaternion components)
-
 
 @dataclass(frozen=True)
 class Choice:
@@ -219,35 +214,3 @@ def parse_frame_range(text: str, flag: str) -> tuple:
     if b < a:
         raise InputError(f"{flag} {text}: the end is before the start")
     return a, b
-
-
-def parse_numbers(text: str, n: int, flag: str) -> tuple:
-    """``n`` comma-separated finite numbers, none larger than MAX_TYPED_NUMBER."""
-    try:
-        values = tuple(float(x) for x in text.split(","))
-    except ValueError:
-        values = ()
-    if len(values) != n:
-        raise InputError(f"{flag} expects {n} comma-separated numbers, got {text!r}")
-    if not all(math.isfinite(v) for v in values):
-        raise InputError(f"{flag} expects {n} finite numbers, got {text!r}")
-    if max(abs(v) for v in values) > MAX_TYPED_NUMBER:
-        raise InputError(f"{flag} {text}: each number must be at most {MAX_TYPED_NUMBER:g} in size")
-    return values
-
-
-def parse_euler_degrees(text: str, flag: str) -> tuple:
-    """``X,Y,Z[:ORDER]`` in degrees (default order XYZ) to a w-first quaternion."""
-    angles, _, order = text.partition(":")
-    order = (order or "XYZ").upper()
-    if order not in transforms.EULER_ORDERS:
-        raise InputError(f"{flag} order must be one of {', '.join(transforms.EULER_ORDERS)}, got {order!r}")
-    return tuple(float(v) for v in transforms.euler_to_quat(np.radians(parse_numbers(angles, 3, flag)), order))
-
-
-def parse_quaternion(text: str, flag: str) -> tuple:
-    """``W,X,Y,Z``, normalised."""
-    q = np.array(parse_numbers(text, 4, flag))
-    if np.linalg.norm(q) == 0:
-        raise InputError(f"{flag} must not be all zeros")
-    return tuple(float(v) for v in q / np.linalg.norm(q))

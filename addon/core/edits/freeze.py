@@ -42,7 +42,7 @@ from .. import transforms as tf
 from ..errors import InputError
 from ..motion import Motion
 from ..edit import EditSpec
-from ..options import Choice, Cli, Options, option, parse_euler_degrees, parse_frame_range, parse_quaternion
+from ..options import Choice, Cli, Options, option, parse_frame_range, parse_quaternion
 from ..orientation import basis_for_world, mean_rotation, rest_rotations, world_rotations_of_poses
 from ..skeleton import Skeleton
 from ..transforms import QuatWXYZ
@@ -80,7 +80,7 @@ class FreezeOptions(Options):
     rotation_wxyz: tuple | None = option(
         None, "rotation", "Rotation", "The rotation to hold, relative to the rest pose",
         shown=lambda o: o.value == "custom",
-        cli=Cli(flags=("--euler",), metavar="X,Y,Z[:ORDER]", parse=parse_euler_degrees, group="value",
+        cli=Cli(flags=("--euler",), metavar="X,Y,Z[:ORDER]", group="value",
                 sets={"value": "custom"}, help="hold a rotation in degrees (default XYZ)",
                 extra=(("--quat", "W,X,Y,Z", "hold a quaternion", parse_quaternion),)))
     mirror: bool = option(False, "bool", "Mirror",
