@@ -77,10 +77,10 @@ class UiKind:
     def value(self, f: Field, owner: Any) -> Any:
         return getattr(owner, f.name)
 
-    def draw(self, layout: Any, owner: Any, f: Field, panel: bool, ob: Any) -> None:
+    def draw(self, layout: bpy.types.UILayout, owner: Any, f: Field, panel: bool, ob: bpy.types.Object | None) -> None:
         layout.prop(owner, f.name)
 
-    def clip_values(self, f: Field, action: Any, scene: Any) -> dict[str, Any]:
+    def clip_values(self, f: Field, action: bpy.types.Action, scene: bpy.types.Scene) -> dict[str, Any]:
         """{property name: value} that follow the clip (its range, the current frame, its duration)."""
         return {}
 
@@ -128,10 +128,10 @@ class UiFloat(UiKind):
             return unclamped(getattr(owner, value)) if getattr(owner, use) else None
         return unclamped(getattr(owner, f.name))
 
-    def draw(self, layout: Any, owner: Any, f: Field, panel: bool, ob: Any) -> None:
+    def draw(self, layout: bpy.types.UILayout, owner: Any, f: Field, panel: bool, ob: bpy.types.Object | None) -> None:
         draw_switched(layout, owner, self.prop_names(f))
 
-    def clip_values(self, f: Field, action: Any, scene: Any) -> dict[str, Any]:
+    def clip_values(self, f: Field, action: bpy.types.Action, scene: bpy.types.Scene) -> dict[str, Any]:
         if f.spec.unit != "SECONDS" or not self.fills_from_choice:
             return {}
         fps = scene.render.fps / scene.render.fps_base
@@ -149,7 +149,7 @@ class UiFrame(UiKind):
     def value(self, f: Field, owner: Any) -> Any:
         return float(getattr(owner, f.name))
 
-    def clip_values(self, f: Field, action: Any, scene: Any) -> dict[str, Any]:
+    def clip_values(self, f: Field, action: bpy.types.Action, scene: bpy.types.Scene) -> dict[str, Any]:
         start, end = (int(round(v)) for v in action.frame_range)
         return {f.name: int(min(max(scene.frame_current, start), end))}
 
@@ -183,7 +183,7 @@ class UiFramePair(UiKind):
         use, first, second = self.prop_names(f)
         return (float(getattr(owner, first)), float(getattr(owner, second))) if getattr(owner, use) else None
 
-    def draw(self, layout: Any, owner: Any, f: Field, panel: bool, ob: Any) -> None:
+    def draw(self, layout: bpy.types.UILayout, owner: Any, f: Field, panel: bool, ob: bpy.types.Object | None) -> None:
         draw_switched(layout, owner, self.prop_names(f))
 
 
@@ -199,7 +199,7 @@ class UiFrameRange(UiFramePair):
                 end: IntProperty(name="End", description="Last frame of the range", default=100,
                                  options=NOT_ANIMATABLE)}
 
-    def clip_values(self, f: Field, action: Any, scene: Any) -> dict[str, Any]:
+    def clip_values(self, f: Field, action: bpy.types.Action, scene: bpy.types.Scene) -> dict[str, Any]:
         _, start, end = self.prop_names(f)
         first, last = (int(round(v)) for v in action.frame_range)
         return {start: first, end: last}
@@ -240,7 +240,7 @@ class UiRotation(UiKind):
             raise InputError("the custom quaternion must not be all zeros")
         return tuple(float(v) for v in tf.quat_normalize(np.array(values)))
 
-    def draw(self, layout: Any, owner: Any, f: Field, panel: bool, ob: Any) -> None:
+    def draw(self, layout: bpy.types.UILayout, owner: Any, f: Field, panel: bool, ob: bpy.types.Object | None) -> None:
         order, euler, quaternion = self.prop_names(f)
         layout.prop(owner, order)
         layout.prop(owner, quaternion if getattr(owner, order) == "QUATERNION" else euler)
@@ -260,7 +260,7 @@ class UiAction(UiKind):
             return value
         return value.name if value is not None else ""
 
-    def draw(self, layout: Any, owner: Any, f: Field, panel: bool, ob: Any) -> None:
+    def draw(self, layout: bpy.types.UILayout, owner: Any, f: Field, panel: bool, ob: bpy.types.Object | None) -> None:
         if panel:
             layout.prop(owner, f.name)
         else:
@@ -268,7 +268,7 @@ class UiAction(UiKind):
 
 
 class UiBone(UiKind):
-    def draw(self, layout: Any, owner: Any, f: Field, panel: bool, ob: Any) -> None:
+    def draw(self, layout: bpy.types.UILayout, owner: Any, f: Field, panel: bool, ob: bpy.types.Object | None) -> None:
         if ob is not None:
             layout.prop_search(owner, f.name, ob.data, "bones")
         else:
@@ -295,7 +295,7 @@ def ui_kind(f: Field) -> UiKind:
     return next(UI_KINDS[k] for k in type(f.kind).__mro__ if k in UI_KINDS)
 
 
-def draw_switched(layout: Any, owner: Any, names: tuple[str, ...]) -> None:
+def draw_switched(layout: bpy.types.UILayout, owner: Any, names: tuple[str, ...]) -> None:
     """A switch and, when it is on, its values in a column (one property alone: drawn as it is)."""
     if len(names) == 1:
         layout.prop(owner, names[0])
