@@ -215,7 +215,7 @@ def _blend_size_lower_bound() -> int:
                             for fc in compat.all_fcurves(action))
 
 
-def write_atomically(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> None:
+def write_atomically(path: str | os.PathLike, write: Callable[[IO[bytes]], object]) -> None:
     """Write ``path`` with ``write(binary file)`` through a temporary file in its folder and a rename
     (as ``save_atomically``): on any failure ``path`` is untouched and nothing is left behind."""
     def fill(tmp: str) -> None:

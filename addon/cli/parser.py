@@ -1,5 +1,5 @@
 """The argument parser: ``info`` and ``positions``, and one subcommand per edit of the
-registry (``addon.blender.edits.EDITS``), generated from the edit's options
+registry (``addon.core.edits.EDIT_NAMES``, read without bpy), generated from the edit's options
 declaration (``addon.core.options``).
 """
 from __future__ import annotations
@@ -10,8 +10,9 @@ import re
 from collections.abc import Callable
 from typing import Any, NoReturn, TypeAlias
 
+from ..core.edits import spec_named, specs
 from ..core.errors import InputError
-from ..core.options import Field, Options, fields, parse_names
+from ..core.options import Field, Options, fields
 
 
 class UsageError(Exception):
@@ -33,11 +34,12 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 
 def _check_repeated_required(args: argparse.Namespace) -> None:
     """A required list of names needs ``--bones A,B`` or ``--bone A`` (argparse cannot say "one or both")."""
-    from ..blender.edits import EDITS
-    edit = next((e for e in EDITS if e.name == getattr(args, "command", None)), None)
-    for f in fields(edit.options) if edit else ():
+    edit = spec_named(getattr(args, "command", None) or "")
+    if edit is None:
+        return
+    for f in fields(edit.options):
         repeat = _repeat_flag(f)
-        if repeat and f.spec.cli.required and getattr(args, _dest(f, 0), None) is None \
+        if repeat and f.spec.cli is not None and f.spec.cli.required and getattr(args, _dest(f, 0), None) is None \
                 and not getattr(args, _dest(f, "each"), None):
             raise UsageError(f"the following arguments are required: {f.flag} (or {repeat} NAME, repeatable) "
                              f"(see motion {edit.name} --help)")
@@ -69,9 +71,9 @@ _DASH_VALUES = ("--fbx-bone-axes",)     # whose value may start with a minus: --
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from ..blender.edits import EDITS
+    edits = specs()             # the registry's words and options: no bpy to build the parser or --help
     p = _Parser(prog="motion", description="Edit armature motion: info, positions, "
-                                           + ", ".join(e.name for e in EDITS) + ".")
+                                           + ", ".join(e.name for e in edits) + ".")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     info = sub.add_parser("info", help="armatures, bones, actions and scene fps of a file")
@@ -89,7 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
     # Listed for --help; ``motion batch ...`` is dispatched before this parser (addon.cli.main).
     sub.add_parser("batch", add_help=False,
                    help="run one of these commands over a whole motion library, in parallel (batch --help)")
-    for edit in EDITS:
+    for edit in edits:
         e = sub.add_parser(edit.name, help=edit.description[0].lower() + edit.description[1:])
         add_input(e)
         add_armature(e)
@@ -138,23 +140,24 @@ def add_output(p: argparse.ArgumentParser) -> None:
 _Spelling: TypeAlias = tuple[str, str | None, str, Callable[[str, str], Any] | None]
 
 
-def _dest(f: Field, spelling: int = 0) -> str:
+def _dest(f: Field, spelling: int | str = 0) -> str:
     return f"opt.{f.name}.{spelling}"
 
 
 def _spellings(f: Field) -> list[_Spelling]:
     """(flag, metavar, help, parse) of every way the CLI writes the field."""
     cli = f.spec.cli
+    if cli is None:
+        return []
     return [(f.flag, cli.metavar, cli.help or f.spec.description.lower(), cli.parse)] + list(cli.extra)
 
 
 def _repeat_flag(f: Field) -> str | None:
-    """A list of names (kind ``bones``) can also be given one name per flag, ``--bone NAME`` repeated
-    (the singular of its flag), so that a name with a comma in it can be given."""
-    if f.spec.kind != "bones" or f.spec.cli is None or f.spec.cli.parse not in (None, parse_names):
+    """A second flag of the field giving one value per use (``--bone NAME`` repeated for ``--bones``: a
+    name with a comma in it can be given), when its kind has one and the field no parser of its own."""
+    if f.spec.cli is None or f.spec.cli.parse is not None:
         return None
-    flag = f.flag
-    return flag[:-1] if flag.endswith("s") and len(flag) > 3 else flag + "-name"
+    return f.kind.repeat_flag(f.flag)
 
 
 def add_options(p: argparse.ArgumentParser, options_type: type[Options]) -> None:
@@ -180,16 +183,8 @@ def add_options(p: argparse.ArgumentParser, options_type: type[Options]) -> None
                                     or f"{f.spec.label.lower()}: {by_id[cid].description.lower()}")
             continue
         for i, (flag, metavar, help_text, _parse) in enumerate(_spellings(f)):
-            kw: dict = {"dest": _dest(f, i), "help": help_text}
-            if f.spec.kind == "bool":
-                kw["action"] = "store_true"
-            elif f.spec.kind == "choice":
-                kw["choices"] = [c.id.lower() for c in f.spec.choices]
-                kw["default"] = None
-            else:
-                kw["metavar"] = metavar or f.name.upper()
-                kw["required"] = cli.required and not cli.group and not repeat
-            target.add_argument(flag, **kw)
+            kw = f.kind.cli_arguments(metavar or f.name.upper(), cli.required and not cli.group and not repeat)
+            target.add_argument(flag, dest=_dest(f, i), help=help_text, **kw)
         if repeat:
             target.add_argument(repeat, dest=_dest(f, "each"), action="append", metavar="NAME",
                                 help=f"one name (repeat the flag for more; the name may hold commas): "
@@ -226,27 +221,7 @@ def options_from_args(options_type: type[Options], args: argparse.Namespace) -> 
 
 
 def _value(f: Field, raw: Any, flag: str, parse: Callable[[str, str], Any] | None) -> Any:
-    kind = f.spec.kind
-    if kind == "bool":
-        return not f.spec.cli.invert
-    if kind == "choice":
-        return next(c.id for c in f.spec.choices if c.id.lower() == raw)
+    """The value of what argparse read for ``flag``: the field's own parser, else its kind's."""
     if parse is not None:
         return parse(raw, flag)
-    if kind in ("float", "frame", "frames"):
-        return _number(raw, flag)
-    if kind == "int":
-        try:
-            return int(raw)
-        except ValueError:
-            raise InputError(f"{flag} expects a whole number, got {raw!r}") from None
-    if kind == "bones":
-        return parse_names(raw, flag)
-    return raw
-
-
-def _number(text: str, flag: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise InputError(f"{flag} expects a number, got {text!r}") from None
+    return f.kind.from_cli(raw, flag, f.spec.cli is not None and f.spec.cli.invert)

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from addon.blender.edits.base import describe  # the report line every edit gives by default
 from tests.builders import run_edit
 from tests.conftest import CMU_METRES
 
@@ -76,7 +77,7 @@ def heads(bpy, ob, bones, frames):
 
 def test_an_exact_resample_from_120_to_30_fps_reports_the_same_numbers_for_source_and_result(bpy, walk):
     result = run_edit("resample", walk, fps=30.0)
-    q = result.data["quality"]
+    q = result.to_json()["quality"]
     assert q["feet"] == ["LeftToeBase", "RightToeBase"] and q["time_base"] == "source seconds"
     assert q["analysis_fps"] == 30.0 and q["sign_flips"] == 0 and q["euler_jumps"] == 0
     assert_same_numbers(q, rel=0.001)
@@ -84,14 +85,14 @@ def test_an_exact_resample_from_120_to_30_fps_reports_the_same_numbers_for_sourc
     assert 0.4 < q["contact_share"]["source"] < 0.8                   # a walk: each foot down about half the time
     assert 0.8 < q["leg_length_m"] < 1.2 and q["ground_speed_m_s"]["source"] == 0.0
     m, leg = q["foot_slide_m_s"], q["foot_slide_leg_s"]
-    assert result.report == result.message + (
+    assert describe(result) == result.message + (
         f"; foot slide {100 * m['result']:.1f} cm/s, {leg['result']:.3f} leg/s (source {100 * m['source']:.1f} "
         f"cm/s, {leg['source']:.3f} leg/s), 0 quaternion sign flips, 0 Euler jumps")
 
 
 def test_a_speed_change_alone_does_not_change_the_numbers(bpy, walk):
     for options in ({"factor": 2.0}, {"factor": 0.5}, {"duration": 3.0}):
-        q = run_edit("resample", walk, **options).data["quality"]
+        q = run_edit("resample", walk, **options).to_json()["quality"]
         assert_same_numbers(q), options
 
 
@@ -105,8 +106,8 @@ def test_a_centimetre_bvh_reports_the_metre_bvh_numbers_in_scene_metres(bpy, moc
     cm_rig = import_bvh(cm_file, scale=1.0)
     at_unit_scale_1 = run_edit("resample", cm_rig, fps=30.0, set_scene=False)    # the scene stays at 120 fps
     bpy.context.scene.unit_settings.scale_length = 0.01
-    in_cm_scene = run_edit("resample", cm_rig, fps=30.0, action=at_unit_scale_1.data["source_actions"][0])
-    qm, q1, qc = (r.data["quality"] for r in (metre, at_unit_scale_1, in_cm_scene))
+    in_cm_scene = run_edit("resample", cm_rig, fps=30.0, action=at_unit_scale_1.to_json()["source_actions"][0])
+    qm, q1, qc = (r.to_json()["quality"] for r in (metre, at_unit_scale_1, in_cm_scene))
     for clip in ("source", "result"):
         assert qc["foot_slide_m_s"][clip] == pytest.approx(qm["foot_slide_m_s"][clip], rel=1e-3)
         assert q1["foot_slide_m_s"][clip] == pytest.approx(100 * qm["foot_slide_m_s"][clip], rel=1e-3)
@@ -118,12 +119,12 @@ def test_a_centimetre_bvh_reports_the_metre_bvh_numbers_in_scene_metres(bpy, moc
 def test_an_in_place_walk_has_contacts_on_its_stance_phases_and_resamples_to_the_same_numbers(bpy, mocap_dir):
     from addon.blender.files import import_bvh
     travelling = import_bvh(mocap_dir / "cmu_12_01_walk.bvh", scale=CMU_METRES)
-    q_travel = run_edit("resample", travelling, fps=30.0, set_scene=False).data["quality"]
+    q_travel = run_edit("resample", travelling, fps=30.0, set_scene=False).to_json()["quality"]
     in_place = import_bvh(mocap_dir / "cmu_12_01_walk.bvh", scale=CMU_METRES, update_scene=False)
     remove_ground_travel(in_place)
     root = heads(bpy, in_place, ["Hips"], [100, 400])[:, 0]
     assert np.linalg.norm((root[1] - root[0])[:2]) < 0.05             # in place: the body stays put
-    q = run_edit("resample", in_place, fps=30.0).data["quality"]
+    q = run_edit("resample", in_place, fps=30.0).to_json()["quality"]
     assert_same_numbers(q)
     # The treadmill: about the walk's own speed (3.8 m in 4.4 s).
     assert 0.6 < q["ground_speed_m_s"]["source"] < 1.2
@@ -156,13 +157,13 @@ def test_the_stance_frames_of_the_in_place_walk_are_the_travelling_walks(bpy, mo
 def test_no_op_edits_report_the_same_numbers(bpy, walk):
     spliced = run_edit("splice", walk, upper_action=walk.animation_data.action.name,
                        lower_action=walk.animation_data.action.name)
-    assert_same_numbers(spliced.data["quality"], rel=1e-9)
+    assert_same_numbers(spliced.to_json()["quality"], rel=1e-9)
     frozen = run_edit("freeze", walk, bones=("LeftArm", "RightArm"), value="rest",
-                      action=spliced.data["source_actions"][0])
-    q = frozen.data["quality"]
+                      action=spliced.to_json()["source_actions"][0])
+    q = frozen.to_json()["quality"]
     assert q["feet"] == ["LeftToeBase", "RightToeBase"] and q["sign_flips"] == 0
     assert q["foot_slide_m_s"]["result"] == q["foot_slide_m_s"]["source"] > 0     # the legs are untouched
-    assert frozen.report.startswith(frozen.message + "; foot slide ")
+    assert describe(frozen).startswith(frozen.message + "; foot slide ")
 
 
 def test_an_euler_curve_with_a_190_degree_jump_is_counted(bpy, walk):
@@ -178,10 +179,10 @@ def test_an_euler_curve_with_a_190_degree_jump_is_counted(bpy, walk):
                     kp.handle_right[1] += math.radians(190)
             fc.update()
     frozen = run_edit("freeze", walk, bones=("RightArm",), value="rest")     # copies the other curves
-    assert frozen.data["quality"]["euler_jumps"] == 1 and frozen.data["quality"]["sign_flips"] == 0
-    assert frozen.report.endswith("0 quaternion sign flips, 1 Euler jumps")
+    assert frozen.to_json()["quality"]["euler_jumps"] == 1 and frozen.to_json()["quality"]["sign_flips"] == 0
+    assert describe(frozen).endswith("0 quaternion sign flips, 1 Euler jumps")
     resampled = run_edit("resample", walk, fps=30.0, action=source.name)      # the values as played, at 30 fps
-    assert resampled.data["quality"]["euler_jumps"] == 1
+    assert resampled.to_json()["quality"]["euler_jumps"] == 1
 
 
 def test_sign_flips_counted_on_the_written_values_equal_the_keys_read_back(bpy, mocap_dir):
@@ -201,7 +202,7 @@ def test_sign_flips_counted_on_the_written_values_equal_the_keys_read_back(bpy, 
             fc.keyframe_points.foreach_set("co", co.ravel())
             fc.update()
     result = run_edit("resample", ob, fps=30.0)
-    q = result.data["quality"]
+    q = result.to_json()["quality"]
     assert q["sign_flips"] == written_quaternion_flips(ob, result.action) == 1 and q["euler_jumps"] == 0
     assert_same_numbers(q, rel=0.001)          # the same rotations: the same motion
 
@@ -238,8 +239,8 @@ def test_a_transition_between_two_in_place_walks_cuts_at_the_same_phase(bpy, moc
     a, b = walks
     bpy.context.view_layer.objects.active = a
     result = run_edit("transition", a, to_action=b.animation_data.action.name)
-    cut_a, cut_b = result.data["cut_a"], result.data["cut_b"]
+    cut_a, cut_b = result.to_json()["cut_a"], result.to_json()["cut_b"]
     phase_a, phase_b = gait_phase(bpy, a, cut_a, forwards[0]), gait_phase(bpy, b, cut_b, forwards[1])
     assert phase_gap(phase_a, phase_b) < 45.0, (cut_a, cut_b, phase_a, phase_b)
-    q = result.data["quality"]
+    q = result.to_json()["quality"]
     assert q["ground_speed_m_s"]["a"] > 0.5 and q["ground_speed_m_s"]["b"] > 0.5      # both on a treadmill

@@ -13,22 +13,36 @@ new action holding the bones' transforms (A's other F-curves are named in a warn
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import bpy
 import numpy as np
 
 from ...core import quality as core_quality
+from ...core.edit import Details
 from ...core.edits import blend as core
 from ...core.edits import transition as core_transition
 from ...core.edits.blend import BlendOptions
 from ...core.errors import InputError
 from ...core.motion import Motion
-from .. import other_curves, quality, write
+from .. import other_curves, quality, read, write
 from ..armature import armature_axes, owner_armature, require_armature
 from ..positions import motion_world_positions
-from .. import read
 from ..read import ActionRead
-from .base import Edit, EditContext, EditResult, Steps, common_data
+from .base import Edit, EditContext, EditResult, Steps, new_result
 from .transition import MILLIMETRE, _channels, _Clip, _metres_per_unit
+
+
+@dataclass(frozen=True)
+class BlendDetails(Details):
+    """Blend's own --json keys."""
+    with_action: str
+    base_action: str | None
+    mode: str
+    weight: float | list            # the constant, or the curve's (A frame, weight) points
+    timing: str
+    align: str
+    timewarp: dict                  # mode, a few (A frame, B frame) pairs of the time map, its slope range
 
 
 def blend_action(obj: bpy.types.Object, options: BlendOptions, context: EditContext) -> Steps:
@@ -164,19 +178,15 @@ def _result(obj: bpy.types.Object, new: bpy.types.Action, clips: tuple, options:
     message = (f"Blended {clip_b.action.name} into {clip_a.action.name} ({options.mode}, {warp}, timing "
                f"{result.timing}) as {new.name}: {len(frames)} frames")
     sources = [c.action for c in clips if c is not None]
-    data = common_data(obj, new, sources, frames, clip_a.motion.fps)
-    data.update(with_action=clip_b.action.name, base_action=None if clip_base is None else clip_base.action.name,
-                mode=options.mode, weight=weight, timing=result.timing, align=options.align,
-                timewarp={"mode": options.timewarp, "pairs": pairs, "slope_range": [low, high]}, quality=report)
+    details = BlendDetails(clip_b.action.name, None if clip_base is None else clip_base.action.name, options.mode,
+                           weight, result.timing, options.align,
+                           {"mode": options.timewarp, "pairs": pairs, "slope_range": [low, high]})
     warnings = clip_a.warnings + clip_b.warnings + (clip_base.warnings if clip_base else []) + dropped
-    return EditResult(new, message, data, warnings)
+    return new_result(obj, new, sources, frames, clip_a.motion.fps, message, details, report, warnings)
 
 
 def _step(clip: _Clip) -> float:
     return float(clip.grid[1] - clip.grid[0]) if len(clip.grid) > 1 else 1.0
 
 
-EDIT = Edit(name="blend", options=BlendOptions, run=blend_action, label="Blend",
-            description="Play two clips together with a weight, time-warped so their phases meet, or add one "
-                        "clip's difference from a base onto another",
-            operator="blend", icon="MOD_VERTEX_WEIGHT", button="Blend", needs_action=True)
+EDIT = Edit(core.SPEC, run=blend_action)

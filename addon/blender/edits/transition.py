@@ -11,12 +11,15 @@ B-Bone properties, the object's channels) are not carried, and a warning names t
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import bpy
 import numpy as np
 
 from ...core import contacts, fk, quality
 from ...core import transforms as tf
 from ...core.body import body_root, moving_joints, placement_joint
+from ...core.edit import Details
 from ...core.edits import transition as core
 from ...core.edits.transition import Cut, TransitionOptions
 from ...core.errors import InputError
@@ -27,7 +30,7 @@ from .. import other_curves, read, write
 from ..channels import rotation_prop
 from ..positions import motion_world_positions
 from ..armature import WORLD_UP, armature_axes, owner_armature, require_armature, require_not_flat
-from .base import Edit, EditContext, EditResult, Steps, common_data
+from .base import Edit, EditContext, EditResult, Steps, new_result
 
 MILLIMETRE = 0.001                            # metres: the smallest per-frame motion the cut search counts
 QUALITY_SECONDS = 1.0                         # the quality numbers look this far before and after the blend
@@ -103,6 +106,19 @@ def _key_grid(src: read.ActionSource) -> np.ndarray:
 
 
 _SAME_FRAME = 1e-4        # Blender frames: keys this close are on one frame (float32 keys)
+
+
+@dataclass(frozen=True)
+class TransitionDetails(Details):
+    """Transition's own --json keys."""
+    from_action: str
+    to_action: str
+    cut_a: float                # the cut, in each clip's own frames (B's: not whole when the rates differ)
+    cut_b: float
+    blend_frames: float         # frames of A
+    method: str
+    align: str
+    scale_root: str             # whether B's root translation was scaled to A's size ('auto') or kept ('none')
 
 
 def transition_action(obj: bpy.types.Object, options: TransitionOptions, context: EditContext) -> Steps:
@@ -369,11 +385,11 @@ def _result(obj: bpy.types.Object, new: bpy.types.Action, clips: tuple, cut: Cut
                f"({options.method}, {blend_frames:g} frames) as {new.name}: seam {seam['step_cm']:.1f} cm/frame, "
                f"A {seam['a_step_cm']:.1f}, B {seam['b_step_cm']:.1f}; foot slide {100 * slide['result']:.1f} cm/s "
                f"(A {100 * slide['a']:.1f}, B {100 * slide['b']:.1f})")
-    data = common_data(obj, new, [clip_a.action, clip_b.action], frames, rate)
-    data.update(from_action=clip_a.action.name, to_action=clip_b.action.name, cut_a=cut_a, cut_b=cut_b,
-                blend_frames=blend_frames, method=options.method, align=options.align, quality=report,
-                scale_root=options.scale_root)
-    return EditResult(new, message, data, clip_a.warnings + clip_b.warnings + _not_carried(clip_a, clip_b))
+    details = TransitionDetails(from_action=clip_a.action.name, to_action=clip_b.action.name, cut_a=cut_a,
+                                cut_b=cut_b, blend_frames=blend_frames, method=options.method, align=options.align,
+                                scale_root=options.scale_root)
+    return new_result(obj, new, [clip_a.action, clip_b.action], frames, rate, message, details,
+                      report, clip_a.warnings + clip_b.warnings + _not_carried(clip_a, clip_b))
 
 
 def _not_carried(clip_a: _Clip, clip_b: _Clip) -> list[str]:
@@ -388,6 +404,4 @@ def _not_carried(clip_a: _Clip, clip_b: _Clip) -> list[str]:
     return out
 
 
-EDIT = Edit(name="transition", options=TransitionOptions, run=transition_action, label="Transition",
-            description="Join two clips into one continuous motion: A up to a cut, then B, aligned and blended",
-            operator="transition", icon="NLA_PUSHDOWN", button="Transition", needs_action=True)
+EDIT = Edit(core.SPEC, run=transition_action)

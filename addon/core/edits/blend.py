@@ -50,6 +50,7 @@ import numpy as np
 from .. import contacts, fk, timewarp
 from .. import transforms as tf
 from ..body import body_root, moving_joints, placement_joint
+from ..edit import EditSpec
 from ..errors import InputError
 from ..motion import Motion, Pose, constant_channel, is_constant
 from ..options import Choice, Cli, MAX_FRAME, Options, option, parse_names
@@ -120,15 +121,17 @@ class BlendOptions(Options):
                                       "(off: the base at B's frame)", shown=lambda o: o.mode == "add",
                                       cli=Cli(metavar="F", help="add mode: the base's frame to subtract"))
     timewarp: str = option("auto", "choice", "Time Warp", "Register B to A before blending",
-                           choices=TIMEWARP_CHOICES)
-    timing: str = option("blend", "choice", "Timing", "Whose timing the result has", choices=TIMING_CHOICES)
+                           choices=TIMEWARP_CHOICES, advanced=True)
+    timing: str = option("blend", "choice", "Timing", "Whose timing the result has", choices=TIMING_CHOICES,
+                         advanced=True)
     mask_bones: tuple = option((), "bones", "Bones", "Only these bones blend (empty: all)", in_panel=False,
                                cli=Cli(flags=("--bones",), metavar="B1,B2", parse=parse_names, group="mask",
                                        help="only these bones blend, comma-separated"))
     root_bone: str = option("", "bone", "Root Bone", "Only this bone's subtree blends (empty: all)",
                             cli=Cli(metavar="B", group="mask", help="only this bone's subtree blends"))
-    align: str = option("ground", "choice", "Align", "Where B is placed", choices=ALIGN_CHOICES)
+    align: str = option("ground", "choice", "Align", "Where B is placed", choices=ALIGN_CHOICES, advanced=True)
     set_scene: bool = option(True, "bool", "Set Frame Range", "Set the scene's frame range to the result",
+                             advanced=True,
                              cli=Cli(flags=("--keep-frame-range",), invert=True,
                                      help="leave the scene's frame range alone"))
 
@@ -141,6 +144,12 @@ class BlendOptions(Options):
             weight_points(self.weight_curve)
         if self.mask_bones and self.root_bone:
             raise InputError("give the mask as bones or as a root bone, not both")
+
+
+SPEC = EditSpec(name="blend", options=BlendOptions, label="Blend",
+                description="Play two clips together with a weight, time-warped so their phases meet, or add one "
+                            "clip's difference from a base onto another",
+                operator="blend", icon="MOD_VERTEX_WEIGHT", button="Blend")
 
 
 # --------------------------------------------------------------------------- weights

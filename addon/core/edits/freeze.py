@@ -41,7 +41,8 @@ from .. import fk
 from .. import transforms as tf
 from ..errors import InputError
 from ..motion import Motion
-from ..options import Choice, Cli, Options, option, parse_frame_range, parse_names, parse_numbers
+from ..edit import EditSpec
+from ..options import Choice, Cli, Options, option, parse_frame_range, parse_quaternion
 from ..orientation import basis_for_world, mean_rotation, rest_rotations, world_rotations_of_poses
 from ..skeleton import Skeleton
 from ..transforms import QuatWXYZ
@@ -57,29 +58,12 @@ VALUES = tuple(c.id for c in VALUE_CHOICES)
 SPACES = tuple(c.id for c in SPACE_CHOICES)
 
 
-def parse_euler_degrees(text: str, flag: str) -> tuple:
-    """``X,Y,Z[:ORDER]`` in degrees (default order XYZ) to a w-first quaternion."""
-    angles, _, order = text.partition(":")
-    order = (order or "XYZ").upper()
-    if order not in tf.EULER_ORDERS:
-        raise InputError(f"{flag} order must be one of {', '.join(tf.EULER_ORDERS)}, got {order!r}")
-    return tuple(float(v) for v in tf.euler_to_quat(np.radians(parse_numbers(angles, 3, flag)), order))
-
-
-def parse_quaternion(text: str, flag: str) -> tuple:
-    """``W,X,Y,Z``, normalised."""
-    q = np.array(parse_numbers(text, 4, flag))
-    if np.linalg.norm(q) == 0:
-        raise InputError(f"{flag} must not be all zeros")
-    return tuple(float(v) for v in q / np.linalg.norm(q))
-
-
 @dataclass(frozen=True)
 class FreezeOptions(Options):
     """Freeze joints: hold bones at a constant rotation, or add a constant offset to them."""
     bones: tuple = option((), "bones", "Bones", "Bones to freeze, comma-separated (default: the selected bones)",
-                          in_panel=False,
-                          cli=Cli(metavar="A,B", required=True, parse=parse_names, help="bone names, comma-separated"))
+                          in_panel=False, from_selection=True,
+                          cli=Cli(metavar="A,B", required=True, help="bone names, comma-separated"))
     action: str = option("", "action", "Action", "Source action (default: the armature's current one)",
                          cli=Cli(flags=("--action",), metavar="X", help="action to read (default: the armature's)"))
     value: str = option("frame", "choice", "Hold", "What the bones hold (or, with Offset, move toward)",
@@ -96,7 +80,7 @@ class FreezeOptions(Options):
     rotation_wxyz: tuple | None = option(
         None, "rotation", "Rotation", "The rotation to hold, relative to the rest pose",
         shown=lambda o: o.value == "custom",
-        cli=Cli(flags=("--euler",), metavar="X,Y,Z[:ORDER]", parse=parse_euler_degrees, group="value",
+        cli=Cli(flags=("--euler",), metavar="X,Y,Z[:ORDER]", group="value",
                 sets={"value": "custom"}, help="hold a rotation in degrees (default XYZ)",
                 extra=(("--quat", "W,X,Y,Z", "hold a quaternion", parse_quaternion),)))
     mirror: bool = option(False, "bool", "Mirror",
@@ -104,16 +88,18 @@ class FreezeOptions(Options):
                           "with the rotation mirrored across the armature's X axis",
                           cli=Cli(help="also freeze the bones' mirror counterparts, mirrored across X"))
     space: str = option("LOCAL", "choice", "Space", "Where the rotation is held", choices=SPACE_CHOICES)
-    frame_range: tuple | None = option(None, "frame_range", "Range", "Freeze only a frame range",
+    frame_range: tuple | None = option(None, "frame_range", "Range", "Freeze only a frame range", advanced=True,
                                        cli=Cli(flags=("--range",), metavar="A:B", parse=parse_frame_range,
                                                help="freeze the frames inside A:B (3.5:8.5 freezes 4..8; "
                                                     "default: all)"))
     blend: float = option(0.0, "frames", "Blend", "Frames over which the freeze fades in before the range "
                           "and out after it", unit="FRAMES", min=0.0,
+                          advanced=True, drawn=lambda o: o.frame_range is not None,
                           cli=Cli(metavar="N", help="blend-in and blend-out frames"))
     offset: bool = option(False, "bool", "Offset", "Add a constant offset to the joints' motion instead of holding",
+                          advanced=True,
                           cli=Cli(help="add a constant offset instead of holding"))
-    children: bool = option(False, "bool", "Children", "Also freeze the bones' children",
+    children: bool = option(False, "bool", "Children", "Also freeze the bones' children", advanced=True,
                             cli=Cli(help="also freeze the bones' children"))
 
     def check(self) -> None:
@@ -127,14 +113,21 @@ class FreezeOptions(Options):
             raise InputError("a custom freeze value needs a rotation")
 
 
-def freeze(motion: Motion, joints: Iterable, value: str = "frame", frame: float = 0,
-           rotation_wxyz: QuatWXYZ | None = None, space: str = "LOCAL", frame_range: tuple | None = None,
-           blend_in: float = 0, blend_out: float = 0, offset: bool = False, pose: Motion | None = None,
-           mirror: dict | None = None, times: np.ndarray | None = None, reference: Motion | None = None) -> Motion:
-    """A new Motion whose ``joints`` hold a rotation (or carry an offset) in ``space``.
+SPEC = EditSpec(name="freeze", options=FreezeOptions, label="Freeze Joints",
+                description="Hold the selected bones at a constant rotation, or add a constant offset to them",
+                operator="freeze_joints", icon="FREEZE", button="Freeze Selected Bones")
 
-    ``times`` (N,) increasing: the time of each sample in frames (default 0..N-1, the motion's
-    frame indices); ``frame``, ``frame_range`` and the blends are in the same units.
+
+def freeze(motion: Motion, options: FreezeOptions, *, joints: Iterable[str | int] | None = None,
+           mirror: dict[str, str] | dict[int, int] | None = None, times: np.ndarray | None = None,
+           pose: Motion | None = None, reference: Motion | None = None) -> Motion:
+    """A new Motion whose joints hold a rotation (or carry an offset) in ``options.space``.
+
+    ``options`` are validated options (``FreezeOptions.validate``: choices and the rules between
+    fields are checked there, once). ``joints``: the joints frozen (names or ids; default
+    ``options.bones``; the adapter passes them expanded with their children). ``times`` (N,)
+    increasing: the time of each sample in frames (default 0..N-1, the motion's frame indices);
+    ``options.frame`` (default: the first sample), ``frame_range`` and ``blend`` are in the same units.
     ``frame`` is the reference frame for ``value='frame'`` and for ``offset`` (a sample's time;
     ``reference``, a one-frame Motion, gives the pose there instead, e.g. between samples);
     ``frame_range`` is (a, b), default all: it holds the samples inside it (see
@@ -143,9 +136,9 @@ def freeze(motion: Motion, joints: Iterable, value: str = "frame", frame: float 
     source's target mirrored across X (they are frozen too; see the module docstring).
     """
     times = sample_times(motion, times)
-    rng = covered_range(times, frame_range)
-    held = hold(motion, joints, value, frame, rotation_wxyz, space, rng, offset, pose, mirror, times, reference)
-    return apply_hold(motion, held, weights_at(times, rng[0], rng[1], blend_in, blend_out), times)
+    rng = covered_range(times, options.frame_range)
+    held = hold(motion, options, joints=joints, mirror=mirror, times=times, pose=pose, reference=reference)
+    return apply_hold(motion, held, weights_at(times, rng[0], rng[1], options.blend, options.blend), times)
 
 
 @dataclass(frozen=True)
@@ -196,32 +189,32 @@ def covered_range(times: np.ndarray, frame_range: tuple | None) -> tuple[float, 
     return float(inside[0]), float(inside[-1])
 
 
-def hold(motion: Motion, joints: Iterable, value: str = "frame", frame: float = 0,
-         rotation_wxyz: QuatWXYZ | None = None, space: str = "LOCAL", frame_range: tuple | None = None,
-         offset: bool = False, pose: Motion | None = None, mirror: dict | None = None,
-         times: np.ndarray | None = None, reference: Motion | None = None) -> Hold:
+def hold(motion: Motion, options: FreezeOptions, *, joints: Iterable[str | int] | None = None,
+         mirror: dict[str, str] | dict[int, int] | None = None, times: np.ndarray | None = None,
+         pose: Motion | None = None, reference: Motion | None = None) -> Hold:
     """What ``freeze`` holds (its arguments, see there), from the motion's frames: 'mean' averages
-    the samples inside ``frame_range``; the reference pose is only read for 'frame' and offsets."""
-    space = space.upper()
+    the samples inside ``options.frame_range``; the reference pose is only read for 'frame' and offsets."""
+    space, value, offset = options.space, options.value, options.offset
     sk = motion.skeleton
-    mirror = {_joint_id(sk, d): _joint_id(sk, s) for d, s in (mirror or {}).items()}
-    ids = sorted({sk.index(j) for j in joints} | set(mirror))
+    mirror_ids = {_joint_id(sk, d): _joint_id(sk, s) for d, s in (mirror or {}).items()}
+    ids = sorted({_joint_id(sk, j) for j in (options.bones if joints is None else joints)} | set(mirror_ids))
     times = sample_times(motion, times)
-    a, b = covered_range(times, frame_range)
-    rotation = _check_arguments(sk, ids, value, space, rotation_wxyz, offset, pose)
+    a, b = covered_range(times, options.frame_range)
+    rotation = _check_arguments(sk, ids, options, pose)
+    frame = times[0] if options.frame is None else options.frame
     ref = _reference(motion, times, frame, reference) if value == "frame" or offset else None
     rest_rot = rest_rotations(sk)
     inside = (times >= a - ON_FRAME) & (times <= b + ON_FRAME)
     known = {"mean": motion.take(np.flatnonzero(inside)) if value == "mean" else None, "frame": ref, "pose": pose}
     targets = {}
-    for j in sorted(set(ids) - set(mirror)):
+    for j in sorted(set(ids) - set(mirror_ids)):
         own = _orientations(known.get(value), j, space, rest_rot)
         targets[j] = _target(own, value, rotation)
-    for j, src in mirror.items():
+    for j, src in mirror_ids.items():
         targets[j] = mirror_world(targets[src]) if space == "WORLD" else \
             mirror_local(targets[src], rest_rot[src], rest_rot[j])
     if offset:
-        targets = {j: tf.quat_multiply(q, tf.quat_inverse(_orientations(ref, j, space, rest_rot)[0]))
+        targets = {j: tf.quat_multiply(q, tf.quat_inverse(_reference_orientation(ref, j, space, rest_rot)))
                    for j, q in targets.items()}
     return Hold(space, bool(offset), targets)
 
@@ -240,6 +233,13 @@ def _reference(motion: Motion, times: np.ndarray, frame: float, reference: Motio
     return motion.take([k])
 
 
+def _reference_orientation(ref: Motion | None, j: int, space: str, rest_rot: QuatWXYZ) -> QuatWXYZ:
+    """(4,) joint j's orientation in the one-frame reference pose (an offset is measured from it)."""
+    own = _orientations(ref, j, space, rest_rot)
+    assert own is not None                      # an offset always reads its reference pose
+    return own[0]
+
+
 def _orientations(m: Motion | None, j: int, space: str, rest_rot: QuatWXYZ) -> QuatWXYZ | None:
     """(F, 4) joint j's basis rotations (LOCAL) or skeleton-space orientations (WORLD) in ``m``."""
     if m is None:
@@ -252,25 +252,15 @@ def _orientations(m: Motion | None, j: int, space: str, rest_rot: QuatWXYZ) -> Q
     return world_rotations_of_poses(g[:, kept.index(j)], rest_rot[j])
 
 
-def _check_arguments(sk: Skeleton, ids: list, value: str, space: str, rotation_wxyz, offset: bool,
-                     pose: Motion | None) -> QuatWXYZ | None:
-    """Refuse arguments freeze cannot use (InputError); returns the custom rotation, normalised."""
-    if value not in VALUES:
-        raise InputError(f"freeze value must be one of {', '.join(VALUES)}, got {value!r}")
-    if space not in SPACES:
-        raise InputError(f"freeze space must be LOCAL or WORLD, got {space!r}")
+def _check_arguments(sk: Skeleton, ids: list[int], options: FreezeOptions, pose: Motion | None) -> QuatWXYZ | None:
+    """Refuse what validated options still leave open (InputError); returns the custom rotation, normalised."""
     if not ids:
         raise InputError("choose at least one joint to freeze")
-    if value == "pose" and (pose is None or pose.n_frames < 1 or pose.skeleton.names != sk.names):
+    if options.value == "pose" and (pose is None or pose.n_frames < 1 or pose.skeleton.names != sk.names):
         raise InputError("the current-pose freeze value needs the pose (a one-frame motion of the same skeleton)")
-    if offset and value == "frame":
-        raise InputError("an offset needs a target other than the reference frame itself "
-                         "(rest, mean or a custom rotation)")
-    if value != "custom":
+    if options.value != "custom" or options.rotation_wxyz is None:
         return None
-    if rotation_wxyz is None:
-        raise InputError("a custom freeze value needs a rotation")
-    return tf.quat_normalize(np.asarray(rotation_wxyz, float).reshape(4))
+    return tf.quat_normalize(np.asarray(options.rotation_wxyz, float).reshape(4))
 
 
 def _joint_id(sk, j) -> int:
@@ -324,15 +314,17 @@ def _smoothstep(x):
 def _target(own: QuatWXYZ | None, value: str, custom: QuatWXYZ | None) -> QuatWXYZ:
     """The held rotation, from the joint's (F, 4) rotations ``own`` in the chosen space: the range's
     samples for 'mean', the reference (or current) pose for 'frame' and 'pose'."""
+    if value == "rest":
+        return np.array([1.0, 0, 0, 0])
+    if value == "custom":
+        assert custom is not None               # validate: a custom value has its rotation
+        return custom
+    assert own is not None                      # hold reads the rotations its value needs
     if value == "frame":
         return np.asarray(own[0], float)            # the sample itself, bit for bit
     if value == "pose":
         return tf.quat_normalize(np.asarray(own[0], float))
-    if value == "rest":
-        return np.array([1.0, 0, 0, 0])
-    if value == "mean":
-        return mean_rotation(own)
-    return custom
+    return mean_rotation(own)
 
 
 def apply_hold(motion: Motion, held: Hold, weight: np.ndarray, times: np.ndarray | None = None,

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import transforms as tf
+from ..edit import EditSpec
 from ..errors import InputError
 from ..motion import Motion
 from ..options import MAX_FRAME, Choice, Cli, Options, option, parse_rate
@@ -55,8 +56,8 @@ class ResampleOptions(Options):
                            cli=Cli(metavar="K", group="target", sets={"target": "FACTOR"},
                                    help="speed factor (2 = twice as fast)"))
     method: str = option("slerp", "choice", "Method", "How poses between source frames are made",
-                         choices=METHOD_CHOICES)
-    lowpass: bool = option(False, "bool", "Low-pass", "Filter before downsampling",
+                         choices=METHOD_CHOICES, advanced=True)
+    lowpass: bool = option(False, "bool", "Low-pass", "Filter before downsampling", advanced=True,
                            cli=Cli(help="low-pass filter before downsampling"))
     set_scene: bool = option(True, "bool", "Set Scene FPS",
                              "Set the scene's fps and frame range so timing is unchanged",
@@ -75,6 +76,20 @@ class ResampleOptions(Options):
 
     def target_factor(self) -> float | None:
         return self.factor if self.target == "FACTOR" else None
+
+
+def summary(options: ResampleOptions) -> str:
+    """What a resample with ``options`` will do (the button's tooltip)."""
+    if options.target == "DURATION":
+        return f"Stretch or squash the action to {options.duration:g} s"
+    if options.target == "FACTOR":
+        return f"Play the action {options.factor:g} times as fast"
+    return f"Rebuild the action at {options.fps:g} fps, keeping its timing"
+
+
+SPEC = EditSpec(name="resample", options=ResampleOptions, label="Resample Motion",
+                description="Rebuild the action at another frame rate, duration or speed",
+                operator="resample", icon="TIME", button="Resample", summary=summary)
 
 
 @dataclass(frozen=True)
@@ -178,16 +193,17 @@ def _check_size(steps: float, first_frame: float, curves: int) -> None:
                          f"{keys:,} keys: more than the {MAX_KEYS:,} an edit writes")
 
 
-def resample(source: Motion, fps: float | None = None, duration: float | None = None, factor: float | None = None,
-             method: str = "slerp", lowpass: bool = False, timing: Plan | None = None) -> Motion:
-    """A new Motion at ``fps`` (default: the source's) retimed by ``duration`` or ``factor``.
+def resample(source: Motion, options: ResampleOptions, *, timing: Plan | None = None) -> Motion:
+    """A new Motion at the options' target: a frame rate, a duration or a speed factor (validated
+    ``ResampleOptions``: its choices are checked there, once).
 
     ``timing``: a Plan made by the caller (the adapter plans on the keys' span, which may end
     before the source's last sampled frame); by default ``plan`` on the whole source.
     """
-    if method not in METHODS:
-        raise InputError(f"resample method must be one of {', '.join(METHODS)}, got {method!r}")
-    timing = plan(source.duration, source.fps, fps, duration, factor) if timing is None else timing
+    if timing is None:
+        timing = plan(source.duration, source.fps, options.target_fps(), options.target_duration(),
+                      options.target_factor())
+    method, lowpass = options.method, options.lowpass
     fps_out, times = timing.fps, timing.source_times
     src = source
     rate_out = fps_out / timing.speed  # source seconds per output sample, as a rate
@@ -242,7 +258,8 @@ def _cubic_sample(motion, times):
     w = [(-u3 + 2 * u2 - u) / 2, (3 * u3 - 5 * u2 + 2) / 2, (-3 * u3 + 4 * u2 + u) / 2, (u3 - u2) / 2]
 
     def spline(a: np.ndarray) -> np.ndarray:
-        return sum(wi[:, None, None] * a[i] for wi, i in zip(w, idx))
+        terms = [wi[:, None, None] * a[i] for wi, i in zip(w, idx)]
+        return terms[0] + terms[1] + terms[2] + terms[3]
 
     rot = spline(_continuous(motion.rotations))
     rot /= np.linalg.norm(rot, axis=-1, keepdims=True)

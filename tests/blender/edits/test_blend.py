@@ -53,7 +53,7 @@ def test_weight_zero_is_a_as_played_and_its_curves_bit_for_bit(bpy, walk_and_slo
     src, out = curves_by_path(walk, source), curves_by_path(walk, result.action)
     assert src.keys() == out.keys()
     assert all(np.array_equal(src[k], out[k]) for k in src)
-    assert result.data["timewarp"]["mode"] == "auto" and result.data["weight"] == 0.0
+    assert result.to_json()["timewarp"]["mode"] == "auto" and result.to_json()["weight"] == 0.0
 
 
 def test_bones_outside_the_mask_keep_their_curves_bit_for_bit(bpy, walk_and_slow):
@@ -65,7 +65,7 @@ def test_bones_outside_the_mask_keep_their_curves_bit_for_bit(bpy, walk_and_slow
     inside = {k for k in src if k[0].split('"')[1] in arm}
     assert inside and all(np.array_equal(src[k], out[k]) for k in src if k not in inside)
     assert any(not np.array_equal(src[k], out[k]) for k in inside)
-    assert result.data["timing"] == "a"                 # a mask keeps A's timeline
+    assert result.to_json()["timing"] == "a"                 # a mask keeps A's timeline
 
 
 @pytest.mark.slow
@@ -78,16 +78,16 @@ def test_the_walk_blended_with_its_slow_copy_plays_only_poses_of_the_walk(bpy, w
     for weight in (0.3, 0.6):
         run_edit_assign(walk, source)
         result = run_edit("blend", walk, with_action=slow.name, weight=weight)
-        first, last = result.data["frame_start"], result.data["frame_end"]
+        first, last = result.to_json()["frame_start"], result.to_json()["frame_end"]
         assert 523 <= last - first <= 654                # the duration between the two clips'
         out = basis_quats(bpy, walk, np.arange(first + 3, last + 1))
         assert worst_nearest_degrees(out, clip) <= 1.0, weight
-        low, high = result.data["timewarp"]["slope_range"]
+        low, high = result.to_json()["timewarp"]["slope_range"]
         assert 1 / 3 <= low <= 1.25 <= high <= 3
     # Frame by frame (no time warp) the two clips drift out of phase: poses no clip has.
     run_edit_assign(walk, source)
     result = run_edit("blend", walk, with_action=slow.name, weight=0.6, timewarp="none")
-    out = basis_quats(bpy, walk, np.arange(result.data["frame_start"] + 3, result.data["frame_end"] + 1))
+    out = basis_quats(bpy, walk, np.arange(result.to_json()["frame_start"] + 3, result.to_json()["frame_end"] + 1))
     assert worst_nearest_degrees(out, clip) > 5.0
 
 
@@ -140,7 +140,7 @@ def test_weight_one_without_warp_is_b_with_its_path_moved_onto_a(bpy, walk_and_s
     run_edit_assign(walk, source)
     a_start = world_hips(bpy, walk, [1])[0]
     result = run_edit("blend", walk, with_action=slow.name, weight=1.0, timewarp="none")
-    assert result.data["frame_end"] == 524.0                # no warp: A's timeline, B at A's frames
+    assert result.to_json()["frame_end"] == 524.0                # no warp: A's timeline, B at A's frames
     got = blender_basis_matrices(bpy, walk, frames)
     np.testing.assert_allclose(got[:, 1:, :3, :3], want[:, 1:, :3, :3], atol=1e-6)   # every joint's rotation
     np.testing.assert_allclose(got[:, 0, :3, :3], want[:, 0, :3, :3], atol=1e-6)     # the root's: no turn
@@ -180,14 +180,14 @@ def test_b_from_another_subject_at_another_rate_is_played_by_a_s_rests(bpy, two_
     from tests.builders import blender_pose_matrices, rotation_angle
     walk, other = two_walks
     result = run_edit("blend", walk, with_action=other.animation_data.action.name, weight=1.0, timewarp="none")
-    k = np.arange(2, result.data["frame_end"] + 1, 9)
+    k = np.arange(2, result.to_json()["frame_end"] + 1, 9)
     names = [b.name for b in walk.data.bones if b.parent is not None]
     out = local_rotations(blender_pose_matrices(bpy, walk, k), walk, names)
     fps_a, fps_b = 120.00047922325778, 1 / 0.008333
     theirs = local_rotations(blender_pose_matrices(bpy, other, 1 + (k - 1) * fps_b / fps_a), other, names)
     worst = max(math.degrees(rotation_angle(out[n], theirs[n]).max()) for n in names)
     assert worst < 0.5, worst
-    assert result.data["fps"] == pytest.approx(fps_a) and result.data["quality"]["sign_flips"] == 0
+    assert result.to_json()["fps"] == pytest.approx(fps_a) and result.to_json()["quality"]["sign_flips"] == 0
 
 
 def test_a_weight_curve_is_reported_and_its_zero_frames_are_a(bpy, walk_and_slow):
@@ -195,7 +195,7 @@ def test_a_weight_curve_is_reported_and_its_zero_frames_are_a(bpy, walk_and_slow
     frames = np.arange(1, 100, 5)
     before = blender_basis_matrices(bpy, walk, frames)
     result = run_edit("blend", walk, with_action=slow.name, weight_curve="100:0,300:1,400:0.5", timing="a")
-    assert result.data["weight"] == [[100.0, 0.0], [300.0, 1.0], [400.0, 0.5]]
+    assert result.to_json()["weight"] == [[100.0, 0.0], [300.0, 1.0], [400.0, 0.5]]
     # Before the first point the weight is held at 0: A's local channels there (the root's travel too,
     # since the weight has not changed yet).
     np.testing.assert_allclose(blender_basis_matrices(bpy, walk, frames), before, atol=1e-6)
@@ -216,7 +216,7 @@ def test_y_up_armature_gives_the_same_world_motion(bpy, two_walks):
 
     def blended_world_heads():
         result = run_edit("blend", walk, with_action=other.animation_data.action.name, weight=0.5)
-        return world_pose(bpy, walk, np.arange(1, result.data["frame_end"], 11))[..., :3, 3]
+        return world_pose(bpy, walk, np.arange(1, result.to_json()["frame_end"], 11))[..., :3, 3]
     z_up = blended_world_heads()
     compat.assign_action(walk, source)
     for ob in (walk, other):

@@ -9,7 +9,7 @@ import re
 import numpy as np
 import pytest
 
-from tests.builders import blender_pose_matrices, curves_by_path, make_y_up, rotation_angle, run_edit
+from tests.builders import blender_pose_matrices, make_y_up, rotation_angle, run_edit
 from tests.conftest import CMU_METRES
 
 
@@ -43,12 +43,12 @@ def test_frames_before_the_cut_are_a_and_after_the_blend_are_b(bpy, two_walks):
     result = run_edit("transition", walk, to_action=other.animation_data.action.name, cut=(300.0, 40.0),
                       blend=24.0)
     assert walk.animation_data.action == result.action != source
-    assert result.data["cut_a"] == 300.0 and result.data["blend_frames"] == 24.0
+    assert result.details.cut_a == 300.0 and result.details.blend_frames == 24.0
     np.testing.assert_allclose(world_pose(bpy, walk, frames_a), before, atol=1e-5)
     # From cut + blend on: each bone's rotation relative to its parent, in armature axes, is B's at the
     # same time (B's rests differ, and B is resampled from 120.0048 to 120.00048 fps).
-    k = np.arange(300 + 24, result.data["frame_end"] + 1, 5)
-    b_frames = result.data["cut_b"] + (k - 300) * (other_fps(bpy, other) / fps_a)
+    k = np.arange(300 + 24, result.frame_end + 1, 5)
+    b_frames = result.details.cut_b + (k - 300) * (other_fps(bpy, other) / fps_a)
     out = blender_pose_matrices(bpy, walk, k)
     ob_b = blender_pose_matrices(bpy, other, b_frames)
     names_a, names_b = [b.name for b in walk.data.bones], [b.name for b in other.data.bones]
@@ -86,8 +86,8 @@ def test_ground_alignment_at_the_cut_and_a_rigid_path_after(bpy, two_walks):
     assert abs(math.degrees(h_out[0] - h_a[0])) < 0.01
     # After the blend the root's ground path is B's under one rigid motion: distances between frames
     # kept; its height is B's.
-    k = np.arange(330, result.data["frame_end"] + 1, 10)
-    b_frames = result.data["cut_b"] + (k - 300) * (other_fps(bpy, other) / fps_a)
+    k = np.arange(330, result.frame_end + 1, 10)
+    b_frames = result.details.cut_b + (k - 300) * (other_fps(bpy, other) / fps_a)
     p_out = world_pose(bpy, walk, k)[:, 0, :3, 3]
     p_b = world_pose(bpy, other, b_frames)[:, 0, :3, 3]
     d = lambda p: np.linalg.norm(p[:, None, :2] - p[None, :, :2], axis=-1)
@@ -118,16 +118,16 @@ def test_auto_cut_has_no_pop_over_the_blend_window(bpy, two_walks):
     walk, other = two_walks
     src_a = world_pose(bpy, walk, np.arange(1, 525))
     result = run_edit("transition", walk, to_action=other.animation_data.action.name)
-    cut_a, blend = int(result.data["cut_a"]), int(result.data["blend_frames"])
+    cut_a, blend = int(result.details.cut_a), int(result.details.blend_frames)
     out = world_pose(bpy, walk, np.arange(cut_a - 1, cut_a + blend + 1))[..., :3, 3]
     step = np.linalg.norm(np.diff(out, axis=0), axis=-1)                        # (frames, joints)
     near_a = np.linalg.norm(np.diff(src_a[cut_a - 1 - blend:cut_a + blend, :, :3, 3], axis=0), axis=-1).max(0)
-    cut_b = result.data["cut_b"]
+    cut_b = result.details.cut_b
     b = world_pose(bpy, other, np.arange(max(1, cut_b - blend), cut_b + blend + 1))[..., :3, 3]
     near_b = np.linalg.norm(np.diff(b, axis=0), axis=-1).max(0)
     limit = 1.5 * np.maximum(near_a, near_b) + 0.001
     assert np.all(step <= limit[None]), (step / limit).max()
-    q = result.data["quality"]
+    q = result.quality
     assert q["feet"] == ["LeftToeBase", "RightToeBase"] and q["sign_flips"] == 0
     assert q["seam"]["step_cm"] <= 1.5 * max(q["seam"]["a_step_cm"], q["seam"]["b_step_cm"]) + 0.1
 
@@ -136,7 +136,7 @@ def test_a_clip_into_itself_at_the_same_frame_changes_nothing(bpy, walk):
     source = walk.animation_data.action
     before = world_pose(bpy, walk, np.arange(1, 525, 3))
     result = run_edit("transition", walk, to_action=source.name, cut=(200.0, 200.0))
-    assert result.data["frame_end"] == 524.0
+    assert result.frame_end == 524.0
     np.testing.assert_allclose(world_pose(bpy, walk, np.arange(1, 525, 3)), before, atol=2e-5)
 
 
@@ -153,7 +153,7 @@ def test_y_up_armature_gives_the_same_world_motion(bpy, mocap_dir):
             for ob in (walk, other):
                 make_y_up(bpy, ob)
         result = run_edit("transition", walk, to_action=other.animation_data.action.name, cut=(300.0, 40.0))
-        results.append(world_pose(bpy, walk, np.arange(290, result.data["frame_end"], 7))[..., :3, 3])
+        results.append(world_pose(bpy, walk, np.arange(290, result.frame_end, 7))[..., :3, 3])
     np.testing.assert_allclose(results[1], results[0], atol=1e-5 * 1.7)
 
 
@@ -189,7 +189,7 @@ def test_same_rate_clips_b_exactly_after_the_blend(bpy, mocap_dir, walk):
     bpy.context.view_layer.objects.active = walk
     result = run_edit("transition", walk, to_action=wave.animation_data.action.name, cut=(400.0, 900.0),
                       blend=24.0, scale_root="none")       # subject 13 is 9 % smaller: kept as it is
-    assert result.data["cut_b"] == 900.0
+    assert result.details.cut_b == 900.0
     k = np.arange(424, 524)
     out, ob_b = blender_pose_matrices(bpy, walk, k), blender_pose_matrices(bpy, wave, 900 + (k - 400))
     names_a, names_b = [b.name for b in walk.data.bones], [b.name for b in wave.data.bones]
@@ -250,7 +250,7 @@ def test_a_static_top_joint_aligns_the_pelvis_without_a_slide(bpy, tmp_path, sta
     if static_top:              # the static joint keeps its zero channels: nothing above the pelvis moves
         ref = world_pose(bpy, a, [30, 45, 60])[:, [pb.name for pb in a.pose.bones].index("Reference")]
         np.testing.assert_allclose(ref[:, :3, 3], 0.0, atol=1e-6)
-    assert result.data["frame_end"] == 40 + 50
+    assert result.to_json()["frame_end"] == 40 + 50
 
 
 @pytest.mark.parametrize("static_top", [True, False])
@@ -356,8 +356,8 @@ def test_a_one_frame_clip_a_with_the_automatic_cut(bpy, tmp_path):
     from tests.bvh_takes import walk_bvh
     a = _take(bpy, tmp_path, "a", active=True, fps=30, frames=1)
     result = _with_files("transition", a, to_action=str(walk_bvh(tmp_path / "b.bvh", fps=30, frames=40)))
-    assert result.data["cut_a"] == 1.0
-    assert result.data["frame_end"] == 1 + 40 - 1 - result.data["cut_b"] + 1
+    assert result.to_json()["cut_a"] == 1.0
+    assert result.to_json()["frame_end"] == 1 + 40 - 1 - result.to_json()["cut_b"] + 1
 
 
 def test_a_clip_b_of_more_keys_than_an_edit_writes_is_refused(bpy, tmp_path):
@@ -386,7 +386,7 @@ def test_the_result_keeps_the_higher_rate_and_plays_b_as_blender_does(bpy, tmp_p
     reference = _take(bpy, tmp_path, "reference", fps=fps_b, frames=4 * fps_b)   # B's keys on frames 1, 2, ...
     result = _with_files("transition", a, to_action=str(path_b), cut=(1.0 + 2 * fps_a, 1.0 + 2 * fps_b),
                          blend=0.2 * fps_a)
-    assert result.data["fps"] == max(fps_a, fps_b)
+    assert result.to_json()["fps"] == max(fps_a, fps_b)
     step = fps_a / max(fps_a, fps_b)                       # A's scene frames per output frame
     k = np.arange(0.25 * max(fps_a, fps_b), 1.5 * max(fps_a, fps_b))   # 0.25 s .. 1.5 s after the cut
     out = world_pose(bpy, a, 1.0 + 2 * fps_a + k * step)[..., :3, 3]
@@ -421,14 +421,14 @@ def test_the_default_blend_follows_the_offset_and_a_visible_seam_is_reported(bpy
     a = _take(bpy, tmp_path, "a", active=True, fps=30, frames=90, speed=0.0, steps=0.5, swing=3.0)
     b = _take(bpy, tmp_path, "b", fps=30, frames=90, speed=0.0, steps=0.5, swing=3.0, phase=math.pi)
     fixed = run_edit("transition", a, to_action=b.animation_data.action.name, cut=(46.0, 46.0), blend=6.0)
-    seam = fixed.data["quality"]["seam"]
+    seam = fixed.to_json()["quality"]["seam"]
     assert seam["step_cm"] > 2.5 * seam["a_step_cm"]
     (warning,) = [w for w in fixed.warnings if "seam" in w]
     assert re.search(r"the seam moves a joint 0\.75 cm per frame, 2\.7 times the clips' own steps", warning)
-    chosen = run_edit("transition", a, from_action=fixed.data["from_action"], to_action=b.animation_data.action.name,
+    chosen = run_edit("transition", a, from_action=fixed.to_json()["from_action"], to_action=b.animation_data.action.name,
                       cut=(46.0, 46.0))
-    seam = chosen.data["quality"]["seam"]
-    assert chosen.data["blend_frames"] == 28.0
+    seam = chosen.to_json()["quality"]["seam"]
+    assert chosen.to_json()["blend_frames"] == 28.0
     assert seam["step_cm"] <= 1.01 * max(seam["a_step_cm"], seam["b_step_cm"])
     assert not [w for w in chosen.warnings if "seam" in w]
 
@@ -486,7 +486,7 @@ def test_a_120_hz_gltf_on_a_24_fps_scene_keeps_its_keys_and_rate(bpy, tmp_path):
     first = min(float(keys[0, 0]) for keys in source.values())
     want = world_pose(bpy, a, first + np.arange(0, 20.0, 0.1))[..., :3, 3]
     result = run_edit("transition", a, to_action=b.animation_data.action.name, cut=(first + 20.0, 10.0))
-    assert result.data["fps"] == pytest.approx(120.0) and result.data["frame_start"] == pytest.approx(first)
+    assert result.to_json()["fps"] == pytest.approx(120.0) and result.to_json()["frame_start"] == pytest.approx(first)
     got = curves_by_path(a, result.action)
     hips = [k for k in got if '"Hips"' in k[0] and k[0].endswith("location")][0]
     steps = np.diff(got[hips][:, 0])
@@ -501,9 +501,9 @@ def test_the_automatic_cut_under_a_static_top_joint_joins_in_phase(bpy, tmp_path
     a = _take(bpy, tmp_path, "a", active=True, fps=30, frames=90, static_top=True)
     b = _take(bpy, tmp_path, "b", fps=30, frames=90, static_top=True, start=(2.0, 0.0), yaw=90, phase=math.pi / 2)
     result = run_edit("transition", a, to_action=b.animation_data.action.name)
-    seam = result.data["quality"]["seam"]
+    seam = result.to_json()["quality"]["seam"]
     assert seam["step_cm"] <= 1.05 * max(seam["a_step_cm"], seam["b_step_cm"]), seam
-    t_a, t_b = (result.data["cut_a"] - 1) / 30, (result.data["cut_b"] - 1) / 30
+    t_a, t_b = (result.to_json()["cut_a"] - 1) / 30, (result.to_json()["cut_b"] - 1) / 30
     stride = 2.0                                          # one stride (two steps) every 2 s at 1 step/s
     assert abs(((t_a - t_b - 0.5) + stride / 2) % stride - stride / 2) < 0.05, (t_a, t_b)
 
