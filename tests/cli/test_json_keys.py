@@ -8,13 +8,14 @@ from tests.conftest import REPO
 SAMPLE = REPO / "sample_blends" / "humanoid_walk_wave.blend"
 COMMON = ["armature", "action", "source_actions", "frame_start", "frame_end", "fps"]
 CLI = ["output", "warnings", "command", "options"]
-# What 3f4015f printed, between the common keys and the command line's.
+# What 3f4015f printed, between the common keys and the command line's (plus the keys of options added
+# since: transition's scale_root).
 OWN = {
     "resample": (["--fps", "30"], ["source_fps", "extra_curves", "quality"]),
     "freeze": (["--bones", "LeftArm", "--rest"], ["bones", "frozen_frames", "quality"]),
     "splice": (["--upper", "Wave"], ["root_bone", "lower_action", "upper_action", "quality"]),
     "transition": (["--to", "Wave"], ["from_action", "to_action", "cut_a", "cut_b", "blend_frames", "method",
-                                      "align", "quality"]),
+                                      "align", "scale_root", "quality"]),
 }
 
 

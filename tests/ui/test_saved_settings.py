@@ -48,11 +48,12 @@ def identifiers(rna):
 
 
 def test_the_rna_identifiers_are_those_of_3f4015f(bpy, addon):
+    """Every identifier 3f4015f registered is still there (options added since add their own)."""
     settings = bpy.context.scene.motion_toolkit
     for name, expected in SETTINGS.items():
-        assert identifiers(getattr(settings, name).bl_rna) == expected, name
+        assert set(expected) <= set(identifiers(getattr(settings, name).bl_rna)), name
     for name, expected in OPERATORS.items():
-        assert identifiers(getattr(bpy.ops.motion, name).get_rna_type()) == expected, name
+        assert set(expected) <= set(identifiers(getattr(bpy.ops.motion, name).get_rna_type())), name
     # Each edit added since has its own source properties besides these.
     assert set(SOURCES) <= set(identifiers(bpy.types.Object.bl_rna.properties["motion_toolkit"].fixed_type))
 

@@ -355,15 +355,13 @@ def features(motion: Motion, frames: np.ndarray, feet: list, up: Vector3 = UP, f
     of ``root``, the body's root, at the origin, its heading turned to the rest's, so two clips compare
     however they are placed), then one 0/1 contact value per foot. Weights: a difference
     in a joint's position costs in proportion to how far it would move the joint per frame
-    over the blend against how far the joint moves on its own (1 / (1.5 speed + floor),
-    ``floor`` in skeleton units), so slow joints (a planted foot, a resting hand) must
-    match closely; feet count FOOT_WEIGHT times more. Contacts are ``core.contacts``' (near the
-    clip's floor and slow relative to the ground the feet stand on, so an in-place cycle's
-    stance is a contact): ``contact`` is the clip's (n_frames, len(feet)) mask, found over the
-    whole clip when not given; a contact mismatch costs as much as CONTACT_WEIGHT floors, so
-    cuts join stance with stance and swing with swing. Joints outside ``root``'s subtree (a
-    static reference above the pelvis) weigh nothing. FK runs only at the frames and the
-    frames before them (and, without ``contact``, over the clip once for the contacts).
+    over the blend against how far the joint moves on its own (1 / (1.5 speed + floor), ``floor``
+    in skeleton units), so slow joints (a planted foot, a resting hand) must match closely; feet
+    count FOOT_WEIGHT times more. Contacts are ``core.contacts``' (near the floor and slow relative
+    to the ground the feet stand on, so an in-place cycle's stance is one): ``contact``, the clip's
+    (n_frames, len(feet)) mask, is found over the whole clip when not given; a mismatch costs
+    CONTACT_WEIGHT floors, so cuts join stance with stance. Joints outside ``root``'s subtree (a
+    static reference above the pelvis) weigh nothing. FK runs only at the frames and the ones before.
     """
     up = np.asarray(up, float) / np.linalg.norm(up)
     frames = np.asarray(frames, np.int64)

@@ -9,7 +9,7 @@ import re
 import numpy as np
 import pytest
 
-from tests.builders import blender_pose_matrices, make_y_up, rotation_angle, run_edit
+from tests.builders import blender_pose_matrices, curves_by_path, make_y_up, rotation_angle, run_edit
 from tests.conftest import CMU_METRES
 
 

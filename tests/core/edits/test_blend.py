@@ -14,7 +14,8 @@ from addon.core import Motion, Skeleton
 from addon.core import fk, timewarp
 from addon.core import transforms as tf
 from addon.core.edits import blend as bl
-from addon.core.edits.resample import resample
+from addon.core.edits.resample import ResampleOptions
+from addon.core.edits.resample import resample as resample_core
 from addon.core.errors import InputError
 from tests.core.skeletons import IDENTITY_Q, qx, qy, qz, rz
 
@@ -169,6 +170,11 @@ def test_unreachable_lengths_are_refused():
         timewarp.warp_path(scalar_sequence(np.arange(10)), scalar_sequence(np.arange(40)), squared)
     with pytest.raises(InputError, match="--timewarp none"):
         bl.blend(walk(1.0), walk(4.0), half(0.5))
+
+
+def resample(m, factor):
+    """The core's resample at a speed factor (the edit's own options, validated)."""
+    return resample_core(m, ResampleOptions(target="FACTOR", factor=factor).validate())
 
 
 def test_time_map_of_a_clip_and_its_retimed_copy_is_the_retiming():
