@@ -13,10 +13,8 @@ cd "$(dirname "$0")/.."
 export OPENBLAS_NUM_THREADS=1
 START=$SECONDS
 trap 'echo "== scripts/test.sh: $((SECONDS - START)) s in all" >&2' EXIT
-# Lint and types first (pyproject.toml: [tool.ruff], [tool.pyright]). ruff: zero findings. pyright: at
-# most PYRIGHT_FINDINGS, the findings left at the last commit in modules other work was changing then
-# (batch, the transition and splice internals, quality); lower it as they are fixed: the goal is 0.
-PYRIGHT_FINDINGS=14
+# Lint and types first (pyproject.toml: [tool.ruff], [tool.pyright]): zero findings from both.
+PYRIGHT_FINDINGS=0
 lint() {
     local bin out found
     bin="$(dirname "$1")"
@@ -32,6 +30,10 @@ lint() {
         return 1
     fi
 }
+# The checkout's root holds the extension's __init__.py, so pytest takes the checkout's folder for a
+# package; a folder whose name is no Python name (motion-toolkit, a CI clone) then fails every import.
+# --rootdir=tests keeps the package walk inside tests/.
+PYTEST=(-m pytest -p no:cacheprovider --rootdir=tests)
 if [ "${1:-}" = "--lint" ]; then
     lint "$(scripts/setup.sh 5.0.1 lint | tail -n 1)"
     exit $?
@@ -40,7 +42,7 @@ if [ "${1:-}" = "--fast" ]; then
     shift
     py="$(scripts/setup.sh 5.0.1 | tail -n 1)"
     echo "== fast suite on bpy 5.0.1" >&2
-    "$py" -m pytest -p no:cacheprovider -q -m "not slow and not bpy_module and not real_blender" "$@"
+    "$py" "${PYTEST[@]}" -q -m "not slow and not bpy_module and not real_blender" "$@"
     exit $?
 fi
 run_version() {
@@ -48,12 +50,14 @@ run_version() {
     local py
     py="$(scripts/setup.sh "$version" | tail -n 1)"
     echo "== tests on bpy $version" >&2
-    "$py" -m pytest -p no:cacheprovider -q "$@"
+    "$py" "${PYTEST[@]}" -q "$@"
 }
 lint "$(scripts/setup.sh 5.0.1 lint | tail -n 1)"
 if [ "${MOTION_TOOLKIT_MATRIX:-}" = "full" ]; then
     for v in 5.0.1 4.5.15 4.2.23; do run_version "$v" "$@"; done
 else
+    # 5.0.1's tests move files between versions: the 4.2 venv must exist before they run (a fresh machine).
+    scripts/setup.sh 4.2.23 >/dev/null
     run_version 5.0.1 "$@"
     # The oldest LTS too, on everything but the real-Blender tests and the benchmark (5.0.1 runs those).
     run_version 4.2.23 -m "not real_blender and not bench" "$@"

@@ -14,4 +14,6 @@ os.chdir(REPO)
 import pytest  # noqa: E402
 
 args = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
-sys.exit(int(pytest.main(["-p", "no:cacheprovider", *args])))
+# --rootdir=tests: the checkout's root is the extension's package, whatever its folder is called
+# (scripts/test.sh says why).
+sys.exit(int(pytest.main(["-p", "no:cacheprovider", "--rootdir=tests", *args])))

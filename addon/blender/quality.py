@@ -59,9 +59,9 @@ def played_motion(obj: bpy.types.Object, action: bpy.types.Action, frames: np.nd
     components without a curve holding the pose bone's value."""
     skeleton = skeleton_from_armature(obj)
     values: dict = {}
-    for fc in compat.channels_for(obj, action).fcurves:
+    for fc in _curves(obj, action):
         bone, prop = bone_name_from_path(fc.data_path)
-        if bone not in skeleton or fc.mute or prop not in ("location", "scale", _rotation_prop(obj, bone)):
+        if bone is None or bone not in skeleton or fc.mute or prop not in ("location", "scale", _rotation_prop(obj, bone)):
             continue
         arrays = values.setdefault(bone, {})
         if prop not in arrays:
@@ -140,7 +140,7 @@ def written_quaternion_flips(obj: bpy.types.Object, action: bpy.types.Action) ->
     """Sign flips between consecutive keys of the action's quaternion curves (Blender plays such a
     flip as a spin the long way round)."""
     by_bone: dict = {}
-    for fc in compat.channels_for(obj, action).fcurves:
+    for fc in _curves(obj, action):
         if fc.data_path.endswith(".rotation_quaternion"):
             by_bone.setdefault(fc.data_path, {})[fc.array_index] = read_keys(fc)[:, 1]
     # Whole quaternions only: all four components keyed on the same number of keys.
@@ -152,5 +152,11 @@ def written_quaternion_flips(obj: bpy.types.Object, action: bpy.types.Action) ->
 def written_euler_jumps(obj: bpy.types.Object, action: bpy.types.Action) -> int:
     """Jumps of more than 180 degrees between consecutive keys of the action's Euler curves (each curve
     on its own: Blender interpolates each angle, so such a jump plays as more than half a turn)."""
-    return sum(quality.euler_jumps(read_keys(fc)[:, 1:2]) for fc in compat.channels_for(obj, action).fcurves
+    return sum(quality.euler_jumps(read_keys(fc)[:, 1:2]) for fc in _curves(obj, action)
                if fc.data_path.endswith(".rotation_euler"))
+
+
+def _curves(obj: bpy.types.Object, action: bpy.types.Action) -> list:
+    """The F-curves of ``obj``'s slot in ``action`` (none when the action has no slot for it)."""
+    container = compat.channels_for(obj, action)
+    return list(container.fcurves) if container is not None else []

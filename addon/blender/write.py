@@ -287,7 +287,9 @@ def undo_on_failure(obj: bpy.types.Object) -> Iterator[None]:
 def _remove_tracks_but(obj: bpy.types.Object, kept: Collection[int]) -> None:
     """Remove the object's NLA tracks whose pointers are not in ``kept``."""
     ad = obj.animation_data
-    for track in [t for t in ad.nla_tracks if t.as_pointer() not in kept] if ad is not None else ():
+    if ad is None:
+        return
+    for track in [t for t in ad.nla_tracks if t.as_pointer() not in kept]:
         ad.nla_tracks.remove(track)
 
 

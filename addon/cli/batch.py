@@ -61,7 +61,7 @@ import threading
 import time
 import traceback
 import types
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -497,7 +497,7 @@ def _check_outputs(items: list[Item], option_files: dict[str, str], out_dir: Pat
     """No two inputs write one output; no output is an input (or a file an option reads); no output or
     sidecar leads out of the output folder through a symbolic link."""
     by_output: dict[str, Item] = {}
-    inputs = {os.path.realpath(i.input): i for i in items}
+    inputs: dict[str, Item | None] = {os.path.realpath(i.input): i for i in items}
     for path in option_files:
         inputs.setdefault(os.path.realpath(path), None)
     out_real = os.path.realpath(out_dir)
@@ -620,7 +620,7 @@ class Worker:
 
     def _pump(self) -> None:
         with contextlib.suppress(OSError, ValueError):
-            for line in self.proc.stdout:
+            for line in self.proc.stdout or ():
                 if line.startswith(PREFIX):
                     self.lines.put(line[len(PREFIX):])
         self.lines.put(None)
@@ -656,8 +656,10 @@ class Worker:
 
     def run(self, request: dict, should_stop: Callable[[], bool] | None = None) -> dict:
         try:
-            self.proc.stdin.write(json.dumps(request) + "\n")
-            self.proc.stdin.flush()
+            stdin = self.proc.stdin
+            assert stdin is not None            # made with stdin=PIPE
+            stdin.write(json.dumps(request) + "\n")
+            stdin.flush()
         except (BrokenPipeError, OSError, ValueError):
             self.proc.wait()
             raise WorkerDied(self._death()) from None
@@ -670,7 +672,7 @@ class Worker:
         try:
             if kill:
                 os.killpg(self.proc.pid, signal.SIGTERM)
-            else:
+            elif self.proc.stdin is not None:
                 self.proc.stdin.close()
         except (OSError, ValueError):
             pass
@@ -681,7 +683,8 @@ class Worker:
             self.proc.wait()
         for pipe in (self.proc.stdout, self.proc.stdin):
             try:
-                pipe.close()
+                if pipe is not None:
+                    pipe.close()
             except (OSError, ValueError):
                 pass
         self.log.close()
@@ -936,7 +939,7 @@ def _probe_scheduler(address: str, timeout: float) -> None:
     made on something else hangs, or reads an HTTP reply as a length of exabytes)."""
     import asyncio
 
-    from distributed.comm import connect as dask_connect
+    from distributed.comm.core import connect as dask_connect
 
     async def identity() -> Any:
         comm = await dask_connect(address, timeout=timeout)

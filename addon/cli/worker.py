@@ -177,7 +177,7 @@ def serve(stdin: IO[str] | None = None) -> int:
     sys.stdout.flush()
     proto = os.fdopen(os.dup(1), "w", encoding="utf-8")
     os.dup2(2, 1)                                     # Blender's prints (and ours) go to stderr
-    stdin = stdin or sys.stdin
+    lines = stdin if stdin is not None else sys.stdin
 
     def send(message: dict[str, Any]) -> None:
         proto.write(PREFIX + json.dumps(message) + "\n")
@@ -187,7 +187,7 @@ def serve(stdin: IO[str] | None = None) -> int:
     from . import commands  # noqa: F401 - imports the add-on and the edits once
     try:
         send({"ready": True, "pid": os.getpid(), "blender": bpy.app.version_string})
-        for line in stdin:
+        for line in lines:
             if not line.strip():
                 continue
             send(run_item(json.loads(line)))

@@ -273,6 +273,8 @@ def location_frame(skeleton: Skeleton, j: int, parent_pose: Matrix4 | None) -> M
     if p < 0:
         frame = offs if skeleton.local_location[j] else tf.make_transform(None, offs[:3, 3])
         return np.broadcast_to(frame, np.shape(parent_pose)[:-2] + (4, 4)) if parent_pose is not None else frame
+    if parent_pose is None:
+        raise ValueError(f"joint {skeleton.names[j]!r} has a parent: its location frame needs the parent's pose")
     return _parent_transform(parent_pose, skeleton.rest_global[p], offs, bool(skeleton.inherit_rotation[j]),
                              skeleton.inherit_scale[j], bool(skeleton.local_location[j]))[1]
 

@@ -51,7 +51,8 @@ def warp_path(a: tuple, b: tuple, pair_costs: PairCosts, levels: int = 2, band: 
         pa, pb = pyramid[-1]
         pyramid.append((_pool(pa), _pool(pb)))
     (ca, cb) = pyramid[-1]
-    path = _solve(ca, cb, *_coarsest_band(len(ca[0]), len(cb[0]), band), pair_costs)
+    lo, hi = _coarsest_band(len(ca[0]), len(cb[0]), band)
+    path = _solve(ca, cb, lo, hi, pair_costs)
     for fa, fb in reversed(pyramid[:-1]):
         lo, hi = _band_around(path, len(fa[0]), len(fb[0]), RADIUS)
         path = _solve(fa, fb, lo, hi, pair_costs)

@@ -21,7 +21,7 @@ the options that apply, and ``execute`` runs the same code path as the CLI.
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Collection
+from collections.abc import Collection
 from typing import TYPE_CHECKING, Any
 
 import bpy
@@ -326,7 +326,7 @@ class MOTION_OT_clean_up_results(bpy.types.Operator):
 
     # What the dialog listed (a JSON list of names): execute removes those and nothing else. Empty when
     # run from a script: whatever is unused then.
-    listed: bpy.props.StringProperty(options={"HIDDEN", "SKIP_SAVE"})
+    listed: bpy.props.StringProperty(options={"HIDDEN", "SKIP_SAVE"})  # pyright: ignore[reportInvalidTypeForm]
 
     def invoke(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
         names = [a.name for a in write.unused_results()]

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from addon.core import Motion, Skeleton, fk
+from addon.core import Skeleton, fk
 from addon.core import transforms as tf
 from addon.core.ik import chain_extension, soft_limit, solve_chain, two_bone_ik
 from addon.core.orientation import rest_rotations, world_rotations_of_poses

@@ -123,17 +123,6 @@ def _message(src: read.ActionSource, grid: np.ndarray, clip_fps: float, timing: 
     return message
 
 
-def _quality(obj: bpy.types.Object, scene: bpy.types.Scene, source: bpy.types.Action, new: bpy.types.Action,
-             span: tuple[float, float], scene_fps: float, first_out: float, timing: core.Plan,
-             written: dict | None) -> dict:
-    """The quality numbers on the source's time base: the analysis grid in source frames, the result read
-    at the output frames that show the same source instants (output frame k shows source second
-    k / fps * speed), so a speed change alone changes nothing."""
-    at = quality.analysis_frames(span[0], span[1], scene_fps)
-    shown = first_out + np.minimum((at - span[0]) / scene_fps, timing.source_duration) / timing.speed * timing.fps
-    return quality.measure(obj, scene, source, new, at, shown, written=written)
-
-
 def _resampled(src: read.ActionSource, grid: np.ndarray, clip_fps: float, frame_start: float, timing: core.Plan,
                options: ResampleOptions) -> tuple:
     """What to write, (values, None) or (Motion, channels): with the default method each curve's values as

@@ -62,7 +62,7 @@ def splice_action(obj: bpy.types.Object, options: SpliceOptions, context: EditCo
     up, forward = armature_axes(obj)          # HEADING turns about the world's up, from the world's forward
     out = core.splice(lower.motion, upper.motion, root=root, weight=options.weight, space=options.space,
                       timing=options.timing, offset=float(options.offset) / lower.frame_step, up=up, forward=forward)
-    upper.motion = None           # not needed for writing
+    upper.motion = None  # pyright: ignore[reportAttributeAccessIssue]  (released: not needed for writing)
     yield context.mark("core", 0.6)
     new = write.rewrite_changed(obj, lower, out, f"{lower.action.name}+{upper.action.name}")
     if not upper.action.use_fake_user and upper.action.users == 0:

@@ -277,8 +277,10 @@ def _choose_cut(obj: bpy.types.Object, a: Motion, b: core.AtRateOn, clips: tuple
     feet = _feet(a, up)
     floor = MILLIMETRE / _metres_per_unit(obj)
     contact_a, contact_b = _contacts(a, wa, feet, up), _contacts(b, wb, feet, up)
+    # B is an AtRateOn: it takes frames as a Motion does, made only where the search asks for them.
     return core.search_cut(lambda f: core.features(a, f, feet, up, forward, floor, blend, root=body, contact=contact_a),
-                           lambda f: core.features(b, f, feet, up, forward, floor, blend, root=body, contact=contact_b),
+                           lambda f: core.features(b, f, feet, up, forward, floor, blend, root=body,  # pyright: ignore[reportArgumentType]
+                                                   contact=contact_b),
                            wa, wb)
 
 

@@ -422,6 +422,8 @@ def blend(a: Motion, b: Motion, weight: Weight, layer: Layer = Layer(), warp: st
             channels = _blend_travel(a.skeleton, channels, pa, pb, w, up, placed)
     else:
         base = layer.base
+        if base is None:
+            raise InputError("add mode needs a base to measure B from (--base ACTION|FILE[:ACTION])")
         t_base = t_b if layer.base_frame is None else np.full(len(t_b), float(layer.base_frame))
         channels = add_layer(pa, played(b, t_b), played(base, t_base),
                              w, joints, list(a.skeleton.roots))

@@ -111,13 +111,11 @@ def loop(motion: Motion, up: Vector3, repair: str = "auto", root: str = "travel"
     pelvis = body_root(sk, source[0], up)
     locations, travel = _root_path(motion, pelvis, source[:, pelvis], up, root, following)
     tries = [repair] if repair != "auto" else ["spread", "inertialize"]
-    best = None
+    candidates = []
     for name in tries:
         out = _repaired(motion, locations, travel, pelvis, name, int(round(blend)), following)
-        moved = _largest_offset(out, source[:out.n_frames - 1])
-        if best is None or moved < best[1]:
-            best = (out, moved, name)
-    out, moved, name = best
+        candidates.append((_largest_offset(out, source[:out.n_frames - 1]), tries.index(name), out, name))
+    moved, _, out, name = min(candidates, key=lambda c: c[:2])     # the least moved; ties: the first tried
     return out, LoopReport(name, moved, travel)
 
 

@@ -188,8 +188,8 @@ def splice(lower: Motion, upper: Motion, root: str | None = None, weight: float 
     scale = _lerp(_columns(lower.scales, subtree), scale_u, weight)
     if len(subtree) == sk_l.n_joints:  # the lower motion holds only the subtree: nothing else to keep
         return Motion(sk_l, lower.fps, rot, loc, scale)
-    return Motion(sk_l, lower.fps, *(_with_columns(a, subtree, v) for a, v in
-                                     ((lower.rotations, rot), (lower.locations, loc), (lower.scales, scale))))
+    return Motion(sk_l, lower.fps, _with_columns(lower.rotations, subtree, rot),
+                  _with_columns(lower.locations, subtree, loc), _with_columns(lower.scales, subtree, scale))
 
 
 def _columns(a, ids):

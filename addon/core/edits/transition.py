@@ -45,7 +45,7 @@ from ..edit import EditSpec
 from ..options import Choice, Cli, Options, option, parse_frame_range
 from ..orientation import FORWARD, UP, heading_quat
 from ..skeleton import Skeleton
-from ..transforms import QuatWXYZ, Vector3
+from ..transforms import Vector3
 from .resample import MAX_KEYS
 
 METHOD_CHOICES = (Choice("inertialize", "Inertialize",
@@ -329,7 +329,7 @@ def transition(a: Motion, b: Motion, cut: Cut, blend: int, method: str = "inerti
     tail = (inertialize if method == "inertialize" else crossfade)(a, cut.a, b, cut.b, blend)
     parts = [np.concatenate([np.asarray(x)[:cut.a], y], axis=0)
              for x, y in zip((a.rotations, a.locations, a.scales), tail)]
-    return Motion(a.skeleton, a.fps, *parts)
+    return Motion(a.skeleton, a.fps, parts[0], parts[1], parts[2])
 
 
 def check_cut(a: Motion, b: Motion, cut: Cut, blend: int) -> None:

@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pytest
 
-from tests.blender.edits.test_transition import two_walks  # noqa: F401  (a fixture)
 from tests.builders import blender_basis_matrices, curves_by_path, run_edit
 
 

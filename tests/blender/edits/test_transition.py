@@ -25,15 +25,6 @@ def root_ground_and_heading(pose, up=np.array([0.0, 0.0, 1.0])):
     return p - (p @ up)[:, None] * up, np.arctan2(y[:, 1], y[:, 0])
 
 
-@pytest.fixture
-def two_walks(bpy, mocap_dir):
-    from addon.blender.files import import_bvh
-    walk = import_bvh(mocap_dir / "cmu_12_01_walk.bvh", scale=CMU_METRES)
-    other = import_bvh(mocap_dir / "02_01.bvh", scale=CMU_METRES, update_scene=False)
-    bpy.context.view_layer.objects.active = walk
-    return walk, other
-
-
 def test_frames_before_the_cut_are_a_and_after_the_blend_are_b(bpy, two_walks):
     walk, other = two_walks
     source = walk.animation_data.action

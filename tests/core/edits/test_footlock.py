@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from addon.core import Motion, Skeleton, fk
-from addon.core import transforms as tf
 from addon.core.contacts import Contacts, detect
 from addon.core.edits.footlock import find_leg, footlock, pin_offsets
 from addon.core.quality import foot_slide
@@ -107,15 +106,15 @@ def test_knees_bend_the_source_way_and_nothing_pops(walk):
     sk, m, c = walk
     out, _ = footlock(m, c, UP)
     p0, p1 = positions(m), positions(out)
+    def bend(p, hip, knee, ankle):   # the knee's stand-off from the hip-ankle line, along the walk (-Y)
+        u = p[:, ankle] - p[:, hip]
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        off = (p[:, knee] - p[:, hip]) - np.sum((p[:, knee] - p[:, hip]) * u, axis=1, keepdims=True) * u
+        return -off[:, 1]
     for side in "LR":
-        hip, knee, ankle = (sk.index(side + n) for n in ("Thigh", "Shin", "Foot"))
-        def bend(p):   # the knee's stand-off from the hip-ankle line, along the walking direction (-Y)
-            u = p[:, ankle] - p[:, hip]
-            u /= np.linalg.norm(u, axis=1, keepdims=True)
-            off = (p[:, knee] - p[:, hip]) - np.sum((p[:, knee] - p[:, hip]) * u, axis=1, keepdims=True) * u
-            return -off[:, 1]
-        bent = bend(p0) > 0.01
-        assert (bend(p1)[bent] > 0).all()
+        leg = [sk.index(side + n) for n in ("Thigh", "Shin", "Foot")]
+        bent = bend(p0, *leg) > 0.01
+        assert (bend(p1, *leg)[bent] > 0).all()
     step0 = np.linalg.norm(np.diff(p0, axis=0), axis=-1)
     step1 = np.linalg.norm(np.diff(p1, axis=0), axis=-1)
     assert (step1 <= 1.5 * step0.max(axis=0) + 1e-3).all()
