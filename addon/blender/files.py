@@ -199,12 +199,33 @@ def save_atomically(path: str | os.PathLike) -> None:
 def _save_error(folder: Path, exc: RuntimeError) -> BaseException:
     """Blender's failed save says only what errno last held ("Inappropriate ioctl for device"), and
     removes what it wrote, so the disk looks free again: a folder with less room than the keys alone
-    take is named as a full disk."""
+    take, or in which a file of twice that (and PROBE_SLACK more, for meshes and images) cannot be
+    written, is named as a full disk."""
     free, needed = _free_bytes(folder), _blend_size_lower_bound()
     if free is not None and free < needed:
         return OSError(errno.ENOSPC, f"the disk is full ({free // 1024} KB free, the file needs at least "
                                      f"{needed // 1024} KB)")
+    if free is not None and _fills_up(folder, 2 * needed + PROBE_SLACK):
+        return OSError(errno.ENOSPC, f"the disk is full ({free // 1024} KB free: the file did not fit)")
     return exc
+
+
+PROBE_SLACK = 64 << 20      # bytes a .blend may hold besides its keys (meshes, images) for the probe
+
+
+def _fills_up(folder: Path, size: int) -> bool:
+    """Whether writing ``size`` bytes to a temporary file in ``folder`` runs out of room (the file is
+    removed either way)."""
+    chunk = b"\0" * (1 << 20)
+    try:
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".motion-toolkit-probe-") as fh:
+            for _ in range(0, size, len(chunk)):
+                fh.write(chunk)
+            fh.flush()
+            os.fsync(fh.fileno())
+    except OSError as probe:
+        return probe.errno in (errno.ENOSPC, errno.EDQUOT)
+    return False
 
 
 _KEY_BYTES = 72     # a key as a .blend stores it (a BezTriple): keys are most of a motion file

@@ -13,6 +13,7 @@ import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
@@ -608,6 +609,30 @@ def test_a_disk_too_small_for_the_file_is_named_full(tmp_path, mocap_dir):
         errors = [ln for ln in r["stderr"].splitlines() if ln.startswith("error: ")]
         assert r["rc"] == 2 and len(errors) == 1, r["stderr"][-2000:]
         assert "the disk is full (2048 KB free, the file needs at least" in errors[0] and "ioctl" not in errors[0]
+        assert list(full.iterdir()) == []
+    finally:
+        subprocess.run(["umount", str(full)], check=False)
+
+
+def test_a_disk_with_room_for_the_keys_but_not_the_meshes_is_named_full(bpy, tmp_path):
+    """A scene whose mesh is most of the file: the disk has room for the keys (so the free space alone
+    does not tell) but not for the file; a probe write after the failed save finds the disk full."""
+    from tests.builders import animate_randomly, edit_armature, humanoid_bones
+    ob = edit_armature(bpy, "Rig", humanoid_bones())
+    animate_randomly(bpy, ob, np.random.default_rng(1), np.arange(1, 41), scale_sigma=0.0)
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=700, y_subdivisions=700)     # about 20 MB of mesh
+    heavy = tmp_path / "heavy.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(heavy), compress=False)
+    assert heavy.stat().st_size > 12 << 20
+    full = tmp_path / "full"
+    _mount_tiny_tmpfs(full, "8m")
+    try:
+        case = {"id": 0, "argv": ["resample", str(heavy), "--armature", "Rig", "--fps", "60",
+                                  "-o", str(full / "o.blend")], "inputs": [], "outputs": [], "tmp": str(tmp_path)}
+        r = run_batch([case], workers=1)[0]
+        errors = [ln for ln in r["stderr"].splitlines() if ln.startswith("error: ")]
+        assert r["rc"] == 2 and len(errors) == 1, r["stderr"][-2000:]
+        assert "the disk is full" in errors[0] and "ioctl" not in errors[0], errors[0]
         assert list(full.iterdir()) == []
     finally:
         subprocess.run(["umount", str(full)], check=False)
