@@ -370,9 +370,10 @@ def _nothing_written_afterwards(out, seconds=12):
     after = snapshot(out) if out.exists() else {}
     assert after == settled, (settled, after)
     assert not [n for n in after if Path(n).name.startswith(".")]
-    for name in after:                      # every output there is complete: it has its record
-        if name.endswith(".blend"):
-            assert json.loads((out / (name + ".motion.json")).read_text()).get("output_sha256"), name
+    for name in after:                      # every output there is claimed by its sidecar: complete, or
+        if name.endswith(".blend"):         # pending when the task wrote it as the scheduler died (redone on resume)
+            record = json.loads((out / (name + ".motion.json")).read_text())
+            assert record["output"] == name and (record.get("output_sha256") or record.get("pending")), record
 
 
 def test_dask_tasks_stop_writing_after_ctrl_c(takes, tmp_path, mocap_dir, cluster_elsewhere):
