@@ -197,13 +197,8 @@ def _with_world_rotations(motion: Motion, wanted: dict[int, QuatWXYZ]) -> Motion
         if parent >= 0:
             pose = fk.local2global(sk, rotations, motion.locations, motion.scales, joints=[int(parent)])[:, 0]
         q = basis_for_world(sk, j, pose, wanted[j], rest[j])
-        rotations[:, j] = _same_hemisphere(q, motion.rotations[:, j])
+        rotations[:, j] = tf.quat_toward(q, motion.rotations[:, j])
     return motion.with_rotations(rotations)
-
-
-def _same_hemisphere(q: QuatWXYZ, reference: QuatWXYZ) -> QuatWXYZ:
-    """``q`` with each row's sign chosen to be nearest the source channel (no needless flips)."""
-    return np.where((np.sum(q * reference, axis=-1) < 0)[:, None], -q, q)
 
 
 def chain_extension(motion: Motion, chain: Sequence[int]) -> float:

@@ -26,6 +26,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from . import fk
+from . import transforms as tf
 from .motion import Motion
 from .orientation import basis_for_world, rest_rotations, world_rotations_of_poses
 from .skeleton import Skeleton
@@ -79,7 +80,7 @@ def mirror_motion(motion: Motion, pairs: Mapping[str, str], axis: str = "x") -> 
         parent = int(sk.parents[k])
         parent_pose = want[:, parent] if parent >= 0 else None
         q = basis_for_world(sk, k, parent_pose, world[:, k], rest[k])
-        rotations[:, k] = _near(q, motion.rotations[:, partners[k]])
+        rotations[:, k] = tf.quat_toward(q, motion.rotations[:, partners[k]])
         if not sk.connected[k]:
             locations[:, k] = fk.location_for_head(sk, k, parent_pose, want[:, k, :3, 3])
     return Motion(sk, motion.fps, rotations, locations, np.array(motion.scales[:, partners]), motion.start_time)
@@ -93,11 +94,6 @@ def symmetric_chains(skeleton: Skeleton, partners: np.ndarray, axis: str = "x") 
         p = skeleton.parents[k]
         out[k] = own[k] and (p < 0 or out[p])
     return out
-
-
-def _near(q: np.ndarray, reference: np.ndarray) -> np.ndarray:
-    """``q`` with each row's sign on the reference's side (a mirrored curve keeps its hemisphere)."""
-    return np.where((np.sum(q * reference, axis=-1) < 0)[:, None], -q, q)
 
 
 def rest_asymmetry(skeleton: Skeleton, pairs: Mapping[str, str], axis: str = "x") -> dict[str, float]:

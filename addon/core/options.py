@@ -104,6 +104,13 @@ def option(default: Any, kind: str, label: str, description: str, **spec: Any) -
     return dataclasses.field(default=default, metadata={"spec": Spec(kind, label, description, **spec)})
 
 
+def set_frame_range_option() -> Any:
+    """The ``set_scene`` field of edits whose result has its own length: set the scene's frame range to it
+    (``--keep-frame-range`` leaves it alone)."""
+    return option(True, "bool", "Set Frame Range", "Set the scene's frame range to the result", advanced=True,
+                  cli=Cli(flags=("--keep-frame-range",), invert=True, help="leave the scene's frame range alone"))
+
+
 @dataclass(frozen=True)
 class Field:
     name: str

@@ -336,6 +336,13 @@ def quat_hemisphere_continuity(q: QuatWXYZ, axis: int = 0) -> QuatWXYZ:
     return np.moveaxis(q, 0, axis)
 
 
+def quat_toward(q: QuatWXYZ, reference: QuatWXYZ) -> QuatWXYZ:
+    """(N, 4) ``q`` with each row's sign chosen on ``reference``'s side (the same rotation, no needless
+    flip against a channel it replaces)."""
+    q = np.asarray(q, float)
+    return np.where((np.sum(q * reference, axis=-1) < 0)[..., None], -q, q)
+
+
 def quat_slerp(a: QuatWXYZ, b: QuatWXYZ, u: npt.ArrayLike) -> QuatWXYZ:
     """Shortest-path spherical interpolation from ``a`` (u=0) to ``b`` (u=1).
 

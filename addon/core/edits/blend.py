@@ -53,7 +53,7 @@ from ..body import body_root, moving_joints, placement_joint
 from ..edit import EditSpec
 from ..errors import InputError
 from ..motion import Motion, Pose, constant_channel, is_constant
-from ..options import Choice, Cli, MAX_FRAME, Options, option, parse_names
+from ..options import MAX_FRAME, Choice, Cli, Options, option, parse_names, set_frame_range_option
 from ..orientation import FORWARD, UP
 from ..transforms import Vector3
 from .splice import _columns, _with_columns
@@ -130,10 +130,7 @@ class BlendOptions(Options):
     root_bone: str = option("", "bone", "Root Bone", "Only this bone's subtree blends (empty: all)",
                             cli=Cli(metavar="B", group="mask", help="only this bone's subtree blends"))
     align: str = option("ground", "choice", "Align", "Where B is placed", choices=ALIGN_CHOICES, advanced=True)
-    set_scene: bool = option(True, "bool", "Set Frame Range", "Set the scene's frame range to the result",
-                             advanced=True,
-                             cli=Cli(flags=("--keep-frame-range",), invert=True,
-                                     help="leave the scene's frame range alone"))
+    set_scene: bool = set_frame_range_option()
 
     def check(self) -> None:
         if not self.with_action:

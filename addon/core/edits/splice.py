@@ -258,7 +258,7 @@ def _root_in_space(lower, upper, t, timing, ids, fallback, space, up, forward):
     parent_pose = None if p < 0 else fk.local2global(sk_l, lower.rotations, lower.locations, lower.scales,
                                                      joints=[p])[:, 0]
     q = basis_for_world(sk_l, rid_l, parent_pose, w_up_t, rest_rotations(sk_l)[rid_l])
-    return np.where((np.sum(q * fallback, -1) < 0)[:, None], -q, q)
+    return tf.quat_toward(q, fallback)
 
 
 def _sample_quats(motion, q, t, loop):

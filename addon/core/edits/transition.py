@@ -42,7 +42,7 @@ from ..contacts import motion_contacts
 from ..errors import InputError
 from ..motion import Motion
 from ..edit import EditSpec
-from ..options import Choice, Cli, Options, option, parse_frame_range
+from ..options import Choice, Cli, Options, option, parse_frame_range, set_frame_range_option
 from ..orientation import FORWARD, UP, heading_quat
 from ..skeleton import Skeleton
 from ..transforms import Vector3
@@ -116,10 +116,7 @@ class TransitionOptions(Options):
                                    "half of A's bones (the others hold their rest pose after the cut)", advanced=True,
                                    cli=Cli(flags=("--allow-few-bones",),
                                            help="run even when B has fewer than half of A's bones"))
-    set_scene: bool = option(True, "bool", "Set Frame Range", "Set the scene's frame range to the result",
-                             advanced=True,
-                             cli=Cli(flags=("--keep-frame-range",), invert=True,
-                                     help="leave the scene's frame range alone"))
+    set_scene: bool = set_frame_range_option()
 
     def check(self) -> None:
         if not self.to_action:
