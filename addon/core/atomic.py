@@ -26,7 +26,7 @@ def stop_if_interrupted() -> None:
         raise KeyboardInterrupt
 
 
-def temporary_prefix(path: str | os.PathLike) -> str:
+def temporary_prefix(path: str | os.PathLike[str]) -> str:
     """The prefix ``tempfile.mkstemp`` gets for a temporary of ``path`` (in ``path``'s folder)."""
     return f".{Path(path).stem[:TEMP_STEM]}-{os.getpid()}-"
 
@@ -37,7 +37,7 @@ def _pattern(path: Path) -> re.Pattern[str]:
                       rf"{re.escape(path.suffix)}(?:1|@)?$")
 
 
-def leftovers(path: str | os.PathLike, dead_only: bool = False) -> list[str]:
+def leftovers(path: str | os.PathLike[str], dead_only: bool = False) -> list[str]:
     """Temporaries an interrupted atomic write of ``path`` may have left beside it, sorted; with
     ``dead_only``, only those of processes that are gone (a write running now keeps its own)."""
     p = Path(path)
@@ -46,7 +46,7 @@ def leftovers(path: str | os.PathLike, dead_only: bool = False) -> list[str]:
     except OSError:
         return []
     pattern = _pattern(p)
-    found = []
+    found: list[str] = []
     for name in names:
         m = pattern.match(name)
         if m and not (dead_only and m["pid"] and _alive(int(m["pid"]))):
@@ -54,9 +54,9 @@ def leftovers(path: str | os.PathLike, dead_only: bool = False) -> list[str]:
     return sorted(found)
 
 
-def remove_leftovers(*paths: str | os.PathLike, dead_only: bool = False) -> list[str]:
+def remove_leftovers(*paths: str | os.PathLike[str], dead_only: bool = False) -> list[str]:
     """Remove the leftovers of every path; returns what was removed."""
-    removed = []
+    removed: list[str] = []
     for path in paths:
         for leftover in leftovers(path, dead_only):
             try:

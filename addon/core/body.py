@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .arrays import Bools, Floats
 from .skeleton import Skeleton
 from .transforms import Vector3
 
@@ -48,7 +49,7 @@ def common_ancestor(skeleton: Skeleton, joints: list[int]) -> int:
 
 
 
-def placement_joint(skeleton: Skeleton, body: int, moving: np.ndarray | None = None) -> int:
+def placement_joint(skeleton: Skeleton, body: int, moving: Bools | None = None) -> int:
     """The joint that places the body in its skeleton: the highest joint from the top down to ``body``
     (the pelvis) that moves (``moving``: per joint, whether its channels change over the clips; None:
     only the pelvis moves), or the nearest joint above that one that is not connected, when its own
@@ -65,9 +66,9 @@ def placement_joint(skeleton: Skeleton, body: int, moving: np.ndarray | None = N
     return j
 
 
-def moving_joints(rotations: np.ndarray, locations: np.ndarray) -> np.ndarray:
+def moving_joints(rotations: Floats, locations: Floats) -> Bools:
     """(J,) whether each joint's rotation or location changes over the (F, J, .) channels."""
-    def varies(a: np.ndarray) -> np.ndarray:
+    def varies(a: Floats) -> Bools:
         a = np.asarray(a, float)
         return (a.max(axis=0) - a.min(axis=0)).max(axis=-1) > 1e-9 if len(a) else np.zeros(a.shape[1], bool)
     return varies(rotations) | varies(locations)

@@ -27,13 +27,14 @@ import warnings
 import numpy as np
 
 from . import transforms as tf
+from .arrays import Floats
 from .transforms import EulerOrder, EulerRadians, Matrix3, Vector3
 
 # Blender's importer keys index (x, y, z) position and rotation channels in this order.
 POSITION, ROTATION = slice(0, 3), slice(3, 6)
 
 
-def motion_rows(text: str, columns: int) -> np.ndarray | None:
+def motion_rows(text: str, columns: int) -> Floats | None:
     """The motion rows (one line per frame) as an (F, columns) float array, or None when they
     are not a regular table of at least ``columns`` numbers per line, or there are none
     (then Blender's importer decides)."""
@@ -50,7 +51,7 @@ def motion_rows(text: str, columns: int) -> np.ndarray | None:
     return rows[:, :columns]    # the importer ignores numbers past the channels it declared
 
 
-def channel_values(rows: np.ndarray, channels: list[int] | tuple[int, ...]) -> np.ndarray:
+def channel_values(rows: Floats, channels: list[int] | tuple[int, ...]) -> Floats:
     """(F, 3) values of three channel indices into the rows; a channel that is -1 reads 0."""
     out = np.zeros((len(rows), 3))
     for axis, index in enumerate(channels):
@@ -65,7 +66,7 @@ def local_locations(positions: Vector3, rest_offset: Vector3, rest_rotation: Mat
     return (np.asarray(positions) - rest_offset) @ inverse.T
 
 
-def local_eulers(degrees: np.ndarray, channel_order: EulerOrder, rest_rotation: Matrix3,
+def local_eulers(degrees: Floats, channel_order: EulerOrder, rest_rotation: Matrix3,
                  mode: EulerOrder) -> EulerRadians:
     """(F, 3) Euler angles in ``mode`` of the rotation channels ``degrees`` (x, y, z), whose
     rotation order in the file is ``channel_order`` (the order of the channel names, e.g.

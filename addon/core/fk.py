@@ -18,6 +18,7 @@ from collections.abc import Iterable
 import numpy as np
 
 from . import transforms as tf
+from .arrays import Bools, cross, einsum
 from .motion import is_constant
 from .skeleton import Skeleton
 from .transforms import Matrix4, QuatWXYZ, Vector3
@@ -147,7 +148,7 @@ def _result_array(out: Matrix4 | None, shape: tuple[int, ...]) -> Matrix4:
     return out
 
 
-def _drop_connected(loc: Vector3 | None, connected: np.ndarray) -> Vector3 | None:
+def _drop_connected(loc: Vector3 | None, connected: Bools) -> Vector3 | None:
     """Locations (..., J, 3) with the connected joints' set to zero (Blender ignores them)."""
     if loc is not None and connected.any():
         loc = np.where(connected[:, None], 0.0, loc)
@@ -240,7 +241,7 @@ def _chain_blender(skeleton: Skeleton, basis: Matrix4) -> Matrix4:
                 out[..., p, :, :], rest_global[p], offs, bool(skeleton.inherit_rotation[j]),
                 skeleton.inherit_scale[j], bool(skeleton.local_location[j]))
         pose = np.matmul(rotscale, b)
-        pose[..., :3, 3] = np.einsum("...ij,...j->...i", loc_mat[..., :3, :3], b[..., :3, 3]) + loc_mat[..., :3, 3]
+        pose[..., :3, 3] = einsum("...ij,...j->...i", loc_mat[..., :3, :3], b[..., :3, 3]) + loc_mat[..., :3, 3]
         if post is not None:
             pose[..., :3, :3] *= post[..., None, :]
         out[..., j, :, :] = pose
@@ -382,7 +383,7 @@ def orthogonalize_stable(m: Matrix4, normalize: bool) -> Matrix4:
     m2 = n2 - n3 * c
     m2_len = np.linalg.norm(m2, axis=-1, keepdims=True)
     m2 = m2 * (np.sin(target) / np.where(m2_len == 0, 1.0, m2_len)) + n3 * np.cos(target)
-    m3 = np.cross(np.cross(m2, n3), m2)
+    m3 = cross(cross(m2, n3), m2)
     m3 = m3 / np.linalg.norm(np.where(fix, m3, 1.0), axis=-1, keepdims=True)
     if normalize:
         v2, v3 = np.where(fix, m2, n2), np.where(fix, m3, n3)

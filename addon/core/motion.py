@@ -24,6 +24,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import transforms as tf
+from .arrays import Floats, Ints
 from .skeleton import Skeleton
 from .transforms import QuatWXYZ, Vector3
 
@@ -32,18 +33,18 @@ from .transforms import QuatWXYZ, Vector3
 _SNAP = 1e-9
 
 
-def constant_channel(values: npt.ArrayLike, n_frames: int) -> np.ndarray:
+def constant_channel(values: npt.ArrayLike, n_frames: int) -> Floats:
     """(n_frames, ...) read-only view of ``values`` (one pose's channel) on every frame."""
     values = np.asarray(values, dtype=np.float64)
     return np.broadcast_to(values, (int(n_frames),) + values.shape)
 
 
-def is_constant(a: np.ndarray) -> bool:
+def is_constant(a: Floats) -> bool:
     """True for a channel array that holds one pose on every frame (``constant_channel``)."""
     return a.ndim > 0 and (a.shape[0] <= 1 or a.strides[0] == 0)
 
 
-def _take(a: np.ndarray, index: npt.ArrayLike) -> np.ndarray:
+def _take(a: Floats, index: npt.ArrayLike) -> Floats:
     """``a[index]`` for frame indices, as a view where no copy is needed.
 
     A constant channel stays constant; an increasing run of consecutive frames is a
@@ -91,7 +92,7 @@ def _channels(skeleton: Skeleton, rotations: QuatWXYZ, locations: Vector3 | None
     return rotations, locations, scales
 
 
-def _sample_segments(motion: Motion, seg: np.ndarray, u: np.ndarray) -> Pose:
+def _sample_segments(motion: Motion, seg: Ints, u: Floats) -> Pose:
     """Poses between pose(seg) and pose(seg + 1) at u; only one gather when every u is 0."""
     if not np.any(u):  # every time falls on a stored pose (e.g. same-rate sampling)
         return motion.pose(seg)
@@ -102,7 +103,7 @@ def _sample_segments(motion: Motion, seg: np.ndarray, u: np.ndarray) -> Pose:
                 _lerp(motion.scales, a.scales, b.scales, uu))
 
 
-def _lerp(stored: np.ndarray, a: np.ndarray, b: np.ndarray, u: np.ndarray) -> np.ndarray:
+def _lerp(stored: Floats, a: Floats, b: Floats, u: Floats) -> Floats:
     """a + (b - a) u for samples a, b of the channel ``stored`` (a itself if it never moves)."""
     return a if is_constant(stored) else a + (b - a) * u
 
@@ -144,7 +145,7 @@ class Motion:
         return (self.n_frames - 1) / self.fps
 
     @property
-    def times(self) -> np.ndarray:
+    def times(self) -> Floats:
         """(N,) the time of every frame, seconds."""
         return self.start_time + np.arange(self.n_frames) / self.fps
 
@@ -157,7 +158,7 @@ class Motion:
         p = self.pose(np.asarray(frames, np.int64))
         return Motion(self.skeleton, self.fps, p.rotations, p.locations, p.scales)
 
-    def segment(self, t: npt.ArrayLike, loop: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    def segment(self, t: npt.ArrayLike, loop: bool = False) -> tuple[Ints, Floats]:
         """Segment index floor((t - start) / dt) and normalised time u in [0, 1] for times t.
 
         Times outside the motion clamp to its ends (or wrap when ``loop``). The last
@@ -183,7 +184,7 @@ class Motion:
                       self.scales.copy(), self.start_time)
 
 
-def _segment_from_frame(f: np.ndarray, n_frames: int, loop: bool) -> tuple[np.ndarray, np.ndarray]:
+def _segment_from_frame(f: Floats, n_frames: int, loop: bool) -> tuple[Ints, Floats]:
     """Segment and u for fractional frame positions f (0 = first pose)."""
     last = n_frames - 1
     nearest = np.round(f)

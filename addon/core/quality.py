@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .arrays import Floats
 from .contacts import Contacts, ground_velocities
 from .transforms import QuatWXYZ, Vector3
 
@@ -43,14 +44,14 @@ def foot_slide(positions: Vector3, fps: float, up: Vector3, contacts: Contacts) 
     return float(np.linalg.norm(v, axis=-1)[contacts.mask].mean())
 
 
-def steps(positions: Vector3) -> np.ndarray:
+def steps(positions: Vector3) -> Floats:
     """(F, J) distance each joint moves from the frame before (0 for the first frame)."""
     out = np.zeros(positions.shape[:2])
     out[1:] = np.linalg.norm(np.diff(positions, axis=0), axis=-1)
     return out
 
 
-def velocity_steps(positions: Vector3) -> np.ndarray:
+def velocity_steps(positions: Vector3) -> Floats:
     """(F, J) size of the change of each joint's per-frame displacement at each frame (0 for the first two)."""
     out = np.zeros(positions.shape[:2])
     if len(positions) > 2:
@@ -98,7 +99,7 @@ def sign_flips(rotations: QuatWXYZ) -> int:
     return int(np.count_nonzero(np.sum(rotations[1:] * rotations[:-1], axis=-1) < 0))
 
 
-def euler_jumps(angles: np.ndarray) -> int:
+def euler_jumps(angles: Floats) -> int:
     """Jumps of more than 180 degrees (pi) between consecutive keys of Euler angle curves, (N, k)
     radians summed over the k curves: Blender plays such a jump as a turn of more than half a
     revolution between two keys, where the same pose was one whole turn nearer."""

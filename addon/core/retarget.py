@@ -13,6 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from . import transforms as tf
+from .arrays import Floats
 from .errors import InputError
 from .motion import Motion, constant_channel, is_constant
 from .skeleton import Skeleton
@@ -37,7 +38,7 @@ def convert(rotations: QuatWXYZ, locations: Vector3, change: QuatWXYZ | None) ->
     return rotations, per_joint_matrix(tf.quat_to_matrix(change), locations)
 
 
-def per_joint_matrix(m: np.ndarray, v: Vector3) -> Vector3:
+def per_joint_matrix(m: Floats, v: Vector3) -> Vector3:
     """(J, 3, 3) matrices applied to (F, J, 3) vectors, joint by joint (constant channels stay constant)."""
     if is_constant(v):
         return constant_channel(np.einsum("jab,jb->ja", m, v[0]), len(v))

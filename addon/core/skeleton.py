@@ -21,6 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import transforms as tf
+from .arrays import Bools, Ints
 from .transforms import Matrix4
 
 INHERIT_SCALE_MODES = ("FULL", "FIX_SHEAR", "ALIGNED", "AVERAGE", "NONE", "NONE_LEGACY")
@@ -28,7 +29,7 @@ INHERIT_SCALE_MODES = ("FULL", "FIX_SHEAR", "ALIGNED", "AVERAGE", "NONE", "NONE_
 # A flag not given: None, which ``Skeleton.__post_init__`` replaces by the default for every joint.
 DEFAULT: Any = None
 
-JointRef: TypeAlias = int | np.integer | str   # a joint id (0..J-1, parent-first) or its name
+JointRef: TypeAlias = int | np.integer[Any] | str   # a joint id (0..J-1, parent-first) or its name
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,12 +40,12 @@ class Skeleton:
     ``__post_init__`` stores every flag as an array (a tuple for the scale modes).
     """
     names: tuple[str, ...]                          # (J,) unique
-    parents: np.ndarray                             # (J,) int64, -1 for roots
+    parents: Ints                                   # (J,) int64, -1 for roots
     rest_local2parent: Matrix4                      # (J, 4, 4)
-    inherit_rotation: np.ndarray = DEFAULT          # (J,) bool [True]
+    inherit_rotation: Bools = DEFAULT               # (J,) bool [True]
     inherit_scale: tuple[str, ...] = DEFAULT        # (J,) of INHERIT_SCALE_MODES ["FULL"]
-    local_location: np.ndarray = DEFAULT            # (J,) bool [True]
-    connected: np.ndarray = DEFAULT                 # (J,) bool [False]: location channels are ignored
+    local_location: Bools = DEFAULT                 # (J,) bool [True]
+    connected: Bools = DEFAULT                      # (J,) bool [False]: location channels are ignored
     _index: dict[str, int] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -79,7 +80,7 @@ class Skeleton:
     # ----------------------------------------------------------------- construction
     @classmethod
     def from_rest_global(cls, names: Sequence[str], parent_names: Sequence[str | None], rest_global: Matrix4,
-                         **flags: Sequence | None) -> Skeleton:
+                         **flags: Sequence[bool] | None) -> Skeleton:
         """Build from armature-space rest matrices, reordering joints parent-first.
 
         ``parent_names[i]`` is the parent of ``names[i]`` or None. Flag arrays in
@@ -143,7 +144,7 @@ class Skeleton:
         inside = self.subtree_mask(joint)
         return [int(j) for j in np.flatnonzero(inside)]
 
-    def subtree_mask(self, joint: JointRef) -> np.ndarray:
+    def subtree_mask(self, joint: JointRef) -> Bools:
         """(J,) bool: True for ``joint`` and all its descendants."""
         j = self.index(joint)
         inside = np.zeros(len(self.names), bool)
@@ -155,7 +156,8 @@ class Skeleton:
 
     def ancestors(self, joint: JointRef) -> list[int]:
         """Ids from the joint's parent up to its root."""
-        out, p = [], self.parents[self.index(joint)]
+        out: list[int] = []
+        p = self.parents[self.index(joint)]
         while p >= 0:
             out.append(int(p))
             p = self.parents[p]
@@ -185,7 +187,7 @@ class Skeleton:
         return float(max(np.ptp(p, axis=0).max(initial=0.0), 1e-9))
 
 
-def _flags(value: npt.ArrayLike | None, n: int, default: bool) -> np.ndarray:
+def _flags(value: npt.ArrayLike | None, n: int, default: bool) -> Bools:
     """(n,) bool flags, a copy of ``value`` or ``default`` for every joint."""
     if value is None:
         return np.full(n, default, dtype=bool)
@@ -209,7 +211,8 @@ def _parent_first_order(names: list[str], parent_names: Sequence[str | None]) ->
     kids: dict[str | None, list[int]] = {}
     for i, p in enumerate(parent_names):
         kids.setdefault(p, []).append(i)
-    order, stack = [], list(reversed(kids.get(None, [])))
+    order: list[int] = []
+    stack = list(reversed(kids.get(None, [])))
     while stack:
         i = stack.pop()
         order.append(i)

@@ -19,24 +19,31 @@ raises ``ValueError`` naming the expected trailing shape.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TypeAlias
+from typing import Protocol, TypeAlias, cast
 
 import numpy as np
 import numpy.typing as npt
 
+from .arrays import Floats, einsum
+
 # The conventions above, in the types. Each alias is a float64 ndarray with the given
 # trailing axes after any batch axes; a parameter typed with one also accepts whatever
 # np.asarray turns into it (lists, tuples).
-QuatWXYZ: TypeAlias = np.ndarray      # (..., 4) unit quaternions (w, x, y, z), w first
-Matrix3: TypeAlias = np.ndarray       # (..., 3, 3) rotations (or rotation times scale), act on column vectors
-Matrix4: TypeAlias = np.ndarray       # (..., 4, 4) homogeneous [R d; 0 1], act on column vectors
-Vector3: TypeAlias = np.ndarray       # (..., 3) points, directions, locations or scales
-EulerRadians: TypeAlias = np.ndarray  # (..., 3) Euler angles in radians, stored (x, y, z) whatever the order
-AxisAngle: TypeAlias = np.ndarray     # (..., 4) (angle, x, y, z), angle in radians first
+QuatWXYZ: TypeAlias = Floats      # (..., 4) unit quaternions (w, x, y, z), w first
+Matrix3: TypeAlias = Floats # (..., 3, 3) rotations (or rotation times scale), act on column vectors
+Matrix4: TypeAlias = Floats # (..., 4, 4) homogeneous [R d; 0 1], act on column vectors
+Vector3: TypeAlias = Floats # (..., 3) points, directions, locations or scales
+EulerRadians: TypeAlias = Floats # (..., 3) Euler angles in radians, stored (x, y, z) whatever the order
+AxisAngle: TypeAlias = Floats # (..., 4) (angle, x, y, z), angle in radians first
 EulerOrder: TypeAlias = str           # one of EULER_ORDERS (Blender's names)
 
-# A batched kernel ``kernel(out_block, *arg_blocks)`` marked with its ``out_ndim`` (see _kernel).
-_Kernel: TypeAlias = Callable[..., None]
+
+
+class _Kernel(Protocol):
+    """A batched kernel ``kernel(out_block, *arg_blocks)`` marked with its ``out_ndim`` (see _kernel)."""
+    out_ndim: int
+
+    def __call__(self, out: Floats, /, *args: Floats) -> None: ...
 
 EULER_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
 
@@ -48,7 +55,7 @@ _EULER_AXES = {
 _FLT_EPSILON = 1.1920928955078125e-07
 
 
-def _check(a: npt.ArrayLike, tail: tuple[int, ...], name: str) -> np.ndarray:
+def _check(a: npt.ArrayLike, tail: tuple[int, ...], name: str) -> Floats:
     a = np.asarray(a, dtype=np.float64)
     if a.shape[-len(tail):] != tail or a.ndim < len(tail):
         raise ValueError(f"{name} must have shape (..., {', '.join(map(str, tail))}), got {a.shape}")
@@ -61,7 +68,7 @@ def _check(a: npt.ArrayLike, tail: tuple[int, ...], name: str) -> np.ndarray:
 _BLOCK = 1 << 14
 
 
-def _blockwise(kernel: _Kernel, out: np.ndarray, *args: np.ndarray) -> np.ndarray:
+def _blockwise(kernel: _Kernel, out: Floats, *args: Floats) -> Floats:
     """Run ``kernel(out_block, *arg_blocks)`` over blocks of the leading batch axis.
 
     The batch is ``out``'s shape without the kernel's ``out_ndim`` trailing axes;
@@ -85,11 +92,12 @@ def _blockwise(kernel: _Kernel, out: np.ndarray, *args: np.ndarray) -> np.ndarra
     return out
 
 
-def _kernel(out_ndim: int) -> Callable[[_Kernel], _Kernel]:
+def _kernel(out_ndim: int) -> Callable[[Callable[..., None]], _Kernel]:
     """Mark a kernel with the number of trailing axes of its output (for _blockwise)."""
-    def mark(fn: _Kernel) -> _Kernel:
-        fn.out_ndim = out_ndim
-        return fn
+    def mark(fn: Callable[..., None]) -> _Kernel:
+        kernel = cast(_Kernel, fn)
+        kernel.out_ndim = out_ndim
+        return kernel
     return mark
 
 
@@ -113,27 +121,27 @@ def rigid_inverse(m: Matrix4) -> Matrix4:
     """Inverse of a rigid ``[R d; 0 1]``: ``[R^T, -R^T d; 0 1]``."""
     m = _check(m, (4, 4), "transform")
     rt = np.swapaxes(m[..., :3, :3], -1, -2)
-    return make_transform(rt, -np.einsum("...ij,...j->...i", rt, m[..., :3, 3]))
+    return make_transform(rt, -einsum("...ij,...j->...i", rt, m[..., :3, 3]))
 
 
 def affine_inverse(m: Matrix4) -> Matrix4:
     """Inverse of an affine ``[A d; 0 1]`` (A may scale or shear)."""
     m = _check(m, (4, 4), "transform")
     ai = np.linalg.inv(m[..., :3, :3])
-    return make_transform(ai, -np.einsum("...ij,...j->...i", ai, m[..., :3, 3]))
+    return make_transform(ai, -einsum("...ij,...j->...i", ai, m[..., :3, 3]))
 
 
 def transform_points(m: Matrix4, p: Vector3) -> Vector3:
     """Apply (..., 4, 4) transforms to (..., 3) points (w = 1)."""
     m = _check(m, (4, 4), "transform")
     p = _check(p, (3,), "points")
-    return np.einsum("...ij,...j->...i", m[..., :3, :3], p) + m[..., :3, 3]
+    return einsum("...ij,...j->...i", m[..., :3, :3], p) + m[..., :3, 3]
 
 
 def transform_vectors(m: Matrix4, v: Vector3) -> Vector3:
     """Apply (..., 4, 4) transforms to (..., 3) direction vectors (w = 0)."""
     m = _check(m, (4, 4), "transform")
-    return np.einsum("...ij,...j->...i", m[..., :3, :3], _check(v, (3,), "vectors"))
+    return einsum("...ij,...j->...i", m[..., :3, :3], _check(v, (3,), "vectors"))
 
 
 def rotation_about_axis(axis: str, angle: npt.ArrayLike) -> Matrix3:
@@ -167,13 +175,13 @@ def quat_normalize(q: QuatWXYZ) -> QuatWXYZ:
     return _blockwise(_normalize_kernel, np.empty(q.shape), q)
 
 
-def _sum_squares(q: np.ndarray) -> np.ndarray:
+def _sum_squares(q: Floats) -> Floats:
     """w^2 + x^2 + y^2 + z^2, summed left to right: bit for bit what np.sum(q*q, -1) gives."""
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     return w * w + x * x + y * y + z * z
 
 
-def _check_nonzero(n2: np.ndarray) -> None:
+def _check_nonzero(n2: Floats) -> None:
     if np.any(n2 == 0):
         raise ValueError("cannot normalize a zero quaternion")
 
@@ -246,7 +254,7 @@ def rotation_to_quat(m: Matrix3) -> QuatWXYZ:
     is the usual approximation). Cheaper than a polar decomposition by SVD.
     """
     m = _check(m, (3, 3), "matrix")
-    n = np.sqrt(np.einsum("...ij,...ij->...j", m, m))[..., None, :]  # column lengths
+    n = np.sqrt(einsum("...ij,...ij->...j", m, m))[..., None, :]  # column lengths
     return matrix_to_quat(m / np.where(n == 0, 1.0, n))
 
 
@@ -277,12 +285,12 @@ def _polar_kernel(out: Matrix3, m: Matrix3) -> None:
     # Rows of ``c`` are the columns of the iterate (U^-1's rows are the cross products of U's
     # columns over its determinant), so each step is a few element-wise products. A uniform
     # scale does not change the polar rotation: the start is M over its RMS column length.
-    n = np.sqrt(np.einsum("...ij,...ij->...", m, m) / 3.0)[..., None, None]
+    n = np.sqrt(einsum("...ij,...ij->...", m, m) / 3.0)[..., None, None]
     c = np.swapaxes(m, -1, -2) / np.where(n == 0, 1.0, n)
     for _ in range(_POLAR_STEPS):
         a, b, d = c[..., 0, :], c[..., 1, :], c[..., 2, :]
         bd, da, ab = np.cross(b, d), np.cross(d, a), np.cross(a, b)
-        det = np.einsum("...i,...i->...", a, bd)[..., None, None]
+        det = einsum("...i,...i->...", a, bd)[..., None, None]
         inv_t = np.stack([bd, da, ab], axis=-2) / np.where(det == 0, 1.0, det)
         new = 0.5 * (c + inv_t)
         # Quadratic convergence: a step that moved the iterate by d leaves it about d^2 / 2 off.
@@ -359,7 +367,7 @@ def quat_slerp(a: QuatWXYZ, b: QuatWXYZ, u: npt.ArrayLike) -> QuatWXYZ:
 
 
 @_kernel(1)
-def _slerp_kernel(out: QuatWXYZ, a_in: QuatWXYZ, b_in: QuatWXYZ, u: np.ndarray) -> None:
+def _slerp_kernel(out: QuatWXYZ, a_in: QuatWXYZ, b_in: QuatWXYZ, u: Floats) -> None:
     if np.all((u == 0) | (u == 1)):  # on the samples themselves: nothing to interpolate
         _check_nonzero(_sum_squares(a_in))
         _check_nonzero(_sum_squares(b_in))
@@ -384,7 +392,7 @@ def _slerp_kernel(out: QuatWXYZ, a_in: QuatWXYZ, b_in: QuatWXYZ, u: np.ndarray) 
     np.copyto(out, np.where(u == 1, b_in, res))
 
 
-def quat_angle(a: QuatWXYZ, b: QuatWXYZ) -> np.ndarray:
+def quat_angle(a: QuatWXYZ, b: QuatWXYZ) -> Floats:
     """Angle in radians of the rotation taking ``a`` to ``b`` (0..pi), precise near 0."""
     d = quat_multiply(quat_conjugate(quat_normalize(a)), quat_normalize(b))
     return 2.0 * np.arctan2(np.linalg.norm(d[..., 1:], axis=-1), np.abs(d[..., 0]))
@@ -493,14 +501,14 @@ def _euler_two_kernel(order: EulerOrder) -> _Kernel:
     (i, j, k), parity = _order(order)
 
     @_kernel(2)
-    def kernel(out: np.ndarray, m: Matrix3) -> None:
+    def kernel(out: Floats, m: Matrix3) -> None:
         # Blender indexes mat[col][row]; numpy M[row, col]. So C m[a][b] == M[..., b, a].
         _two_solutions(lambda a, b: m[..., b, a], i, j, k, parity, out)
     return kernel
 
 
-def _two_solutions(c: Callable[[int, int], np.ndarray], i: int, j: int, k: int, parity: int,
-                   out: np.ndarray) -> None:
+def _two_solutions(c: Callable[[int, int], Floats], i: int, j: int, k: int, parity: int,
+                   out: Floats) -> None:
     """Blender's mat3_normalized_to_eulo2 from entries c(a, b) (C order), into out[..., 0/1, :]."""
     cy = np.hypot(c(i, i), c(i, j))
     e1, e2 = out[..., 0, :], out[..., 1, :]
@@ -521,15 +529,15 @@ def _quat_euler_two_kernel(order: EulerOrder) -> _Kernel:
     (i, j, k), parity = _order(order)
 
     @_kernel(2)
-    def kernel(out: np.ndarray, q: QuatWXYZ) -> None:
+    def kernel(out: Floats, q: QuatWXYZ) -> None:
         w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
         n2 = w * w + x * x + y * y + z * z
         _check_nonzero(n2)
         s = 2.0 / n2
         v = (x, y, z)
-        entries: dict[tuple[int, int], np.ndarray] = {}
+        entries: dict[tuple[int, int], Floats] = {}
 
-        def c(a: int, b: int) -> np.ndarray:   # C m[a][b] == M[b, a]
+        def c(a: int, b: int) -> Floats:   # C m[a][b] == M[b, a]
             key = (b, a)
             if key not in entries:
                 r, col = key
@@ -634,13 +642,13 @@ def _compatible_from_two(e1: EulerRadians, e2: EulerRadians, first: EulerRadians
     return out
 
 
-def _l1(d: np.ndarray) -> np.ndarray:
+def _l1(d: Floats) -> Floats:
     """Sum of absolute values over the last axis (3), added left to right like np.sum."""
-    a = np.abs(d)
+    a: Floats = np.abs(d)
     return a[..., 0] + a[..., 1] + a[..., 2]
 
 
-def _unwrap(p: np.ndarray) -> np.ndarray:
+def _unwrap(p: Floats) -> Floats:
     """np.unwrap(p, axis=0), the same arithmetic, computed only where a step reaches pi."""
     dd = p[1:] - p[:-1]
     big = np.abs(dd) >= np.pi
