@@ -51,17 +51,17 @@ class Cli:
     switch per choice id listed (``--rest``, ``--mean``) instead of one option, its help
     ``choice_help[id]`` (default: the choice's description).
     """
-    flags: tuple = ()
+    flags: tuple[str, ...] = ()
     metavar: str | None = None
     help: str | None = None
     parse: Callable[[str, str], Any] | None = None      # (text, flag) -> value; raises InputError
     group: str | None = None
     required: bool = False
-    sets: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    sets: Mapping[str, Any] = dataclasses.field(default_factory=dict[str, Any])
     invert: bool = False
-    choice_flags: tuple = ()
-    choice_help: Mapping[str, str] = dataclasses.field(default_factory=dict)
-    extra: tuple = ()   # further (flag, metavar, help, parse) spellings of the same field
+    choice_flags: tuple[str, ...] = ()
+    choice_help: Mapping[str, str] = dataclasses.field(default_factory=dict[str, str])
+    extra: tuple[tuple[str, str | None, str, Callable[[str, str], Any] | None], ...] = ()  # (flag, metavar, help, parse)
 
 
 @dataclass(frozen=True)
@@ -77,7 +77,7 @@ class Spec:
     soft_min: float | None = None
     soft_max: float | None = None
     precision: int | None = None
-    choices: tuple = ()
+    choices: tuple[Choice, ...] = ()
     cli: Cli | None = Cli()          # None: not on the command line
     in_operator: bool = True         # a property of the operator (and its redo panel)
     in_panel: bool = True            # a sidebar setting
@@ -99,9 +99,18 @@ class Spec:
         object.__setattr__(self, "type", kind)
 
 
-def option(default: Any, kind: str, label: str, description: str, **spec: Any) -> Any:
-    """A dataclass field with its Spec (use as ``name: type = option(...)``)."""
-    return dataclasses.field(default=default, metadata={"spec": Spec(kind, label, description, **spec)})
+def option(default: Any, kind: str, label: str, description: str, *, unit: str = "NONE",
+           min: float | None = None, max: float | None = None, min_exclusive: bool = False,
+           soft_min: float | None = None, soft_max: float | None = None, precision: int | None = None,
+           choices: tuple[Choice, ...] = (), cli: Cli | None = Cli(), in_operator: bool = True,
+           in_panel: bool = True, shown: Callable[[Any], bool] | None = None, advanced: bool = False,
+           drawn: Callable[[Any], bool] | None = None, from_selection: bool = False) -> Any:
+    """A dataclass field with its Spec (use as ``name: type = option(...)``; the keywords are Spec's)."""
+    spec = Spec(kind, label, description, unit=unit, min=min, max=max, min_exclusive=min_exclusive,
+                soft_min=soft_min, soft_max=soft_max, precision=precision, choices=choices, cli=cli,
+                in_operator=in_operator, in_panel=in_panel, shown=shown, advanced=advanced, drawn=drawn,
+                from_selection=from_selection)
+    return dataclasses.field(default=default, metadata={"spec": spec})
 
 
 def set_frame_range_option() -> Any:
@@ -129,7 +138,7 @@ class Field:
         return cli.flags[0] if cli and cli.flags else "--" + self.name.replace("_", "-")
 
 
-def fields(options_type: type) -> tuple:
+def fields(options_type: type) -> tuple[Field, ...]:
     """The declared fields of an options dataclass, in declaration order."""
     return tuple(Field(f.name, f.default, f.metadata["spec"]) for f in dataclasses.fields(options_type)
                  if "spec" in f.metadata)
@@ -157,7 +166,7 @@ class Options:
     def check(self) -> None:
         """The edit's rules between fields (override); raise InputError."""
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         return {f.name: _jsonable(getattr(self, f.name)) for f in fields(type(self))}
 
     @classmethod
@@ -174,18 +183,18 @@ class Options:
 
 
 def _jsonable(value: Any) -> Any:
-    return list(value) if isinstance(value, tuple) else value
+    return list(cast(tuple[Any, ...], value)) if isinstance(value, tuple) else value
 
 
 def _check_field(f: Field, value: Any) -> None:
     f.kind.check(f.spec, value)
 
 
-def choice_ids(options_type: type, name: str) -> tuple:
+def choice_ids(options_type: type, name: str) -> tuple[str, ...]:
     return tuple(c.id for c in field(options_type, name).spec.choices)
 
 
-def iter_shown(options: Any, names: Sequence[str] | None = None) -> Iterator[Field]:
+def iter_shown(options: Options, names: Sequence[str] | None = None) -> Iterator[Field]:
     """The fields that apply to these options, in declaration order (or ``names`` order)."""
     all_fields = fields(type(options))
     if names is not None:
@@ -208,7 +217,7 @@ def parse_rate(text: str, flag: str) -> float:
     return value
 
 
-def parse_frame_range(text: str, flag: str) -> tuple:
+def parse_frame_range(text: str, flag: str) -> tuple[float, float]:
     """``A:B``: two frame numbers Blender can hold (within +-MAX_FRAME), B not before A."""
     try:
         a, b = (float(x) for x in text.split(":"))

@@ -13,11 +13,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from . import transforms as tf
-from .arrays import Floats
+from .arrays import Floats, einsum
 from .errors import InputError
 from .motion import Motion, constant_channel, is_constant
 from .skeleton import Skeleton
-from .transforms import QuatWXYZ, Vector3
+from .transforms import Matrix3, QuatWXYZ, Vector3
 
 
 def rest_change(sk_to: Skeleton, ids_to: Sequence[int], sk_from: Skeleton,
@@ -30,7 +30,7 @@ def rest_change(sk_to: Skeleton, ids_to: Sequence[int], sk_from: Skeleton,
     return tf.rotation_to_quat(np.swapaxes(b_to, -1, -2) @ b_from)
 
 
-def convert(rotations: QuatWXYZ, locations: Vector3, change: QuatWXYZ | None) -> tuple:
+def convert(rotations: QuatWXYZ, locations: Vector3, change: QuatWXYZ | None) -> tuple[QuatWXYZ, Vector3]:
     """(F, K, 4) rotations and (F, K, 3) locations expressed in the other rests (``rest_change``)."""
     if change is None:
         return rotations, locations
@@ -41,8 +41,8 @@ def convert(rotations: QuatWXYZ, locations: Vector3, change: QuatWXYZ | None) ->
 def per_joint_matrix(m: Floats, v: Vector3) -> Vector3:
     """(J, 3, 3) matrices applied to (F, J, 3) vectors, joint by joint (constant channels stay constant)."""
     if is_constant(v):
-        return constant_channel(np.einsum("jab,jb->ja", m, v[0]), len(v))
-    return np.einsum("jab,fjb->fja", m, v)
+        return constant_channel(einsum("jab,jb->ja", m, v[0]), len(v))
+    return einsum("jab,fjb->fja", m, v)
 
 
 def onto_skeleton(motion: Motion, skeleton: Skeleton) -> Motion:
@@ -61,7 +61,8 @@ def onto_skeleton(motion: Motion, skeleton: Skeleton) -> Motion:
                   _place(_gather(motion.scales, src), shared, n, jn, (1.0, 1.0, 1.0)), motion.start_time)
 
 
-def _located_as_played(loc: Vector3, sk_to: Skeleton, ids_to: list, motion: Motion, ids_from: list) -> Vector3:
+def _located_as_played(loc: Vector3, sk_to: Skeleton, ids_to: list[int], motion: Motion,
+                       ids_from: list[int]) -> Vector3:
     """``loc`` with the located joints' (a location channel not zero on every frame, not connected) put
     where ``motion`` plays them: the same offset from the parent, in the parent's rest axes (skeleton
     axes), whatever each skeleton's rest offset (two BVH takes whose pelvis OFFSET differs play the same
@@ -78,13 +79,13 @@ def _located_as_played(loc: Vector3, sk_to: Skeleton, ids_to: list, motion: Moti
     return loc
 
 
-def _location_frame(sk: Skeleton, j: int) -> tuple:
+def _location_frame(sk: Skeleton, j: int) -> tuple[Matrix3, Vector3, Matrix3]:
     """(A, b, P): a joint's offset from its parent in the parent's local axes is ``A @ location + b``;
     P (3x3) turns the parent's local axes into skeleton axes (its rest rotation; identity for a root)."""
     offs = sk.rest_local2parent[j]
-    a = offs[:3, :3] if sk.local_location[j] else np.eye(3)
+    a: Matrix3 = offs[:3, :3] if sk.local_location[j] else np.eye(3)
     p = sk.parents[j]
-    turn = sk.rest_global[p, :3, :3] if p >= 0 else np.eye(3)
+    turn: Matrix3 = sk.rest_global[p, :3, :3] if p >= 0 else np.eye(3)
     return a, offs[:3, 3], turn
 
 
@@ -100,14 +101,14 @@ def _location_for_offset(sk: Skeleton, j: int, offset: Vector3) -> Vector3:
     return (offset @ turn - b) @ np.linalg.inv(a).T
 
 
-def _gather(a: np.ndarray, ids: list) -> np.ndarray:
+def _gather(a: Floats, ids: list[int]) -> Floats:
     """a[:, ids] (joints on axis 1); a constant channel stays a constant view, all joints in order stay a."""
     if ids == list(range(a.shape[1])):
         return a
     return constant_channel(a[0, ids], len(a)) if is_constant(a) else a[:, ids]
 
 
-def _place(values: np.ndarray, ids: list, n: int, n_joints: int, fill: tuple) -> np.ndarray:
+def _place(values: Floats, ids: list[int], n: int, n_joints: int, fill: tuple[float, ...]) -> Floats:
     """(n, n_joints, k) with ``values`` at joints ``ids`` and ``fill`` elsewhere."""
     if ids == list(range(n_joints)):
         return values
