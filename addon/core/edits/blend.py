@@ -57,7 +57,7 @@ from ..options import MAX_FRAME, Choice, Cli, Options, option, parse_names, set_
 from ..orientation import FORWARD, UP
 from ..transforms import Vector3
 from .splice import _columns, _with_columns
-from .transition import ALIGN_CHOICES, _pair_costs, features, ground_alignment, move_body
+from .transition import ALIGN_CHOICES, pair_costs, features, ground_alignment, move_body
 
 MODE_CHOICES = (Choice("mix", "Mix", "Play A and B together, weighted"),
                 Choice("add", "Add", "Add B's difference from a base onto A (an additive layer)"))
@@ -251,7 +251,7 @@ def _slow_feet(m: Motion, feet: list) -> np.ndarray:
 
 
 def _distances(values_a: np.ndarray, weights_a: np.ndarray, values_b: np.ndarray) -> np.ndarray:
-    return _pair_costs((values_a, weights_a), (values_b, None))
+    return pair_costs((values_a, weights_a), (values_b, None))
 
 
 def output_times(tmap: TimeMap, weight: Weight, timing: str) -> tuple:

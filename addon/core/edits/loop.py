@@ -21,6 +21,12 @@ Root (the body's root, ``body.body_root``, whatever static joints sit above it):
 cycle's travel ahead (the Cycles modifier's "repeat with offset" then continues the path);
 with ``inplace`` the mean ground velocity is removed first, and the path closes on itself.
 Heights and every rotation close on themselves either way.
+
+Range: ``A:B`` in the clip's frames, B the frame that is A again one cycle on (the loop's period is
+B - A frames, the result's frame B is A's twin). ``auto`` (``find_range``): the pair of frames at
+least MIN_SECONDS apart whose root-aligned poses, velocities and foot contacts differ least, by the
+transition's cut-search features (``transition.features``, ``transition.pair_costs``); both frames
+of a walk then stand at the same phase of the same foot, so the loop holds whole gait cycles.
 """
 from __future__ import annotations
 
@@ -31,12 +37,156 @@ import numpy as np
 from .. import fk
 from .. import transforms as tf
 from ..body import body_root
+from ..contacts import find_feet, motion_contacts
+from ..edit import EditSpec
+from ..errors import InputError
 from ..motion import Motion
+from ..options import Choice, Cli, Options, option, parse_frame_range, set_frame_range_option
+from ..orientation import FORWARD, UP
 from ..transforms import QuatWXYZ, Vector3
-from .transition import quintic_decay
+from .transition import features, pair_costs, quintic_decay
 
 REPAIRS = ("auto", "spread", "inertialize")
 ROOTS = ("travel", "inplace")
+MIN_SECONDS = 0.5        # the automatic range spans at least this long
+SEARCH_FRAMES = 400      # the automatic range's coarse grid has at most this many frames (then refined)
+DEFAULT_BLEND_SECONDS = 0.2
+
+REPAIR_CHOICES = (Choice("auto", "Auto", "The repair that keeps the clip closest to its source"),
+                  Choice("spread", "Spread", "A linear offset distributed over the whole loop"),
+                  Choice("inertialize", "Inertialize", "The offset taken up near both ends, decaying inwards"))
+ROOT_CHOICES = (Choice("travel", "Travel", "Keep the forward motion: each cycle starts one cycle's travel on"),
+                Choice("inplace", "In Place", "Remove the average ground velocity: the loop stays in place"))
+
+
+def parse_loop_range(text: str, flag: str) -> tuple | None:
+    """``auto`` (None: found) or ``A:B``."""
+    return None if text.strip().lower() == "auto" else parse_frame_range(text, flag)
+
+
+def _cyclic_on(_raw: object, _flag: str) -> bool:
+    return True
+
+
+@dataclass(frozen=True)
+class LoopOptions(Options):
+    """Loop: a range of a clip made to cycle without a hitch."""
+    action: str = option("", "action", "Action", "The clip to loop (default: the armature's current action)",
+                         cli=Cli(flags=("--action",), metavar="ACTION", help="the clip (default: the armature's)"))
+    frame_range: tuple | None = option(None, "frame_range", "Range", "The loop's frames, A to B, B being A one "
+                                       "cycle on (off: found automatically)",
+                                       cli=Cli(flags=("--range",), metavar="A:B|auto", parse=parse_loop_range,
+                                               help="the loop's frames, B being A one cycle on (default: auto, "
+                                                    "the closest pair at least 0.5 s apart)"))
+    blend: float | None = option(None, "frames", "Blend", "Frames over which the inertialized repair decays "
+                                 "(default: about 0.2 s)", unit="FRAMES", min=0.0, advanced=True,
+                                 cli=Cli(metavar="FRAMES"))
+    repair: str = option("auto", "choice", "Repair", "How the offset at the wrap is spread", choices=REPAIR_CHOICES,
+                         advanced=True)
+    root: str = option("travel", "choice", "Root", "Whether the loop travels or stays in place",
+                       choices=ROOT_CHOICES)
+    cyclic: bool = option(True, "bool", "Cyclic", "Make the result play as a loop in Blender (Cycles modifiers, "
+                          "a cyclic manual frame range)",
+                          cli=Cli(flags=("--no-cyclic",), invert=True, group="cyclic",
+                                  help="write the keys only: no Cycles modifiers, no cyclic frame range",
+                                  extra=(("--cyclic", None, "play as a loop in Blender (the default)", _cyclic_on),)))
+    set_scene: bool = set_frame_range_option()
+
+    def check(self) -> None:
+        if self.frame_range is not None and self.frame_range[1] - self.frame_range[0] < 2:
+            raise InputError(f"the range {self.frame_range[0]:g}:{self.frame_range[1]:g} is shorter than 2 frames: "
+                             f"a loop needs at least 2")
+
+
+def _summary(o: LoopOptions) -> str:
+    rng = "the best range" if o.frame_range is None else f"frames {o.frame_range[0]:g}..{o.frame_range[1]:g}"
+    return f"Loop {rng} ({'travelling' if o.root == 'travel' else 'in place'})"
+
+
+SPEC = EditSpec(name="loop", options=LoopOptions, label="Loop",
+                description="Make a range of a clip cycle without a hitch: the wrap repaired, the root travelling "
+                            "or in place, playing as a loop in Blender",
+                operator="loop", icon="FILE_REFRESH", button="Loop", summary=_summary)
+
+
+@dataclass(frozen=True)
+class Range:
+    start: int           # motion frame indices: the loop is frames start..end - 1, end is start one cycle on
+    end: int
+    cost: float          # the seam's cost (the cut search's weighted distance of the two frames)
+
+
+def seam_cost(motion: Motion, start: int, end: int, up: Vector3 = UP, forward: Vector3 = FORWARD) -> float:
+    """The cut search's distance between frames ``start`` and ``end`` (poses, velocities, contacts)."""
+    f = _range_features(motion, up, forward)
+    return float(pair_costs(f(np.array([start])), f(np.array([end])))[0, 0])
+
+
+def find_range(motion: Motion, up: Vector3 = UP, forward: Vector3 = FORWARD,
+               min_seconds: float = MIN_SECONDS) -> Range:
+    """The pair (i, j), j - i at least ``min_seconds``, whose frames differ least: on a coarse grid of at most
+    SEARCH_FRAMES frames, then refined around the best pairs frame by frame."""
+    n = motion.n_frames
+    gap = max(2, int(np.ceil(min_seconds * motion.fps - 1e-9)))
+    if n - 1 < gap:
+        raise InputError(f"the clip is {n} frames long: an automatic range needs frames at least "
+                         f"{min_seconds:g} s ({gap} frames) apart")
+    f = _range_features(motion, up, forward)
+    stride = max(1, int(np.ceil(n / SEARCH_FRAMES)))
+    grid = np.arange(0, n, stride)
+    best = _allowed_best(f, grid, grid, gap, 8)
+    while stride > 1:
+        stride = max(1, stride // 4)
+        found = []
+        for i, j, _c in best:
+            ri = np.arange(max(0, i - 4 * stride), min(n - 1, i + 4 * stride) + 1, stride)
+            rj = np.arange(max(0, j - 4 * stride), min(n - 1, j + 4 * stride) + 1, stride)
+            found += _allowed_best(f, ri, rj, gap, 8)
+        best = sorted(set(found), key=lambda x: x[2])[:8]
+    i, j, cost = best[0]
+    return Range(i, j, cost)
+
+
+def _allowed_best(f, ia: np.ndarray, ib: np.ndarray, gap: int, keep: int) -> list:
+    """The ``keep`` cheapest pairs of ia x ib with j - i >= gap."""
+    costs = pair_costs(f(ia), f(ib))
+    costs[ib[None, :] - ia[:, None] < gap] = np.inf
+    flat = np.argsort(costs, axis=None)[:keep]
+    r, c = np.unravel_index(flat, costs.shape)
+    return [(int(ia[x]), int(ib[y]), float(costs[x, y])) for x, y in zip(r, c) if np.isfinite(costs[x, y])]
+
+
+def _range_features(motion: Motion, up: Vector3, forward: Vector3):
+    """frames -> the cut search's (values, weights), the feet's contacts found once over the whole take."""
+    sk = motion.skeleton
+    first = fk.joint_positions(fk.local2global(sk, motion.rotations[:1], motion.locations[:1], motion.scales[:1]))
+    feet = find_feet(sk, first, up)
+    root = body_root(sk, first[0], up)
+    contact = motion_contacts(motion, up, feet).mask if feet else None
+    floor = 1e-3 * _size(first[0])
+    cache: dict = {}
+
+    def compute(frames: np.ndarray) -> tuple:
+        missing = np.array([k for k in dict.fromkeys(int(x) for x in frames) if k not in cache], np.int64)
+        if len(missing):
+            values, weights = features(motion, missing, feet, up, forward, floor, root=root, contact=contact)
+            cache.update({int(k): (v, w) for k, v, w in zip(missing, values, weights)})
+        return (np.stack([cache[int(k)][0] for k in frames]), np.stack([cache[int(k)][1] for k in frames]))
+    return compute
+
+
+def _size(pose: Vector3) -> float:
+    return max(float(np.ptp(pose, axis=0).max()), 1e-9)
+
+
+def loop_frames(n_frames: int, rng: Range) -> tuple[np.ndarray, int]:
+    """(the take's frames the core reads: the cycle and up to two after it, how many follow it)."""
+    following = min(2, n_frames - rng.end)
+    return np.arange(rng.start, rng.end + following), following
+
+
+def blend_frames(blend: float | None, fps: float) -> int:
+    return max(1, int(round(DEFAULT_BLEND_SECONDS * fps if blend is None else blend)))
 
 
 @dataclass(frozen=True)
@@ -103,8 +253,8 @@ def loop(motion: Motion, up: Vector3, repair: str = "auto", root: str = "travel"
         raise ValueError(f"root must be one of {ROOTS}, got {root!r}")
     if following not in (0, 1, 2):
         raise ValueError(f"following must be 0, 1 or 2, got {following!r}")
-    if motion.n_frames < 3 + following:
-        raise ValueError(f"a loop needs at least 3 frames, got {motion.n_frames - following}")
+    if motion.n_frames - following < (2 if following else 3):
+        raise ValueError(f"a loop needs at least {2 if following else 3} frames, got {motion.n_frames - following}")
     sk = motion.skeleton
     up = np.asarray(up, float) / np.linalg.norm(up)
     source = fk.joint_positions(fk.local2global(sk, motion.rotations, motion.locations, motion.scales))

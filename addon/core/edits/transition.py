@@ -394,7 +394,7 @@ def _root_aligned_positions(sub: Motion, up: Vector3, forward: Vector3, root: in
     return np.einsum("fab,fjb->fja", inv, p - _on_ground(root_p, up)[:, None]), p
 
 
-def _pair_costs(a: tuple, b: tuple) -> np.ndarray:
+def pair_costs(a: tuple, b: tuple) -> np.ndarray:
     """Weighted squared distances sum_d w_id^2 (a_id - b_jd)^2 between every frame i of ``a`` and j
     of ``b`` (weights from ``a``'s side), as three matrix products."""
     fa, wa = a
@@ -424,14 +424,14 @@ def search_cut(feature_a: Callable[[np.ndarray], tuple], feature_b: Callable[[np
     stride = max(1, int(np.ceil(max(a1 - a0 + 1, b1 - b0 + 1) / COARSE)))
     ia, ib = np.arange(a0, a1 + 1, stride), np.arange(b0, b1 + 1, stride)
     cache_a, cache_b = _FeatureCache(feature_a), _FeatureCache(feature_b)
-    best = _best_pairs(_pair_costs(cache_a(ia), cache_b(ib)), ia, ib)
+    best = _best_pairs(pair_costs(cache_a(ia), cache_b(ib)), ia, ib)
     while stride > 1:
         stride = max(1, stride // 4)
         candidates = []
         for i, j, _c in best:
             ra = np.arange(max(a0, i - 4 * stride), min(a1, i + 4 * stride) + 1, stride)
             rb = np.arange(max(b0, j - 4 * stride), min(b1, j + 4 * stride) + 1, stride)
-            candidates += _best_pairs(_pair_costs(cache_a(ra), cache_b(rb)), ra, rb)
+            candidates += _best_pairs(pair_costs(cache_a(ra), cache_b(rb)), ra, rb)
         best = sorted(dict(((i, j), (i, j, c)) for i, j, c in candidates).values(), key=lambda x: x[2])[:KEEP]
     ranked = sorted((_symmetric_cost(cache_a(np.array([i])), cache_b(np.array([j]))), i, j) for i, j, _c in best)
     cost, i, j = ranked[0]
