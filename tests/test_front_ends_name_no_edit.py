@@ -20,6 +20,8 @@ REPO = Path(__file__).resolve().parents[1]
 FRONT_ENDS = ("addon/ui", "addon/cli")
 # Where options and operator properties are read in the front ends.
 OWNERS = {"options", "current", "properties", "settings", "self", "op", "owner", "cls"}
+# Objects of other libraries whose own attributes may be spelled like an edit (Dask's ``client.loop``).
+FOREIGN = {"client"}
 
 
 def edit_words() -> tuple[set[str], set[str]]:
@@ -45,6 +47,12 @@ def _docstrings(tree: ast.AST) -> set[int]:
     return out
 
 
+def _owner_name(node: ast.Attribute) -> str | None:
+    """The last name of what the attribute is read off (``client`` of ``self.client.loop``)."""
+    v = node.value
+    return v.id if isinstance(v, ast.Name) else v.attr if isinstance(v, ast.Attribute) else None
+
+
 def namings(source: str, names: set[str], option_fields: set[str]) -> list[str]:
     """Where ``source`` names an edit: 'line N: what' for each place."""
     tree = ast.parse(source)
@@ -58,7 +66,7 @@ def namings(source: str, names: set[str], option_fields: set[str]) -> list[str]:
         elif isinstance(node, ast.Name) and node.id in names:
             what = f"the name {node.id}"
         elif isinstance(node, ast.Attribute):
-            if node.attr in names:
+            if node.attr in names and _owner_name(node) not in FOREIGN:
                 what = f"the attribute .{node.attr}"
             elif node.attr in option_fields and isinstance(node.value, ast.Name) and node.value.id in OWNERS:
                 what = f"the option field {node.value.id}.{node.attr}"

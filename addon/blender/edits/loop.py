@@ -73,8 +73,7 @@ def _plan(obj: bpy.types.Object, options: LoopOptions, context: EditContext) -> 
         return _Plan(clip, found, True, up, forward)
     a, b = (_grid_index(clip, f, options.frame_range) for f in options.frame_range)
     if b - a < 2:
-        raise InputError(f"the range {options.frame_range[0]:g}:{options.frame_range[1]:g} holds fewer than 2 of "
-                         f"{clip.action.name}'s frames: a loop needs at least 2")
+        raise InputError(core.short_range(options.frame_range))
     return _Plan(clip, Range(a, b, core.seam_cost(m, a, b, up, forward)), False, up, forward)
 
 
@@ -93,7 +92,7 @@ def loop_action(obj: bpy.types.Object, options: LoopOptions, context: EditContex
     yield context.mark("read", 0.2)
     frames_in, following = core.loop_frames(clip.motion.n_frames, rng)
     part = clip.motion.take(frames_in)
-    out, report = core.loop(part, plan.up, options.repair, options.root,
+    out, report = core.loop(part, plan.up, options.repair, options.root_motion,
                             core.blend_frames(options.blend, clip.motion.fps), following)
     yield context.mark("core", 0.6)
     frames = clip.grid[rng.start] + np.arange(out.n_frames) * _step(clip)
@@ -150,10 +149,10 @@ def _result(obj: bpy.types.Object, new: bpy.types.Action, plan: _Plan, options: 
     travel = world @ np.asarray(report.travel)       # world units (metres) per cycle
     a, b = float(frames[0]), float(frames[-1])
     how = "found" if plan.found else "given"
-    message = (f"Looped {clip.action.name} frames {a:g}..{b:g} ({how}, {n} frames, {options.root}) as {new.name}: "
+    message = (f"Looped {clip.action.name} frames {a:g}..{b:g} ({how}, {n} frames, {options.root_motion}) as {new.name}: "
                f"repaired by {report.repair}, largest offset {report.largest_offset * metres * 100:.2g} cm")
     details = LoopDetails([a, b], plan.found, plan.range.cost, report.repair, report.largest_offset * metres,
-                          {sk.names[j]: float(moved[j] * metres) for j in range(sk.n_joints)}, options.root,
+                          {sk.names[j]: float(moved[j] * metres) for j in range(sk.n_joints)}, options.root_motion,
                           [float(v) for v in travel], cyclic)
     warnings = list(clip.warnings)
     others = other_curves.other_fcurves(obj, clip.action)
@@ -184,7 +183,7 @@ def _cached(obj: bpy.types.Object, options: LoopOptions) -> tuple:
         return None, None
     scene = bpy.context.scene
     key = (obj.name, action.as_pointer(), action.name, len(compat.all_fcurves(action)), tuple(action.frame_range),
-           scene.render.fps, scene.render.fps_base, options.frame_range, options.root, options.repair, options.blend)
+           scene.render.fps, scene.render.fps_base, options.frame_range, options.root_motion, options.repair, options.blend)
     if key not in _PLANS:
         if len(_PLANS) > 32:
             _PLANS.clear()
@@ -200,7 +199,7 @@ def _analyse(obj: bpy.types.Object, options: LoopOptions) -> tuple:
     clip, rng = plan.clip, plan.range
     frames_in, following = core.loop_frames(clip.motion.n_frames, rng)
     part = clip.motion.take(frames_in)
-    out, report = core.loop(part, plan.up, options.repair, options.root,
+    out, report = core.loop(part, plan.up, options.repair, options.root_motion,
                             core.blend_frames(options.blend, clip.motion.fps), following)
     frames = (float(clip.grid[rng.start]), float(clip.grid[rng.end]))
     return frames, report.largest_offset < 1e-6 * max(_size(part), 1e-9)

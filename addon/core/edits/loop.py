@@ -14,7 +14,9 @@ step minus the last. Two repairs close them:
   wrap, a little on every frame.
 * ``inertialize``: half the gap taken up at each end, decaying to exactly zero over ``blend``
   frames along Bollo's quintic (as the transition's seam): the clip is unchanged in the middle.
-* ``auto``: the one whose joints move least from the source (in positions, through FK).
+* ``auto``: of those whose wrap keeps every joint's step and velocity change within WRAP_RATIO times
+  the clip's own near its ends (``wrap_ratio``), the one whose joints move least from the source (in
+  positions, through FK); when neither does, the one closest to it.
 
 Root (the body's root, ``body.body_root``, whatever static joints sit above it): with
 ``travel`` its ground-plane path keeps its forward motion, so the closing frame stands one
@@ -51,6 +53,8 @@ ROOTS = ("travel", "inplace")
 MIN_SECONDS = 0.5        # the automatic range spans at least this long
 SEARCH_FRAMES = 400      # the automatic range's coarse grid has at most this many frames (then refined)
 DEFAULT_BLEND_SECONDS = 0.2
+WRAP_RATIO = 1.5         # the wrap's steps and velocity changes stay within this many times the clip's own
+NEAR_FRAMES = 10         # ... within this many frames of either end of the cycle
 
 REPAIR_CHOICES = (Choice("auto", "Auto", "The repair that keeps the clip closest to its source"),
                   Choice("spread", "Spread", "A linear offset distributed over the whole loop"),
@@ -83,8 +87,8 @@ class LoopOptions(Options):
                                  cli=Cli(metavar="FRAMES"))
     repair: str = option("auto", "choice", "Repair", "How the offset at the wrap is spread", choices=REPAIR_CHOICES,
                          advanced=True)
-    root: str = option("travel", "choice", "Root", "Whether the loop travels or stays in place",
-                       choices=ROOT_CHOICES)
+    root_motion: str = option("travel", "choice", "Root", "Whether the loop travels or stays in place",
+                              choices=ROOT_CHOICES, cli=Cli(flags=("--root",)))
     cyclic: bool = option(True, "bool", "Cyclic", "Make the result play as a loop in Blender (Cycles modifiers, "
                           "a cyclic manual frame range)",
                           cli=Cli(flags=("--no-cyclic",), invert=True, group="cyclic",
@@ -94,13 +98,16 @@ class LoopOptions(Options):
 
     def check(self) -> None:
         if self.frame_range is not None and self.frame_range[1] - self.frame_range[0] < 2:
-            raise InputError(f"the range {self.frame_range[0]:g}:{self.frame_range[1]:g} is shorter than 2 frames: "
-                             f"a loop needs at least 2")
+            raise InputError(short_range(self.frame_range))
+
+
+def short_range(rng: tuple) -> str:
+    return f"the range {rng[0]:g}:{rng[1]:g} is shorter than 2 frames: a loop needs at least 2"
 
 
 def _summary(o: LoopOptions) -> str:
     rng = "the best range" if o.frame_range is None else f"frames {o.frame_range[0]:g}..{o.frame_range[1]:g}"
-    return f"Loop {rng} ({'travelling' if o.root == 'travel' else 'in place'})"
+    return f"Loop {rng} ({'travelling' if o.root_motion == 'travel' else 'in place'})"
 
 
 SPEC = EditSpec(name="loop", options=LoopOptions, label="Loop",
@@ -261,12 +268,42 @@ def loop(motion: Motion, up: Vector3, repair: str = "auto", root: str = "travel"
     pelvis = body_root(sk, source[0], up)
     locations, travel = _root_path(motion, pelvis, source[:, pelvis], up, root, following)
     tries = [repair] if repair != "auto" else ["spread", "inertialize"]
+    shift = np.where(sk.subtree_mask(pelvis)[:, None], travel, 0.0)     # what moves one cycle on
     candidates = []
     for name in tries:
         out = _repaired(motion, locations, travel, pelvis, name, int(round(blend)), following)
-        candidates.append((_largest_offset(out, source[:out.n_frames - 1]), tries.index(name), out, name))
-    moved, _, out, name = min(candidates, key=lambda c: c[:2])     # the least moved; ties: the first tried
+        p = fk.joint_positions(fk.local2global(sk, out.rotations[:-1], out.locations[:-1], out.scales[:-1]))
+        moved = float(np.linalg.norm(p - source[:out.n_frames - 1], axis=-1).max())
+        ratio = wrap_ratio(p, source, shift, motion.n_frames - following)
+        # Within the guarantee first (the wrap's steps like the clip's own), then the least moved; ties: the
+        # first tried. A large gap can only be spread over the whole loop without kinking the wrap.
+        candidates.append((ratio > WRAP_RATIO, moved if ratio <= WRAP_RATIO else ratio, tries.index(name),
+                           out, name, moved))
+    *_, out, name, moved = min(candidates, key=lambda c: c[:3])
     return out, LoopReport(name, moved, travel)
+
+
+def wrap_ratio(looped: Vector3, source: Vector3, shift: Vector3, n: int) -> float:
+    """The largest, over joints, of the loop's step and velocity change across the wrap (``looped``: its n
+    frames' positions, the next cycle being them plus ``shift``) over the source's own largest within
+    NEAR_FRAMES of either end of the cycle (``source``: its frames, and the take's after it)."""
+    wrap = np.concatenate([looped[-3:], looped[:4] + shift])
+    near = max(2, min(NEAR_FRAMES, n // 2))
+    ends = (source[:near + 1], source[n - near:n + 1] if len(source) > n else source[n - near:n])
+    size = _size(source[0])
+    ratios = []
+    for measure in (_steps, _velocity_changes):
+        typical = np.maximum(*(measure(e).max(axis=0) for e in ends))
+        ratios.append(measure(wrap).max(axis=0) / np.maximum(typical, 1e-6 * size))
+    return float(np.max(ratios))
+
+
+def _steps(p: Vector3) -> np.ndarray:
+    return np.linalg.norm(np.diff(p, axis=0), axis=-1)
+
+
+def _velocity_changes(p: Vector3) -> np.ndarray:
+    return np.linalg.norm(p[2:] - 2.0 * p[1:-1] + p[:-2], axis=-1)
 
 
 def _root_path(motion: Motion, pelvis: int, path: Vector3, up: Vector3, root: str,
@@ -321,9 +358,3 @@ def _location_shift(motion: Motion, pelvis: int, travel: Vector3) -> np.ndarray:
                                joints=[parent])[:, 0]
     frame = np.reshape(fk.location_frame(sk, pelvis, pose), (-1, 4, 4))[0]
     return np.linalg.solve(frame[:3, :3], travel)
-
-
-def _largest_offset(out: Motion, source: Vector3) -> float:
-    """The largest displacement of any joint from the source over the clip's own frames."""
-    p = fk.joint_positions(fk.local2global(out.skeleton, out.rotations[:-1], out.locations[:-1], out.scales[:-1]))
-    return float(np.linalg.norm(p - source, axis=-1).max())

@@ -77,11 +77,35 @@ def test_a_broken_cycle_wraps_with_the_clips_own_steps(repair):
     assert 0 < report.largest_offset == pytest.approx(np.linalg.norm(p[:-1] - p0, axis=-1).max())
 
 
-def test_auto_picks_the_repair_that_moves_least():
-    m = cycle(periods=1.15, seed=3)
-    reports = {r: loop(m, UP, repair=r, blend=15)[1] for r in ("spread", "inertialize")}
+def _wrap_ratio(out, m):
+    """The largest joint step and velocity change across the wrap (frames n-1, n = 0 one cycle on, 1 one
+    cycle on) over the largest of the source within 10 frames of its ends."""
+    p, src = positions(out), positions(m)
+    travel = p[-1] - p[0]
+    wrap = np.concatenate([p[-3:-1], p[:2] + travel])
+    ratios = []
+    for f in (lambda x: np.diff(x, axis=0), lambda x: x[2:] - 2 * x[1:-1] + x[:-2]):
+        near = np.concatenate([np.linalg.norm(f(src[:11]), axis=-1), np.linalg.norm(f(src[-11:]), axis=-1)]).max(0)
+        ratios.append((np.linalg.norm(f(wrap), axis=-1).max(0) / np.maximum(near, 1e-9)).max())
+    return max(ratios)
+
+
+@pytest.mark.parametrize("periods", [1.03, 1.15])
+def test_auto_picks_the_least_moved_repair_that_keeps_the_wrap_smooth(periods):
+    """A small gap (1.03 periods): both repairs keep the wrap's steps and velocity changes within 1.5x the
+    clip's, and auto takes the one that moves least. A large one (1.15): inertialized over 15 frames the
+    wrap's velocity changes more than that, spread over the whole loop it does not, and auto takes that
+    though it moves more."""
+    m = cycle(periods=periods, seed=3)
+    runs = {r: loop(m, UP, repair=r, blend=15) for r in ("spread", "inertialize")}
+    ratios = {r: _wrap_ratio(out, m) for r, (out, _) in runs.items()}
     _, auto = loop(m, UP, repair="auto", blend=15)
-    assert auto.repair == min(reports, key=lambda r: reports[r].largest_offset)
+    smooth = [r for r in runs if ratios[r] <= 1.5]
+    assert auto.repair == min(smooth, key=lambda r: runs[r][1].largest_offset)
+    if periods > 1.1:
+        assert smooth == ["spread"] and runs["spread"][1].largest_offset > runs["inertialize"][1].largest_offset
+    else:
+        assert len(smooth) == 2
 
 
 def test_without_following_frames_auto_keeps_a_seamless_cycle_close():
