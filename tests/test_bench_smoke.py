@@ -44,3 +44,18 @@ def test_bench_runs_at_ten_seconds(tmp_path):
     assert {"fk_core", "fk_new_output", "first_touch", "action_copy"} <= take["baselines"].keys()
     assert not {"bake_resample", "bake_freeze", "bake_splice", "fk_python_loop"} & take["baselines"].keys()
     assert {"resample_vs_floor", "fk_rate", "memory_resample"} <= data["targets"].keys()
+
+
+def test_loop_bench_runs_at_ten_seconds(tmp_path):
+    """bench/bench_loop.py at 10 s without the NLA bake: the edit, the given range and the I/O floor."""
+    out = tmp_path / "loop.json"
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", BLENDER_USER_RESOURCES=str(tmp_path / "user"))
+    proc = subprocess.run([sys.executable, str(REPO / "bench" / "bench_loop.py"), "--sizes", "10s", "--repeat", "1",
+                           "--skip-baselines-over", "0", "--json", str(out)],
+                          capture_output=True, text=True, env=env, cwd=REPO, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "the key I/O floor" in proc.stdout
+    row = json.loads(out.read_text())["sizes"]["10s"]
+    assert row["frames"] == 1200 and row["keys_read"] == row["curves"] * 1200 and "blender_s" not in row
+    assert row["range"][1] - row["range"][0] >= 60           # 0.5 s at 120 fps
+    assert {"auto_s", "given_s", "floor_s", "auto_vs_floor", "given_vs_floor"} <= row.keys()

@@ -238,7 +238,7 @@ def test_bad_ranges_are_refused_and_nothing_is_written(bpy):
              (5.0, 6.0): "shorter than 2 frames"}
     for rng, message in cases.items():
         assert message in (edit.preflight(ob, edit.options(frame_range=rng)) or
-                           _refusal(lambda: edit.options(frame_range=rng).validate()))
+                           _refusal(edit.options(frame_range=rng).validate))
         with pytest.raises(InputError, match=message.replace("(", r"\(").replace(".", r"\.")):
             edit(ob, edit.options(frame_range=rng))
     with pytest.raises(InputError, match="Blend must be"):
