@@ -99,8 +99,8 @@ def loop_action(obj: bpy.types.Object, options: LoopOptions, context: EditContex
     new = write.write_action(obj, out, f"{clip.action.name}_loop", frames, _channels(obj, out, clip.animated),
                              clip.modes)
     cyclic = _make_cyclic(new, frames) if options.cyclic else "none"
-    if options.set_scene:
-        context.scene.frame_start, context.scene.frame_end = int(np.floor(frames[0])), int(np.ceil(frames[-1]))
+    if options.set_scene:       # the last frame is the first's twin: the scene's playback wraps onto it
+        context.scene.frame_start, context.scene.frame_end = int(np.floor(frames[0])), int(np.ceil(frames[-2]))
     context.mark("write", 0.9)
     measured = quality.measure(obj, context.scene, clip.action, new,
                                quality.analysis_frames(float(frames[0]), float(frames[-1]), clip.scene_fps))

@@ -117,6 +117,8 @@ def test_guarantees_in_blender_on_cmu_walks(bpy, mocap_dir, name, repair):
     assert d["repair"] in ("spread", "inertialize") and (repair == "auto" or d["repair"] == repair)
     assert result.action.use_frame_range and result.action.use_cyclic
     assert tuple(result.action.frame_range) == (first, last)
+    # The scene plays A..B-1 and wraps onto A: frame B, A's twin, is not shown twice.
+    assert (bpy.context.scene.frame_start, bpy.context.scene.frame_end) == (first, last - 1)
 
 
 def test_in_place_closes_on_itself(bpy, mocap_dir):
