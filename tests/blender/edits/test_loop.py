@@ -205,6 +205,11 @@ def test_a_seamless_range_changes_nothing(bpy):
     travel = np.array(d["cycle_offset_m"])
     np.testing.assert_allclose(travel, [0, -SPEED * PERIOD, 0], atol=1e-6)
     assert edit.unchanged(ob, edit.options()) is None       # an automatic range: not claimed unchanged
+    # Under an automatic Range the panel names the range it will use: whole periods of the cycle.
+    _assign(ob, source)
+    (hint,) = edit.hints(ob, edit.options())
+    a, b = (float(x) for x in hint.text.removeprefix("Automatic: frames ").split(".."))
+    assert hint.field == "frame_range" and (b - a) % PERIOD == 0 and b > a
 
 
 def test_a_broken_range_on_a_generated_rig_closes_within_the_guarantees(bpy):
