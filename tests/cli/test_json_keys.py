@@ -16,6 +16,9 @@ OWN = {
     "splice": (["--upper", "Wave"], ["root_bone", "lower_action", "upper_action", "quality"]),
     "transition": (["--to", "Wave"], ["from_action", "to_action", "cut_a", "cut_b", "blend_frames", "method",
                                       "align", "scale_root", "quality"]),
+    "reach": (["--bone", "LeftHand", "--target", "0.5,-0.3,1.2", "--range", "10:30"],
+              ["bone", "chain", "target", "hold", "range", "blend", "reached_frames", "unreached_frames", "max_miss_m",
+               "max_reach_m", "quality"]),
 }
 
 
