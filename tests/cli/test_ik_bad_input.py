@@ -13,7 +13,7 @@ pytestmark = [pytest.mark.skipif(_bpy is None, reason="the CLI needs the bpy mod
 SAMPLE = REPO / "sample_blends" / "humanoid_walk_wave.blend"
 
 
-def cases(hum, out):
+def cases(hum, out, plane):
     reach = ["reach", hum, "--target", "0.5,-0.3,1.2"]
     return [
         (["reach", hum, "--bone", "Nope", "--target", "0,0,1", "-o", out], "no bone named 'Nope'"),
@@ -27,19 +27,38 @@ def cases(hum, out):
         ([*reach, "--bone", "Hips", "-o", out], "has no two bones above it"),
         ([*reach, "--bone", "LeftHand", "--hold", "grab", "-o", out], "invalid choice"),
         ([*reach, "-o", out], "required: --bone"),
+        (["terrain", hum, "--ground", "Humanoid", "-o", out], "'Humanoid' is not a mesh (it is an armature)"),
+        (["terrain", hum, "--ground", "Nope", "-o", out], "no object named 'Nope' to walk on"),
+        (["terrain", hum, "--ground", "", "-o", out], "--ground needs a mesh object's name"),
+        (["terrain", hum, "--ground", hum.parent / "missing.blend", "-o", out], "ground file not found"),
+        (["terrain", hum, "--ground", f"{hum}:Nope", "-o", out], "has no object named 'Nope'"),
+        (["terrain", hum, "--ground", hum, "-o", out], "holds 0 mesh objects: name one"),
+        (["terrain", hum, "--ground", f"{hum}:Humanoid", "-o", out], "is not a mesh (it is an armature)"),
+        (["terrain", hum, "--ground", plane, "--feet", "Nope", "-o", out], "no bone named 'Nope' (--feet)"),
+        (["terrain", hum, "-o", out], "required: --ground"),
     ]
 
 
-def test_bad_input_to_the_ik_edits(tmp_path):
+def plane_file(bpy, path):
+    """A .blend holding one mesh object (a 20 m plane at z = 0), written with Blender's own API."""
+    me = bpy.data.meshes.new("Plane")
+    me.from_pydata([(-10, -10, 0), (10, -10, 0), (10, 10, 0), (-10, 10, 0)], [], [(0, 1, 2, 3)])
+    ob = bpy.data.objects.new("Plane", me)
+    bpy.data.libraries.write(str(path), {ob})
+    return path
+
+
+def test_bad_input_to_the_ik_edits(bpy, tmp_path):
     if not SAMPLE.is_file():
         pytest.skip("sample_blends/humanoid_walk_wave.blend is missing (scripts/make_samples.py)")
     hum = tmp_path / "humanoid.blend"
     shutil.copy(SAMPLE, hum)
     (tmp_path / "out").mkdir()
     out = tmp_path / "out" / "o.blend"
+    plane = plane_file(bpy, tmp_path / "plane.blend")
     table = [{"id": i, "argv": list(map(str, argv)), "message": message, "inputs": [str(hum)],
-              "outputs": [str(out)], "tmp": str(tmp_path)} for i, (argv, message) in enumerate(cases(hum, out))]
-    before = digest(hum)
+              "outputs": [str(out)], "tmp": str(tmp_path)} for i, (argv, message) in enumerate(cases(hum, out, plane))]
+    before = digest(hum), digest(plane)
     results = run_batch(table, workers=1)
     failures = []
     for case in table:
@@ -50,4 +69,4 @@ def test_bad_input_to_the_ik_edits(tmp_path):
         if not ok:
             failures.append(f"{case['argv'][:1] + case['argv'][2:]}: {r and r['rc']} {errors or (r and r['stderr'][-600:])}")
     assert failures == []
-    assert digest(hum) == before
+    assert (digest(hum), digest(plane)) == before

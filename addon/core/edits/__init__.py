@@ -19,6 +19,7 @@ EDIT_NAMES = (
     "transition",
     "blend",
     "reach",
+    "terrain",
 )
 
 

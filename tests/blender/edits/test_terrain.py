@@ -1,0 +1,154 @@
+"""Terrain on the CMU walk over generated ground meshes (stairs and a slope, built with from_pydata along the
+walk's way), checked with Blender's own evaluation (frame_set + pose bones) against the ground's own heights
+(computed here from the steps' numbers, not by ray casts): flat ground at the recorded floor changes nothing,
+stance feet on the surface within 1 mm, legs never straighter than the source's own, no pop."""
+import numpy as np
+import pytest
+
+from tests.builders import blender_pose_matrices, curves_by_path, run_edit
+
+RISE, DEPTH, STEPS, GRADE = 0.08, 0.45, 4, 0.12
+
+
+def world_heads(bpy, ob, frames):
+    pose = blender_pose_matrices(bpy, ob, frames)
+    mw = np.array(ob.matrix_world)
+    return pose[..., :3, 3] @ mw[:3, :3].T + mw[:3, 3]
+
+
+class Ground:
+    """Ground along the walk's way ``d`` (unit, XY) from ``origin``: flat at ``floor`` before ``start`` (metres
+    along d), then stairs or a slope; ``height`` is its surface's height at points (..., 3)."""
+
+    def __init__(self, kind, origin, d, floor, start=0.6):
+        self.kind, self.origin, self.d, self.floor, self.start = kind, origin, d, floor, start
+
+    def along(self, p):
+        return (np.asarray(p)[..., :2] - self.origin[:2]) @ self.d[:2]
+
+    def height(self, p):
+        s = self.along(p) - self.start
+        if self.kind == "stairs":
+            return self.floor + RISE * np.clip(np.floor(s / DEPTH) + 1, 0, STEPS)
+        if self.kind == "slope":
+            return self.floor + GRADE * np.clip(s, 0, None)
+        return np.full(np.shape(s), self.floor)
+
+    def mesh(self, bpy, name="Ground"):
+        """Top faces only (quads 6 m wide), as a ray from above sees them."""
+        n = np.array([-self.d[1], self.d[0], 0.0])
+        edges = [(-3.0, self.start)]
+        if self.kind == "stairs":
+            edges += [(self.start + i * DEPTH, self.start + (i + 1) * DEPTH) for i in range(STEPS - 1)]
+            edges += [(self.start + (STEPS - 1) * DEPTH, 12.0)]
+        else:
+            edges += [(self.start, 12.0)]
+        verts, faces = [], []
+        for a, b in edges:
+            z0, z1 = (self.height(self.origin + s * self.d) for s in (a + 1e-6, b - 1e-6))
+            if self.kind == "stairs":
+                z1 = z0
+            quad = [self.origin + a * self.d - 3 * n, self.origin + b * self.d - 3 * n,
+                    self.origin + b * self.d + 3 * n, self.origin + a * self.d + 3 * n]
+            for q, z in zip(quad, (z0, z1, z1, z0)):
+                verts.append((float(q[0]), float(q[1]), float(z)))
+            faces.append(tuple(range(len(verts) - 4, len(verts))))
+        me = bpy.data.meshes.new(name)
+        me.from_pydata(verts, [], faces)
+        ob = bpy.data.objects.new(name, me)
+        bpy.context.scene.collection.objects.link(ob)
+        return ob
+
+
+@pytest.fixture
+def walk_on(bpy, walk):
+    """(walk, source world heads (F, J, 3), frames, its floor as the edit records it, the walk's way)."""
+    frames = np.arange(1, 525)
+    heads = world_heads(bpy, walk, frames)
+    names = [b.name for b in walk.data.bones]
+    hips = heads[:, names.index("Hips")]
+    d = hips[-1] - hips[0]
+    d[2] = 0
+    d /= np.linalg.norm(d)
+    plane = Ground("flat", hips[0], d, 0.0).mesh(bpy, "Probe")
+    probe = run_edit("terrain", walk, ground="Probe")
+    walk.animation_data.action = bpy.data.actions[probe.sources[0].name]
+    bpy.data.objects.remove(plane)
+    return walk, heads, frames, probe.details.floor_m, hips[0], d
+
+
+def test_flat_ground_at_the_recorded_floor_changes_nothing(bpy, walk_on):
+    walk, heads, frames, floor, origin, d = walk_on
+    Ground("flat", origin, d, floor).mesh(bpy)
+    result = run_edit("terrain", walk, ground="Ground")
+    assert np.abs(world_heads(bpy, walk, frames) - heads).max() < 1e-6
+    assert result.details.unreached_frames == [] and result.details.off_ground_frames == 0
+
+
+@pytest.mark.parametrize("kind", ["stairs", "slope"])
+def test_the_walk_climbs_with_its_feet_on_the_ground(bpy, walk_on, kind):
+    walk, heads, frames, floor, origin, d = walk_on
+    source = walk.animation_data.action
+    before = curves_by_path(walk, source)
+    ground = Ground(kind, origin, d, floor)
+    ground.mesh(bpy)
+    result = run_edit("terrain", walk, ground="Ground")
+    det = result.details
+    new = world_heads(bpy, walk, frames)
+    names = [b.name for b in walk.data.bones]
+    assert det.feet == ["LeftToeBase", "RightToeBase"]
+    climbed = ground.height(heads[-1, names.index("Hips")]) - floor
+    assert climbed > 0.25 and det.pelvis_m[1] > 0.5 * climbed
+    unreached = set(det.unreached_frames)
+    assert len(unreached) < 0.05 * len(frames)
+    checked = 0
+    for foot, spans in det.contacts.items():
+        j = names.index(foot)
+        for a, b in spans:
+            on = [int(f) - 1 for f in range(int(a), int(b) + 1) if f not in unreached]
+            above = new[on, j, 2] - ground.height(new[on, j])       # over the surface under the toe now
+            assert np.abs(above - (heads[on, j, 2] - floor)).max() < 1e-3, (foot, a, b)
+            checked += len(on)
+    assert checked > 150
+    for hip, ankle in (("LeftUpLeg", "LeftFoot"), ("RightUpLeg", "RightFoot")):
+        a, h = names.index(ankle), names.index(hip)
+        ext = [np.linalg.norm(p[:, a] - p[:, h], axis=-1).max() for p in (heads, new)]
+        assert ext[1] <= ext[0] + 1e-5
+    step = lambda p: np.linalg.norm(np.diff(p, axis=0), axis=-1).max()     # noqa: E731
+    assert step(new) <= 1.5 * step(heads) + 1e-3
+    after = curves_by_path(walk, result.action)
+    changed = {k[0] for k in before if not np.array_equal(before[k], after.get(k))}
+    legs = {f'pose.bones["{b}"].rotation_euler' for b in ("LeftUpLeg", "LeftLeg", "LeftFoot", "RightUpLeg",
+                                                          "RightLeg", "RightFoot")}
+    assert 'pose.bones["Hips"].location' in changed and changed - {'pose.bones["Hips"].location'} <= legs
+
+
+def test_a_ground_from_another_file(bpy, walk_on, tmp_path):
+    walk, heads, frames, floor, origin, d = walk_on
+    source = walk.animation_data.action
+    ob = Ground("stairs", origin, d, floor).mesh(bpy, "Stairs")
+    here = curves_by_path(walk, run_edit("terrain", walk, ground="Stairs").action)
+    path = tmp_path / "stairs.blend"
+    bpy.data.libraries.write(str(path), {ob})
+    bpy.data.objects.remove(ob)
+    walk.animation_data.action = source
+    result = run_edit("terrain", walk, ground=f"{path}:Stairs")
+    there = curves_by_path(walk, result.action)
+    assert here.keys() == there.keys() and all(np.array_equal(here[k], there[k]) for k in here)
+    assert "Stairs" not in bpy.data.objects and result.details.ground == "Stairs"
+
+
+def test_the_command_line_and_its_json_keys(bpy, walk_on, tmp_path):
+    from addon.cli import commands
+    from addon.cli.parser import parse_args
+    walk, heads, frames, floor, origin, d = walk_on
+    Ground("slope", origin, d, floor).mesh(bpy, "Slope")
+    scene_file = tmp_path / "walk.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(scene_file))
+    data = commands.run(parse_args(["terrain", str(scene_file), "--ground", "Slope", "-o",
+                                    str(tmp_path / "out.blend")])).data
+    assert list(data) == ["armature", "action", "source_actions", "frame_start", "frame_end", "fps", "ground", "feet",
+                          "floor_m", "contacts", "pelvis_m", "unreached_frames", "low_swing_frames",
+                          "off_ground_frames", "quality", "output", "warnings", "command", "options"]
+    assert data["floor_m"] == pytest.approx(floor) and data["ground"] == "Slope"
+    assert data["options"]["ground"] == "Slope" and (tmp_path / "out.blend").is_file()
