@@ -60,10 +60,30 @@ class Ground:
         return ob
 
 
+@pytest.fixture(params=["cmu_12_01_walk", "02_01", "cmu_12_01_walk moved"])
+def walk_on(request, bpy, mocap_dir):
+    return _walk_on(bpy, mocap_dir, request.param)
+
+
 @pytest.fixture
-def walk_on(bpy, walk):
-    """(walk, source world heads (F, J, 3), frames, its floor as the edit records it, the walk's way)."""
-    frames = np.arange(1, 525)
+def first_walk(bpy, mocap_dir):
+    return _walk_on(bpy, mocap_dir, "cmu_12_01_walk")
+
+
+def _walk_on(bpy, mocap_dir, param):
+    """(walk, source world heads (F, J, 3), frames, its floor as the edit records it, the walk's way): the two
+    CMU walks at metre scale, and the first on an object moved up 0.3 m, turned 60 deg about Z and scaled 2x
+    (world and armature space then differ by all three)."""
+    from mathutils import Matrix
+
+    from addon.blender.files import import_bvh
+    from tests.conftest import CMU_METRES
+    name, _, moved = param.partition(" ")
+    walk = import_bvh(mocap_dir / f"{name}.bvh", scale=CMU_METRES)
+    if moved:
+        walk.matrix_world = Matrix.Translation((0, 0, 0.3)) @ Matrix.Rotation(np.pi / 3, 4, "Z") @ Matrix.Scale(2, 4)
+        bpy.context.view_layer.update()
+    frames = np.arange(1, int(walk.animation_data.action.frame_range[1]) + 1)
     heads = world_heads(bpy, walk, frames)
     names = [b.name for b in walk.data.bones]
     hips = heads[:, names.index("Hips")]
@@ -109,7 +129,7 @@ def test_the_walk_climbs_with_its_feet_on_the_ground(bpy, walk_on, kind):
             above = new[on, j, 2] - ground.height(new[on, j])       # over the surface under the toe now
             assert np.abs(above - (heads[on, j, 2] - floor)).max() < 1e-3, (foot, a, b)
             checked += len(on)
-    assert checked > 150
+    assert checked > 100
     for hip, ankle in (("LeftUpLeg", "LeftFoot"), ("RightUpLeg", "RightFoot")):
         a, h = names.index(ankle), names.index(hip)
         ext = [np.linalg.norm(p[:, a] - p[:, h], axis=-1).max() for p in (heads, new)]
@@ -123,8 +143,8 @@ def test_the_walk_climbs_with_its_feet_on_the_ground(bpy, walk_on, kind):
     assert 'pose.bones["Hips"].location' in changed and changed - {'pose.bones["Hips"].location'} <= legs
 
 
-def test_a_ground_from_another_file(bpy, walk_on, tmp_path):
-    walk, heads, frames, floor, origin, d = walk_on
+def test_a_ground_from_another_file(bpy, first_walk, tmp_path):
+    walk, heads, frames, floor, origin, d = first_walk
     source = walk.animation_data.action
     ob = Ground("stairs", origin, d, floor).mesh(bpy, "Stairs")
     here = curves_by_path(walk, run_edit("terrain", walk, ground="Stairs").action)
@@ -138,10 +158,10 @@ def test_a_ground_from_another_file(bpy, walk_on, tmp_path):
     assert "Stairs" not in bpy.data.objects and result.details.ground == "Stairs"
 
 
-def test_the_command_line_and_its_json_keys(bpy, walk_on, tmp_path):
+def test_the_command_line_and_its_json_keys(bpy, first_walk, tmp_path):
     from addon.cli import commands
     from addon.cli.parser import parse_args
-    walk, heads, frames, floor, origin, d = walk_on
+    walk, heads, frames, floor, origin, d = first_walk
     Ground("slope", origin, d, floor).mesh(bpy, "Slope")
     scene_file = tmp_path / "walk.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(scene_file))
