@@ -180,6 +180,12 @@ class Bone(Kind):
     name = "bone"
 
 
+class ObjectName(Kind):
+    """An object's name ("" = none chosen). The field's own ``Cli.parse`` may take more spellings that front
+    ends pass through as text (a point ``X,Y,Z``, ``FILE[:OBJECT]``): pickers suggest the file's objects."""
+    name = "object"
+
+
 class Bones(Kind):
     """A tuple of bone names (empty = the selected bones, for a field filled from the selection)."""
     name = "bones"
@@ -197,7 +203,7 @@ class Bones(Kind):
 
 KIND_TYPES: dict[str, type[Kind]] = {k.name: k for k in (Text, Bool, Number, Int, Frame, Frames, ChoiceKind,
                                                           FramePair, FrameRange, Rotation, ActionKind, Bone,
-                                                          Bones)}
+                                                          ObjectName, Bones)}
 
 
 def check_number(spec: Limits, value: Any, reach: float | None = None) -> None:

@@ -275,6 +275,14 @@ class UiBone(UiKind):
             layout.prop(owner, f.name)
 
 
+class UiObject(UiKind):
+    """A name in one string property, drawn with the file's objects as suggestions (any text may be typed:
+    a field's other spellings, such as a point X,Y,Z, are kept as typed)."""
+
+    def draw(self, layout: bpy.types.UILayout, owner: Any, f: Field, panel: bool, ob: bpy.types.Object | None) -> None:
+        layout.prop_search(owner, f.name, bpy.data, "objects", results_are_suggestions=True)
+
+
 class UiBones(UiKind):
     """Comma-separated names in one string property."""
 
@@ -287,6 +295,7 @@ UI_KINDS: dict[type[kinds.Kind], UiKind] = {
     kinds.Number: UiFloat(), kinds.Frames: UiFloat(fills_from_choice=False), kinds.Frame: UiFrame(),
     kinds.ChoiceKind: UiChoice(), kinds.FramePair: UiFramePair(), kinds.FrameRange: UiFrameRange(),
     kinds.Rotation: UiRotation(), kinds.ActionKind: UiAction(), kinds.Bone: UiBone(), kinds.Bones: UiBones(),
+    kinds.ObjectName: UiObject(),
 }
 
 

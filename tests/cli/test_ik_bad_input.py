@@ -27,7 +27,7 @@ def cases(hum, out, plane):
         ([*reach, "--bone", "Hips", "-o", out], "has no two bones above it"),
         ([*reach, "--bone", "LeftHand", "--hold", "grab", "-o", out], "invalid choice"),
         ([*reach, "-o", out], "required: --bone"),
-        (["terrain", hum, "--ground", "Humanoid", "-o", out], "'Humanoid' is not a mesh (it is an armature)"),
+        (["terrain", hum, "--ground", "Humanoid", "-o", out], "the ground 'Humanoid' is not a mesh (it is an armature)"),
         (["terrain", hum, "--ground", "Nope", "-o", out], "no object named 'Nope' to walk on"),
         (["terrain", hum, "--ground", "", "-o", out], "--ground needs a mesh object's name"),
         (["terrain", hum, "--ground", hum.parent / "missing.blend", "-o", out], "ground file not found"),

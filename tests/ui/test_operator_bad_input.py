@@ -118,6 +118,21 @@ CASES = [
     ("transition", dict(to_action="Wave", use_blend=True, blend=NAN), "Blend must be a finite number, got nan"),
     ("transition", dict(to_action="Wave", use_blend=True, blend=INF), "Blend must be a finite number, got inf"),
     ("transition", dict(to_action="Wave", use_blend=True, blend=-1.0), "Blend must be at least 0, got -1"),
+    # reach: the hand, the target, the range
+    ("reach_target", dict(), "Choose the bone that reaches"),
+    ("reach_target", dict(bone="LeftHand"), "Choose the target"),
+    ("reach_target", dict(bone="Tail", target="0,0,1"), "has no bone named 'Tail'"),
+    ("reach_target", dict(bone="Hips", target="0,0,1"), "has no two bones above it"),
+    ("reach_target", dict(bone="LeftHand", target="Nope"), "No object named 'Nope' to reach"),
+    ("reach_target", dict(bone="LeftHand", target="nan,0,1"), "X,Y,Z as three finite numbers"),
+    ("reach_target", dict(bone="LeftHand", target="0,0,1", use_frame_range=True, frame_range_start=500,
+                          frame_range_end=600), "outside the motion's frames"),
+    ("reach_target", dict(bone="LeftHand", target="0,0,1", blend=NAN), "Blend must be a finite number, got nan"),
+    # terrain: the ground
+    ("walk_on_terrain", dict(), "Choose the ground mesh"),
+    ("walk_on_terrain", dict(ground="Hum"), "The ground 'Hum' is not a mesh (it is an armature)"),
+    ("walk_on_terrain", dict(ground="Nope"), "No object named 'Nope' to walk on"),
+    ("walk_on_terrain", dict(ground="/nowhere/stairs.blend:Stairs"), "Ground file not found"),
 ]
 
 

@@ -113,7 +113,7 @@ def ground_object(text: str) -> tuple[bpy.types.Object, list]:
 def not_a_ground(ob: bpy.types.Object) -> str | None:
     if ob.type != "MESH":
         kind = ob.type.lower().replace("_", " ")
-        return f"{ob.name!r} is not a mesh (it is {'an' if kind[0] in 'aeiou' else 'a'} {kind}): nothing to walk on"
+        return f"the ground {ob.name!r} is not a mesh (it is {'an' if kind[0] in 'aeiou' else 'a'} {kind})"
     if not len(ob.data.polygons):
         return f"mesh {ob.name!r} has no faces to walk on"
     return None

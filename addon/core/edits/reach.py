@@ -62,7 +62,7 @@ class ReachOptions(Options):
     """Reach: the hand reaches a target (an object or a point) over a frame range, the arm by IK."""
     bone: str = option("", "bone", "Hand", "The bone that reaches (its head lands on the target; the two "
                        "bones above it bend)", cli=Cli(metavar="HAND", required=True, help="the bone that reaches"))
-    target: str = option("", "str", "Target", "An object's name, or a point X,Y,Z in world space",
+    target: str = option("", "object", "Target", "An object's name, or a point X,Y,Z in world space",
                          cli=Cli(metavar="OBJECT|X,Y,Z", parse=parse_target, required=True,
                                  help="an object of the file, or a world point X,Y,Z"))
     action: str = option("", "action", "Action", "Source action (default: the armature's current one)",
@@ -81,7 +81,7 @@ class ReachOptions(Options):
             raise InputError("choose the bone that reaches (--bone)")
         if not self.target.strip():
             raise InputError("choose the target: an object or X,Y,Z (--target)")
-        target_point(self.target)
+        target_point(self.target, "the target")    # the CLI's parse names its flag first
 
 
 def _summary(o: ReachOptions) -> str:

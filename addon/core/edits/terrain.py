@@ -63,7 +63,7 @@ def parse_feet(text: str, flag: str) -> tuple:
 @dataclass(frozen=True)
 class TerrainOptions(Options):
     """Terrain: a walk on flat ground made to walk over a mesh (stairs, slopes), the legs by IK."""
-    ground: str = option("", "str", "Ground", "The mesh to walk on: an object's name, or FILE.blend[:OBJECT]",
+    ground: str = option("", "object", "Ground", "The mesh to walk on: an object's name, or FILE.blend[:OBJECT]",
                          cli=Cli(metavar="OBJECT|FILE[:OBJECT]", parse=parse_ground, required=True,
                                  help="the ground mesh: an object of the file, or FILE.blend[:OBJECT]"))
     feet: tuple = option((), "bones", "Feet", "The feet's end bones (empty: found automatically)", in_panel=False,
