@@ -60,7 +60,17 @@ class Ground:
         return ob
 
 
-@pytest.fixture(params=["cmu_12_01_walk", "02_01", "cmu_12_01_walk moved"])
+# Per skeleton: (toe, hip, knee, ankle) bones of each side.
+LEGS = {"mb": [("LeftToeBase", "LeftUpLeg", "LeftLeg", "LeftFoot"), ("RightToeBase", "RightUpLeg", "RightLeg",
+                                                                         "RightFoot")],
+        "max": [("LeftToe", "LeftHip", "LeftKnee", "LeftAnkle"), ("RightToe", "RightHip", "RightKnee", "RightAnkle")]}
+
+
+def legs_of(walk):
+    return LEGS["max" if "LeftKnee" in walk.data.bones else "mb"]
+
+
+@pytest.fixture(params=["cmu_12_01_walk", "02_01", "131_01", "cmu_12_01_walk moved"])
 def walk_on(request, bpy, mocap_dir):
     return _walk_on(bpy, mocap_dir, request.param)
 
@@ -72,7 +82,7 @@ def first_walk(bpy, mocap_dir):
 
 def _walk_on(bpy, mocap_dir, param):
     """(walk, source world heads (F, J, 3), frames, its floor as the edit records it, the walk's way): the two
-    CMU walks at metre scale, and the first on an object moved up 0.3 m, turned 60 deg about Z and scaled 2x
+    CMU walks at metre scale (131_01: start, walk, stop, on a 3ds Max-named skeleton), and the first on an object moved up 0.3 m, turned 60 deg about Z and scaled 2x
     (world and armature space then differ by all three)."""
     from mathutils import Matrix
 
@@ -116,9 +126,10 @@ def test_the_walk_climbs_with_its_feet_on_the_ground(bpy, walk_on, kind):
     det = result.details
     new = world_heads(bpy, walk, frames)
     names = [b.name for b in walk.data.bones]
-    assert det.feet == ["LeftToeBase", "RightToeBase"]
+    legs = legs_of(walk)
+    assert det.feet == [leg[0] for leg in legs]
     climbed = ground.height(heads[-1, names.index("Hips")]) - floor
-    assert climbed > 0.25 and det.pelvis_m[1] > 0.5 * climbed
+    assert climbed > 0.2 and det.pelvis_m[1] > 0.5 * climbed
     unreached = set(det.unreached_frames)
     assert len(unreached) < 0.05 * len(frames)
     checked = 0
@@ -130,7 +141,7 @@ def test_the_walk_climbs_with_its_feet_on_the_ground(bpy, walk_on, kind):
             assert np.abs(above - (heads[on, j, 2] - floor)).max() < 1e-3, (foot, a, b)
             checked += len(on)
     assert checked > 100
-    for hip, ankle in (("LeftUpLeg", "LeftFoot"), ("RightUpLeg", "RightFoot")):
+    for _toe, hip, _knee, ankle in legs:
         a, h = names.index(ankle), names.index(hip)
         ext = [np.linalg.norm(p[:, a] - p[:, h], axis=-1).max() for p in (heads, new)]
         assert ext[1] <= ext[0] + 1e-5
@@ -138,9 +149,8 @@ def test_the_walk_climbs_with_its_feet_on_the_ground(bpy, walk_on, kind):
     assert step(new) <= 1.5 * step(heads) + 1e-3
     after = curves_by_path(walk, result.action)
     changed = {k[0] for k in before if not np.array_equal(before[k], after.get(k))}
-    legs = {f'pose.bones["{b}"].rotation_euler' for b in ("LeftUpLeg", "LeftLeg", "LeftFoot", "RightUpLeg",
-                                                          "RightLeg", "RightFoot")}
-    assert 'pose.bones["Hips"].location' in changed and changed - {'pose.bones["Hips"].location'} <= legs
+    rekeyed = {f'pose.bones["{b}"].rotation_euler' for leg in legs for b in leg[1:]}
+    assert 'pose.bones["Hips"].location' in changed and changed - {'pose.bones["Hips"].location'} <= rekeyed
 
 
 def test_a_ground_from_another_file(bpy, first_walk, tmp_path):
