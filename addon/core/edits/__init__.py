@@ -19,6 +19,8 @@ EDIT_NAMES = (
     "transition",
     "blend",
     "loop",
+    "reach",
+    "terrain",
 )
 
 
