@@ -16,6 +16,9 @@ sys.path.insert(0, str(REPO))
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 # No user config may be read or written by tests (set before bpy is imported).
 os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="motion-toolkit-user-"))
+# Blender's temporary folder (its pose clipboard, copybuffer_pose.blend, lives there) private to this
+# process: two test runs at once on one machine pasted each other's copied poses (Paste X-Flipped tests).
+os.environ["TMPDIR"] = tempfile.mkdtemp(prefix="motion-toolkit-tmp-")
 
 try:
     import bpy as _bpy  # noqa: E402
