@@ -154,12 +154,28 @@ def _result(obj: bpy.types.Object, new: bpy.types.Action, plan: _Plan, options: 
     details = LoopDetails([a, b], plan.found, plan.range.cost, report.repair, report.largest_offset * metres,
                           {sk.names[j]: float(moved[j] * metres) for j in range(sk.n_joints)}, options.root_motion,
                           [float(v) for v in travel], cyclic)
-    warnings = list(clip.warnings)
+    warnings = list(clip.warnings) + _poor_loop(part, moved, sk.names, a, b, metres)
     others = other_curves.other_fcurves(obj, clip.action)
     if others:
         warnings.append(f"the loop holds the bones' transforms only, not {other_curves.count(len(others))} of "
                         f"{clip.action.name!r}: {other_curves.describe(others)}")
     return new_result(obj, new, [clip.action], frames, clip.rate, message, details, measured, warnings)
+
+
+POOR_LOOP = 0.1    # a repair moving a joint by more than this share of the body's size: the take hardly loops
+
+
+def _poor_loop(part: Motion, moved: np.ndarray, names: tuple[str, ...], a: float, b: float,
+               metres: float) -> list[str]:
+    """A warning when closing the loop had to move a joint far (a take that is no cycle: a dance, a
+    gesture), naming the joint and the share of the body's size; nothing otherwise."""
+    size = _size(part)
+    j = int(np.argmax(moved))
+    if moved[j] <= POOR_LOOP * size:
+        return []
+    return [f"frames {a:g} and {b:g} are far apart in pose: closing the loop moves {names[j]} by up to "
+            f"{moved[j] * metres * 100:.0f} cm ({moved[j] / size:.0%} of the body's size); a cyclic stretch of the "
+            f"take (a walk, a run, an idle) loops better: pick one with the Range option (--range A:B)"]
 
 
 def _per_joint_offsets(out: Motion, source: Motion) -> np.ndarray:

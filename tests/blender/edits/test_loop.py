@@ -137,6 +137,18 @@ def test_in_place_closes_on_itself(bpy, mocap_dir):
     assert np.abs(np.diff(hips[:n + 1, :2], axis=0).mean(0)).max() < 1e-6
 
 
+def test_a_take_that_is_no_cycle_is_named_a_poor_loop(bpy, mocap_dir):
+    """CMU 13_26 (directing traffic: arms waving, no repeat) has no pair of frames close in pose: the
+    loop's repair moves a hand by more than the body's size, and the warning says so with the joint and
+    its share of the body. The walk (a cycle) gets no such warning."""
+    ob = _import(bpy, mocap_dir, "cmu-13_26.bvh")
+    warnings = run_edit("loop", ob).warnings
+    poor = [w for w in warnings if "far apart in pose" in w]
+    assert len(poor) == 1 and "of the body's size" in poor[0] and "--range" in poor[0]
+    walk = _import(bpy, mocap_dir, WALKS[0])
+    assert not [w for w in run_edit("loop", walk).warnings if "far apart in pose" in w]
+
+
 def test_no_cyclic_writes_keys_only(bpy, mocap_dir):
     ob = _import(bpy, mocap_dir, WALKS[1])
     result = run_edit("loop", ob, cyclic=False)
