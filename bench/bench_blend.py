@@ -44,7 +44,7 @@ from addon.blender.armature import armature_axes  # noqa: E402
 from addon.blender.edits import EDITS, EditContext, edit_named  # noqa: E402
 from addon.blender.write import write_action  # noqa: E402
 from addon.core.edits import blend as core  # noqa: E402
-from addon.core.edits.resample import resample  # noqa: E402
+from addon.core.edits.resample import ResampleOptions, resample  # noqa: E402
 
 TARGETS = {"seconds_10m": 3.0, "vs_nla": 20.0}
 FACTOR = 0.8
@@ -56,6 +56,11 @@ def read_walk(ob):
     motion, _animated = src.sample(grid, src.grid_fps(grid))
     src.release()
     return motion
+
+
+def retimed(a):
+    """The walk at FACTOR times its speed (the resample edit's core, its options validated)."""
+    return resample(a, ResampleOptions(target="FACTOR", factor=FACTOR).validate())
 
 
 def time_warp_only(a, b, up, forward, repeat):
@@ -73,11 +78,21 @@ def core_blend(a, b, up, forward, repeat):
     return {"core_s": best, "core_runs_s": runs, "frames_out": result.motion.n_frames}
 
 
-def store_retimed(w, b):
-    """The retimed walk as an action of the walk's armature (for the edit and the NLA path)."""
+def animated_channels(ob):
+    """{bone: channel kinds} the armature's action keys (the walk's 96 F-curves)."""
+    src = read.open_action(ob, None, bpy.context.scene)
+    animated = src.sample(src.grid()[:2], src.fps)[1]
+    src.release()
+    return animated
+
+
+def store_retimed(w, b, channels=None):
+    """The retimed walk as an action of the walk's armature (for the edit and the NLA path), keyed on
+    the channels the walk keys, as ``resample --factor`` writes it (``channels`` None: every channel
+    of every bone, 255 F-curves, as this benchmark stored it before 2026-12-21)."""
     ob = w.walk
     keep = ob.animation_data.action
-    action = write_action(ob, b, "walk_0.8", 1.0 + np.arange(b.n_frames))
+    action = write_action(ob, b, "walk_0.8", 1.0 + np.arange(b.n_frames), channels)
     compat.assign_action(ob, keep)
     return action
 
@@ -116,7 +131,7 @@ def bench_size(label, seconds, args):
     w = workload.build(seconds)
     up, forward = armature_axes(w.walk)
     a = read_walk(w.walk)
-    b = resample(a, factor=FACTOR)
+    b = retimed(a)
     row = {"frames_a": a.n_frames, "frames_b": b.n_frames}
     row.update(time_warp_only(a, b, up, forward, args.repeat))
     row.update(core_blend(a, b, up, forward, args.repeat))
@@ -129,7 +144,7 @@ def bench_size(label, seconds, args):
 
 
 def edit_and_baseline(w, b, seconds, args):
-    with_action = store_retimed(w, b)
+    with_action = store_retimed(w, b, animated_channels(w.walk))
     restore = Restore(w.walk)
     splits = []
 
@@ -141,12 +156,12 @@ def edit_and_baseline(w, b, seconds, args):
         return result
     best, runs, result = best_of(once, args.repeat)
     row = {"edit_s": best, "edit_runs_s": runs, **{f"edit_{k}_s": v for k, v in splits[int(np.argmin(runs))].items()},
-           "quality": result.data.get("quality")}
+           "quality": result.quality}
     print(f"   edit {best:.2f} s (" + ", ".join(f"{k} {v:.2f}" for k, v in splits[int(np.argmin(runs))].items())
           + ")", flush=True)
     if seconds <= args.skip_baselines_over:
         print("   NLA + bake ...", flush=True)
-        row["nla_s"] = baseline_nla(w, with_action, int(result.data["frame_end"]))
+        row["nla_s"] = baseline_nla(w, with_action, int(result.frame_end))
         row["vs_nla"] = row["nla_s"] / best
         print(f"   NLA + bake {row['nla_s']:.1f} s: the edit is {row['vs_nla']:.0f}x faster", flush=True)
     return row

@@ -184,9 +184,17 @@ def _fk_default(skeleton: Skeleton, q: QuatWXYZ, loc: Vector3 | None, scl: Vecto
     f = q.shape[0]
     if scl is not None and np.all(scl[:1] == 1.0) and (is_constant(scl) or np.all(scl == 1.0)):
         scl = None                       # R @ diag(1) == R: skip the multiply
-    rest = skeleton.rest_local2parent[:, None]          # (J, 1, 4, 4)
-    parents = skeleton.parents.tolist()
     out_items = out.reshape(f, len(keep), 16).view(_BLOCK_ITEM)[..., 0]   # (F, K) matrices as items
+    chain = _with_ancestors(skeleton, keep)
+    rest = skeleton.rest_local2parent[chain, None]      # (J, 1, 4, 4)
+    connected = skeleton.connected[chain]
+    if len(chain) < n:      # only the kept joints' chains: a root's transform needs no other joint's
+        q = q[:, chain]
+        loc = None if loc is None else loc[:, chain]
+        scl = None if scl is None else scl[:, chain]
+        keep = [chain.index(j) for j in keep]
+        n = len(chain)
+    parents = [chain.index(p) if p >= 0 else -1 for p in skeleton.parents[chain].tolist()]
     keep_all = keep == list(range(n))
     step = max(1, _BLOCK // n)
     buf = np.zeros((n, min(step, max(f, 1)), 4, 4))    # joint-major basis of one block
@@ -194,11 +202,19 @@ def _fk_default(skeleton: Skeleton, q: QuatWXYZ, loc: Vector3 | None, scl: Vecto
     for a in range(0, f, step):
         e = min(f, a + step)
         b = buf[:, :e - a]
-        _joint_major_basis(b, q[a:e], _drop_connected(None if loc is None else loc[a:e], skeleton.connected),
+        _joint_major_basis(b, q[a:e], _drop_connected(None if loc is None else loc[a:e], connected),
                            None if scl is None else scl[a:e])
         g = _chain_default(np.matmul(rest, b), parents)
         items = g.reshape(n, e - a, 16).view(_BLOCK_ITEM)[..., 0]
         out_items[a:e] = (items if keep_all else items[keep]).T
+
+
+def _with_ancestors(skeleton: Skeleton, joints: list[int]) -> list[int]:
+    """``joints`` and every ancestor of them, in id order (parents before children)."""
+    needed = set(joints)
+    for j in joints:
+        needed.update(skeleton.ancestors(j))
+    return sorted(needed)
 
 
 def _joint_major_basis(out: Matrix4, q: QuatWXYZ, loc: Vector3 | None, scl: Vector3 | None) -> None:

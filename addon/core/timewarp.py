@@ -73,7 +73,7 @@ def _check_reachable(n: int, m: int) -> None:
         raise ValueError("time warping needs at least two rows in each sequence")
     if m - 1 > SLOPE_MAX * (n - 1) or n - 1 > SLOPE_MAX * (m - 1):
         raise InputError(f"the clips' lengths differ more than {SLOPE_MAX:g} times ({n} and {m} samples): "
-                         "the time warp's slope is limited to 1/3..3 (use --timewarp none)")
+                         "the time warp's slope is limited to 1/3..3: blend them frame by frame (--timewarp none)")
 
 
 def _pool(seq: tuple) -> tuple:
@@ -111,7 +111,7 @@ def _solve(a: tuple, b: tuple, lo: np.ndarray, hi: np.ndarray, pair_costs: PairC
     last = m - 1 - lo[-1]
     if not (0 <= last < width and np.isfinite(total[-1, last])):
         raise InputError("the time warp found no path with slopes between 1/3 and 3 between the clips "
-                         "(their lengths are too different: use --timewarp none)")
+                         "(their lengths are too different): blend them frame by frame (--timewarp none)")
     return _backtrack(pointer, lo, m)
 
 

@@ -454,6 +454,43 @@ def cases_for(d, mocap):
     add(["transition", hum, "--to", d / "tiny_time.bvh", "-o", out], "1e+300 frames per second, more than 32767")
     add(["transition", walk, "--to", d / "slow_walk.bvh", "-o", out], "more than the 100,000,000 an edit writes")
 
+    # blend: clip B, the weight and its curve, the additive base, the mask.
+    b = ["blend", hum, "--with", "Wave"]
+    add([*b, "--weight", "1.5", "-o", out], "Weight must be between 0 and 1, got 1.5")
+    add([*b, "--weight", "-0.1", "-o", out], "Weight must be between 0 and 1, got -0.1")
+    add([*b, "--weight", "nan", "-o", out], "Weight must be a finite number, got nan")
+    add([*b, "--weight", "inf", "-o", out], "Weight must be a finite number, got inf")
+    add([*b, "--weight", "x", "-o", out], "--weight expects a number, got 'x'")
+    add([*b, "--weight-curve", "1:0,9000:1", "-o", out], "the weight curve's frame (9000) is outside Walk's frames 1..265")
+    add([*b, "--weight-curve", "-50:0,10:1", "-o", out], "the weight curve's frame (-50) is outside Walk's frames")
+    add([*b, "--weight-curve", "abc", "-o", out], "--weight-curve expects F:W,F:W,... (frames and weights), got 'abc'")
+    add([*b, "--weight-curve", "1:2", "-o", out], "--weight-curve: the weight at frame 1 must be between 0 and 1, got 2")
+    add([*b, "--weight-curve", "1:nan", "-o", out], "'1:nan' is not a frame Blender can hold and a finite weight")
+    add([*b, "--weight-curve", "10:0,5:1", "-o", out], "--weight-curve: the frames must increase, got '10:0,5:1'")
+    add([*b, "--weight-curve", ",", "-o", out], "--weight-curve needs at least one F:W point")
+    add([*b, "--weight-curve", "1:0,2:1", "--weight", "0.3", "-o", out], "not allowed with argument --weight-curve")
+    add([*b, "--mode", "add", "-o", out], "add mode needs a base to measure B from (--base ACTION|FILE[:ACTION])")
+    add([*b, "--mode", "add", "--base", "Nope", "-o", out], "no action named 'Nope'")
+    add([*b, "--mode", "add", "--base", "Walk", "--base-frame", "9000", "-o", out],
+        "the base frame (9000) is outside Walk's frames 1..265")
+    add([*b, "--mode", "add", "--base", "Walk", "--base-frame", "nan", "-o", out], "Base Frame must be a finite number")
+    add([*b, "--mode", "sub", "-o", out], "invalid choice: 'sub'")
+    add([*b, "--bones", "Tail", "-o", out], "armature 'Humanoid' has no bone named 'Tail' (--bones)")
+    add([*b, "--root-bone", "Tail", "-o", out], "armature 'Humanoid' has no bone named 'Tail' (--root-bone)")
+    add([*b, "--bones", ",", "-o", out], "--bones needs at least one name")
+    add([*b, "--bones", "LeftArm", "--root-bone", "Spine", "-o", out], "not allowed with argument --bones")
+    add([*b, "--timewarp", "sideways", "-o", out], "invalid choice: 'sideways'")
+    add([*b, "--timing", "b", "-o", out], "invalid choice: 'b'")
+    add([*b, "--action", "Nope", "-o", out], "no action named 'Nope'")
+    add(["blend", hum, "-o", out], "the following arguments are required: --with")
+    add(["blend", hum, "--with", "Nope", "-o", out], "no action named 'Nope'")
+    add(["blend", hum, "--with", f"{hum}:Nope", "-o", out], "no action named 'Nope'")
+    add(["blend", hum, "--with", d / "missing.blend", "-o", out], "file not found")
+    add(["blend", hum, "--with", d / "garbage.bvh", "-o", out], "garbage.bvh: not a BVH file")
+    add(["blend", walk, "--with", small, "-o", out], "the two armatures have no bones in common")
+    add(["blend", hum, "--with", small, "-o", out],
+        "the clips' lengths differ more than 3 times (45 and 3 samples): the time warp's slope is limited to 1/3..3")
+
     # positions (items 4, 10).
     p = ["positions", walk, "--out"]
     add([*p, d / "p.txt"], "--out must end in .npz or .csv")

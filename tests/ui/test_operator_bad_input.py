@@ -118,6 +118,34 @@ CASES = [
     ("transition", dict(to_action="Wave", use_blend=True, blend=NAN), "Blend must be a finite number, got nan"),
     ("transition", dict(to_action="Wave", use_blend=True, blend=INF), "Blend must be a finite number, got inf"),
     ("transition", dict(to_action="Wave", use_blend=True, blend=-1.0), "Blend must be at least 0, got -1"),
+    # blend: clip B, the weight and its curve, the additive base, the mask (Wave is a third of Walk's
+    # length, so the rows that must get past reading set timewarp none)
+    ("blend", dict(), "Choose the clip to blend with"),
+    ("blend", dict(with_action="Nope"), "No action named 'Nope'"),
+    ("blend", dict(with_action="Wave", action="Nope"), "No action named 'Nope'"),
+    ("blend", dict(with_action="Empty"), "Action 'Empty' is empty"),
+    ("blend", dict(with_action="Wave", weight=NAN), "Weight must be a finite number, got nan"),
+    ("blend", dict(with_action="Wave", weight=INF), "Weight must be a finite number, got inf"),
+    ("blend", dict(with_action="Wave", weight=1.5), "Weight must be between 0 and 1, got 1.5"),
+    ("blend", dict(with_action="Wave", weight=-0.5), "Weight must be between 0 and 1, got -0.5"),
+    ("blend", dict(with_action="Wave", timewarp="none", weight_curve="1:0,900:1"),
+     "The weight curve's frame (900) is outside Walk's frames 1..30"),
+    ("blend", dict(with_action="Wave", timewarp="none", weight_curve="-5:0,10:1"),
+     "The weight curve's frame (-5) is outside Walk's frames 1..30"),
+    ("blend", dict(with_action="Wave", weight_curve="abc"), "The weight curve expects F:W,F:W,... (frames and "
+                                                            "weights), got 'abc'"),
+    ("blend", dict(with_action="Wave", weight_curve="1:2"), "The weight curve: the weight at frame 1 must be "
+                                                            "between 0 and 1, got 2"),
+    ("blend", dict(with_action="Wave", weight_curve="1:nan"), "'1:nan' is not a frame Blender can hold"),
+    ("blend", dict(with_action="Wave", weight_curve="10:0,5:1"), "The weight curve: the frames must increase"),
+    ("blend", dict(with_action="Wave", mode="add"), "Add mode needs a base to measure B from"),
+    ("blend", dict(with_action="Wave", mode="add", base_action="Nope"), "No action named 'Nope'"),
+    ("blend", dict(with_action="Wave", timewarp="none", mode="add", base_action="Walk",
+                   base_frame=900), "The base frame (900) is outside Walk's frames 1..30"),
+    ("blend", dict(with_action="Wave", timewarp="none", root_bone="Tail"), "has no bone named 'Tail'"),
+    ("blend", dict(with_action="Wave", timewarp="none", mask_bones="Tail"), "has no bone named 'Tail'"),
+    ("blend", dict(with_action="Wave"), "The clips' lengths differ more than 3 times (30 and 10 samples): the time "
+                                         "warp's slope is limited to 1/3..3: blend them frame by frame"),
 ]
 
 
@@ -195,3 +223,25 @@ def test_bad_input_is_one_line_naming_the_problem_and_changes_nothing(bpy, scene
     assert "Traceback" not in line and "failed:" not in line and "Error:" not in line, line
     assert "--" not in line, line         # the command line's flags are for the CLI's messages
     assert state(bpy, ob) == before
+
+
+def test_blend_with_a_clip_of_an_armature_sharing_no_bone_is_refused_and_changes_nothing(bpy, scene):
+    """Clip B keyed on another armature whose bones have other names: one report line, nothing changed
+    (the CLI's "no bones in common" row, with an action of this file)."""
+    from addon.blender import compat
+    ob, walk = scene
+    other = edit_armature(bpy, "Other", [("Tail", None, (0, 0, 0), (0, 0, 1), 0.0, False),
+                                         ("Tip", "Tail", (0, 0, 1), (0, 0, 2), 0.0, True)])
+    elsewhere = animate_randomly(bpy, other, np.random.default_rng(5), frames=np.arange(1, 31), scale_sigma=0.0,
+                                 action_name="Elsewhere", with_location=False)
+    elsewhere.use_fake_user = True
+    bpy.context.view_layer.objects.active = ob
+    ob.select_set(True)
+
+    def keys():
+        return [tuple(k.co) for fc in compat.channels_for(other, elsewhere).fcurves for k in fc.keyframe_points]
+    before, before_keys = state(bpy, ob), keys()
+    returned, text = outcome(bpy, "blend", dict(with_action="Elsewhere"))
+    assert returned is None and text == "Error: The two armatures have no bones in common\n", (returned, text)
+    assert state(bpy, ob) == before and ob.animation_data.action == walk
+    assert other.animation_data.action == elsewhere and keys() == before_keys

@@ -88,7 +88,10 @@ def refuse_too_many_keys(src: read.ActionSource, grid: np.ndarray) -> np.ndarray
 
 def _all_keys(src: read.ActionSource) -> np.ndarray:
     """The distinct frames of every curve's keys, sorted."""
-    return _distinct(np.concatenate([c.co[:, 0].astype(np.float64) for c in src.curves if len(c.co)]))
+    curves = [c for c in src.curves if len(c.co)]
+    if all(c.shared for c in curves):   # one frame array for all (read's check): sorting its copies adds nothing
+        curves = curves[:1]
+    return _distinct(np.concatenate([c.co[:, 0].astype(np.float64) for c in curves]))
 
 
 def _key_grid(src: read.ActionSource) -> np.ndarray:

@@ -137,8 +137,8 @@ class BlendOptions(Options):
             raise InputError("choose the clip to blend with (--with)")
         if self.mode == "add" and not self.base_action:
             raise InputError("add mode needs a base to measure B from (--base ACTION|FILE[:ACTION])")
-        if self.weight_curve:
-            weight_points(self.weight_curve)
+        if self.weight_curve:       # the CLI checked its flag's text already: these words are the dialog's
+            weight_points(self.weight_curve, "the weight curve")
         if self.mask_bones and self.root_bone:
             raise InputError("give the mask as bones or as a root bone, not both")
 
@@ -245,7 +245,7 @@ def _slow_feet(m: Motion, feet: list) -> np.ndarray:
     their plants apart well enough; ``core.contacts`` (height and speed relative to a moving ground)
     registered the CMU walk with its 0.8 retime less closely (1.09 against 0.69 degrees off its poses).
     """
-    p = _positions_of(m.skeleton, m)[:, feet]
+    p = fk.local2global(m.skeleton, m.rotations, m.locations, m.scales, joints=feet)[..., :3, 3]   # the feet's chains only
     speed = np.linalg.norm(np.gradient(p, axis=0), axis=-1) * m.fps if len(p) > 1 else np.zeros(p.shape[:2])
     return speed < WARP_CONTACT_SPEED * m.skeleton.size()
 
@@ -435,16 +435,46 @@ def played(m: Motion, frames: np.ndarray) -> Pose:
     seg, u = m.segment(m.start_time + np.asarray(frames, float) / m.fps)
     if m.n_frames == 1 or not np.any(u):
         return m.pose(seg)
-    p0, p1 = m.pose(seg), m.pose(seg + 1)
-    q0, q1 = p0.rotations, p1.rotations
-    uu = u[:, None, None]
-    q = np.where(np.einsum("fjc,fjc->fj", q0, q1)[..., None] < 0, -q1, q1)
-    q -= q0
-    q *= uu
-    q += q0
-    q /= np.sqrt(np.einsum("fjc,fjc->fj", q, q))[..., None]
-    _exact_at_ends(q, q0, q1, u)
-    return Pose(q, _lerp(p0.locations, p1.locations, uu), _lerp(p0.scales, p1.scales, uu))
+    return Pose(_nlerped(m.rotations, seg, u), _lerped(m.locations, seg, u), _lerped(m.scales, seg, u))
+
+
+PLAY_BLOCK = 2048       # output frames sampled at once: the temporaries stay in cache, not whole-take arrays
+
+
+def _nlerped(rotations: np.ndarray, seg: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """(len(seg), J, 4) rotations between frames seg and seg + 1 at u: q0 + u (q1' - q0), normalised,
+    q1' the sign of q1 nearer q0; exactly q0 where u is 0 and q1 where it is 1. Block by block of
+    frames into one output array (the same numbers as whole-take arrays, without their memory)."""
+    out = np.empty((len(seg),) + rotations.shape[1:])
+    for b0 in range(0, len(seg), PLAY_BLOCK):
+        k, ub = seg[b0:b0 + PLAY_BLOCK], u[b0:b0 + PLAY_BLOCK]
+        q0, q1 = rotations[k], rotations[k + 1]
+        q = out[b0:b0 + len(k)]
+        np.copyto(q, q1)
+        np.negative(q1, out=q, where=np.einsum("fjc,fjc->fj", q0, q1)[..., None] < 0)
+        q -= q0
+        q *= ub[:, None, None]
+        q += q0
+        q /= np.sqrt(np.einsum("fjc,fjc->fj", q, q))[..., None]
+        _exact_at_ends(q, q0, q1, ub)
+    return out
+
+
+def _lerped(channel: np.ndarray, seg: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """(len(seg), J, 3) a location or scale channel lerped between frames seg and seg + 1 at u, exactly
+    the stored values at u = 0 and 1; a constant channel stays the same constant view."""
+    if is_constant(channel):
+        return constant_channel(channel[0], len(seg))
+    out = np.empty((len(seg),) + channel.shape[1:])
+    for b0 in range(0, len(seg), PLAY_BLOCK):
+        k, ub = seg[b0:b0 + PLAY_BLOCK], u[b0:b0 + PLAY_BLOCK]
+        a, b = channel[k], channel[k + 1]
+        v = out[b0:b0 + len(k)]
+        np.subtract(b, a, out=v)
+        v *= ub[:, None, None]
+        v += a
+        _exact_at_ends(v, a, b, ub)
+    return out
 
 
 def _check_inputs(a: Motion, b: Motion, layer: Layer, warp: str, timing: str, align: str) -> None:
