@@ -305,6 +305,12 @@ def write_action(obj: bpy.types.Object, motion: Motion, name: str, frames: npt.A
     frames = np.asarray(frames, np.float64)
     if len(frames) != motion.n_frames:
         raise ValueError(f"{len(frames)} frames given for a motion of {motion.n_frames}")
+    return write_channels(obj, name, frames, motion_channel_values(obj, motion, channels, rotation_modes))
+
+
+def motion_channel_values(obj: bpy.types.Object, motion: Motion, channels: Mapping[str, Collection[str]] | None = None,
+                          rotation_modes: Mapping[str, str] | None = None) -> ChannelValues:
+    """{bone: {data property: (N, k) key values}}: what ``write_action`` keys for ``motion`` (same arguments)."""
     channels = channels or default_channels(motion.skeleton)
     modes = {}
     for jid, bone in enumerate(motion.skeleton.names):
@@ -317,7 +323,7 @@ def write_action(obj: bpy.types.Object, motion: Motion, name: str, frames: npt.A
         if props:
             mode = (rotation_modes or {}).get(bone) or obj.pose.bones[bone].rotation_mode
             values[bone] = joint_channel_arrays(motion, jid, mode, props, rotations.get(jid))
-    return write_channels(obj, name, frames, values)
+    return values
 
 
 def write_channels(obj: bpy.types.Object, name: str, frames: npt.ArrayLike, values: ChannelValues) -> bpy.types.Action:

@@ -61,11 +61,11 @@ def blend_action(obj: bpy.types.Object, options: BlendOptions, context: EditCont
     result = core.blend(a, b, _weight(options, clip_a), layer, options.timewarp, options.timing,
                         _mask(obj, options, a), options.align, up, forward, MILLIMETRE / _metres_per_unit(obj))
     yield context.mark("core", 0.6)
-    new, frames, dropped = _write(obj, clip_a, clip_b, result)
+    new, frames, dropped, written = _write(obj, clip_a, clip_b, result)
     if options.set_scene:
         scene.frame_start, scene.frame_end = int(np.floor(frames[0])), int(np.ceil(frames[-1]))
     context.mark("write", 0.9)
-    report = _quality(obj, scene, clip_a, result, new, frames)
+    report = _quality(obj, scene, clip_a, result, new, frames, written)
     context.mark("core", 1.0)
     return _result(obj, new, (clip_a, clip_b, clip_base), options, result, frames, report, dropped)
 
@@ -123,26 +123,38 @@ def _mask(obj: bpy.types.Object, options: BlendOptions, a: Motion) -> list | Non
 
 
 def _write(obj: bpy.types.Object, clip_a: _Clip, clip_b: _Clip, result: core.BlendResult) -> tuple:
-    """(new action, Blender frames of the output, warnings of what it does not carry)."""
+    """(new action, Blender frames of the output, warnings of what it does not carry, the rotation key
+    values of every curve of a new action as Blender stores them, or None for a copy of A's)."""
     out = result.motion
     name = f"{clip_a.action.name}*{clip_b.action.name}"
     on_a = out.n_frames == len(clip_a.grid) and np.array_equal(result.a_frames, np.arange(out.n_frames))
     if on_a:
         read_a = ActionRead(clip_a.motion, clip_a.action, clip_a.grid, clip_a.modes, [])
-        return write.rewrite_changed(obj, read_a, out, name), clip_a.grid, []
+        return write.rewrite_changed(obj, read_a, out, name), clip_a.grid, [], None
     step = float(clip_a.grid[1] - clip_a.grid[0])
     frames = clip_a.grid[0] + np.arange(out.n_frames) * step
     channels = _channels(out.skeleton, clip_a.animated, clip_b.animated, result.placed)
-    new = write.write_action(obj, out, name, frames, channels, clip_a.modes)
+    values = write.motion_channel_values(obj, out, channels, clip_a.modes)
+    new = write.write_channels(obj, name, frames, values)
     others = other_curves.other_fcurves(obj, clip_a.action)
     dropped = [] if not others else [
         f"with --timing blend the result has its own length and holds the bones' transforms only, not "
         f"{other_curves.count(len(others))} of {clip_a.action.name!r}: {other_curves.describe(others)}"]
-    return new, frames, dropped
+    return new, frames, dropped, _as_stored(values)
+
+
+_ROTATION_KEYS = ("rotation_quaternion", "rotation_euler")
+
+
+def _as_stored(values: dict) -> dict:
+    """The rotation key values just written, rounded to float32 as Blender keeps them, so that the
+    quality's sign flips and Euler jumps count what reading the new curves back would."""
+    return {bone: {p: np.asarray(v, np.float32).astype(np.float64) for p, v in props.items() if p in _ROTATION_KEYS}
+            for bone, props in values.items()}
 
 
 def _quality(obj: bpy.types.Object, scene: bpy.types.Scene, clip_a: _Clip, result: core.BlendResult,
-             new: bpy.types.Action, frames: np.ndarray) -> dict:
+             new: bpy.types.Action, frames: np.ndarray, written: dict | None) -> dict:
     """The common numbers (foot slide of A and of the result, sign flips, Euler jumps) on A's time base:
     the analysis grid over A's frames, the result read at the output frames that show those instants
     of A; and the largest per-frame joint step of the result against A's and B's at the same times."""
@@ -150,7 +162,7 @@ def _quality(obj: bpy.types.Object, scene: bpy.types.Scene, clip_a: _Clip, resul
     shown = clip_a.grid[0] + np.asarray(result.a_frames, float) * _step(clip_a)    # A's frame at each output frame
     at = quality.analysis_frames(float(clip_a.grid[0]), float(clip_a.grid[-1]), read.effective_fps(scene))
     at = at[(at >= shown[0]) & (at <= shown[-1])]
-    report = quality.measure(obj, scene, clip_a.action, new, at, np.interp(at, shown, frames))
+    report = quality.measure(obj, scene, clip_a.action, new, at, np.interp(at, shown, frames), written)
     win = np.arange(out.n_frames)[np.searchsorted(frames, at[0]):np.searchsorted(frames, at[-1], "right")]
     steps = {}
     for key, motion, times in (("a", a, result.a_frames), ("b", result.b, result.b_frames), ("result", out, None)):
