@@ -44,3 +44,22 @@ def test_bench_runs_at_ten_seconds(tmp_path):
     assert {"fk_core", "fk_new_output", "first_touch", "action_copy"} <= take["baselines"].keys()
     assert not {"bake_resample", "bake_freeze", "bake_splice", "fk_python_loop"} & take["baselines"].keys()
     assert {"resample_vs_floor", "fk_rate", "memory_resample"} <= data["targets"].keys()
+
+
+def test_blend_bench_runs_at_ten_seconds(tmp_path):
+    """bench/bench_blend.py (run on its own, not by run.sh) at 10 s without the NLA bake: the time warp,
+    the core blend and the edit on Blender data, with the keys its README section and RESULTS.md quote."""
+    out = tmp_path / "blend.json"
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", BLENDER_USER_RESOURCES=str(tmp_path / "user"))
+    proc = subprocess.run([sys.executable, str(REPO / "bench" / "bench_blend.py"), "--sizes", "10s",
+                           "--skip-baselines-over", "0", "--repeat", "1", "--json", str(out)],
+                          capture_output=True, text=True, env=env, cwd=REPO, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    data = json.loads(out.read_text())
+    assert {"machine", "rows", "targets", "judged"} <= data.keys()
+    row = data["rows"]["10s"]
+    assert row["frames_a"] == 1200 and abs(row["frames_b"] - 1.25 * 1200) <= 2     # the walk and its 0.8 retime
+    assert {"warp_s", "grid", "full_grid_cells", "slope_range", "map_error_frames", "core_s", "edit_s",
+            "edit_read_s", "edit_core_s", "edit_write_s", "quality"} <= row.keys()
+    assert "nla_s" not in row
+    assert 1.0 < row["slope_range"][0] <= row["slope_range"][1] < 1.6   # B advances about 1.25 frames per frame of A

@@ -136,25 +136,27 @@ def _dynamic_programme(cost: np.ndarray, lo: np.ndarray) -> tuple:
     """(totals, pointers), both (n, width): the cheapest path cost to every cell from (0, 0) and the
     step (index into STEPS) that reaches it."""
     n, width = cost.shape
-    sources = _step_sources(lo, width)
     total = np.full(n * width + 1, np.inf)          # the last cell: an unreachable source
     pointer = np.zeros((n, width), np.int8)
     if lo[0] == 0:
         total[0] = cost[0, 0]
     columns = np.arange(width)
-    for i in range(1, n):
-        candidates = total[sources[i]]               # (steps, width)
-        step = candidates.argmin(axis=0)
-        total[i * width:(i + 1) * width] = candidates[step, columns] + cost[i] * STEP_WEIGHT[step]
-        pointer[i] = step
+    for r0 in range(1, n, CHUNK):   # the sources a few rows at a time: a long clip's would be hundreds of MB
+        sources = _step_sources(lo, width, r0, min(n, r0 + CHUNK))
+        for i in range(r0, min(n, r0 + CHUNK)):
+            candidates = total[sources[i - r0]]          # (steps, width)
+            step = candidates.argmin(axis=0)
+            total[i * width:(i + 1) * width] = candidates[step, columns] + cost[i] * STEP_WEIGHT[step]
+            pointer[i] = step
     return total[:-1].reshape(n, width), pointer
 
 
-def _step_sources(lo: np.ndarray, width: int) -> np.ndarray:
-    """(n, steps, width) flat indices of the cell each step comes from (n * width: none)."""
+def _step_sources(lo: np.ndarray, width: int, r0: int, r1: int) -> np.ndarray:
+    """(r1 - r0, steps, width) flat indices of the cell each step comes from, for rows r0..r1 - 1
+    (len(lo) * width: none)."""
     n = len(lo)
-    rows = np.arange(n)[:, None, None] - STEPS[None, :, 0, None]
-    cols = (lo[:, None, None] + np.arange(width)[None, None, :]) - STEPS[None, :, 1, None]
+    rows = np.arange(r0, r1)[:, None, None] - STEPS[None, :, 0, None]
+    cols = (lo[r0:r1, None, None] + np.arange(width)[None, None, :]) - STEPS[None, :, 1, None]
     safe_rows = np.clip(rows, 0, n - 1)
     within = cols - lo[safe_rows]
     ok = (rows >= 0) & (within >= 0) & (within < width)
@@ -164,9 +166,10 @@ def _step_sources(lo: np.ndarray, width: int) -> np.ndarray:
 def _backtrack(pointer: np.ndarray, lo: np.ndarray, m: int) -> tuple:
     i, j = len(pointer) - 1, m - 1
     pi, pj = [i], [j]
+    steps, rows, first = STEPS.tolist(), pointer.tolist(), lo.tolist()     # Python numbers: one step per row
     while i > 0:
-        di, dj = STEPS[pointer[i, j - lo[i]]]
-        i, j = i - int(di), j - int(dj)
+        di, dj = steps[rows[i][j - first[i]]]
+        i, j = i - di, j - dj
         pi.append(i)
         pj.append(j)
     return np.array(pi[::-1], np.int64), np.array(pj[::-1], np.int64)
