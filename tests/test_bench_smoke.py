@@ -59,6 +59,8 @@ def test_loop_bench_runs_at_ten_seconds(tmp_path):
     assert row["frames"] == 1200 and row["keys_read"] == row["curves"] * 1200 and "blender_s" not in row
     assert row["range"][1] - row["range"][0] >= 60           # 0.5 s at 120 fps
     assert {"auto_s", "given_s", "floor_s", "auto_vs_floor", "given_vs_floor"} <= row.keys()
+
+
 def test_blend_bench_runs_at_ten_seconds(tmp_path):
     """bench/bench_blend.py (run on its own, not by run.sh) at 10 s without the NLA bake: the time warp,
     the core blend and the edit on Blender data, with the keys its README section and RESULTS.md quote."""
