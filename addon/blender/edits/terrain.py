@@ -69,7 +69,27 @@ def terrain_action(obj: bpy.types.Object, options: TerrainOptions, context: Edit
                f"{details.pelvis_m[0] * 100:+.1f}..{details.pelvis_m[1] * 100:+.1f} cm"
                + (f"; out of reach on {len(details.unreached_frames)} frames" if details.unreached_frames else ""))
     return new_result(obj, new, [src.action], source.frames, source.motion.fps, message, details, measured,
-                      list(src.warnings))
+                      list(src.warnings) + _warnings(ground_name, report, source.frames))
+
+
+def _frames_text(frames: np.ndarray) -> str:
+    """'N frames (a..b)' of a non-empty array of frames."""
+    return f"{len(frames)} frame{'s' if len(frames) != 1 else ''} ({frames[0]:g}..{frames[-1]:g})"
+
+
+def _warnings(ground: str, report: core.TerrainReport, frames: np.ndarray) -> list[str]:
+    """What a TD checks before using the result: feet beyond the mesh, legs out of reach, swings low."""
+    out = []
+    if report.off_ground.any():
+        out.append(f"a foot is over no part of {ground!r} on {_frames_text(frames[report.off_ground])}: "
+                   f"it stays at the recorded floor there (make the ground larger or move it under the walk)")
+    if report.unreached.any():
+        out.append(f"a leg cannot reach the ground on {_frames_text(frames[report.unreached])}: "
+                   f"the foot stays above it there")
+    if report.low_swing.any():
+        out.append(f"a swinging foot passes closer to the ground than it did over the floor on "
+                   f"{_frames_text(frames[report.low_swing])}")
+    return out
 
 
 def _details(obj: bpy.types.Object, ground: str, plan: core.TerrainPlan, report: core.TerrainReport,

@@ -115,6 +115,21 @@ def test_flat_ground_at_the_recorded_floor_changes_nothing(bpy, walk_on):
     assert result.details.unreached_frames == [] and result.details.off_ground_frames == 0
 
 
+def test_a_walk_leaving_the_mesh_is_warned_of(bpy, first_walk):
+    """A 1 m square of flat ground under the walk's start: the walk (about 3.5 m long) leaves it, and the
+    warning gives the frames where a foot is over no ground (the recorded floor is kept there)."""
+    walk, heads, frames, floor, origin, d = first_walk
+    me = bpy.data.meshes.new("Patch")
+    me.from_pydata([(origin[0] + x, origin[1] + y, floor) for x, y in ((-.5, -.5), (.5, -.5), (.5, .5), (-.5, .5))],
+                   [], [(0, 1, 2, 3)])
+    bpy.context.scene.collection.objects.link(bpy.data.objects.new("Patch", me))
+    result = run_edit("terrain", walk, ground="Patch")
+    off = result.details.off_ground_frames
+    assert 0 < off < len(frames)
+    assert [w for w in result.warnings if w.startswith(f"a foot is over no part of 'Patch' on {off} frames")]
+    assert np.abs(world_heads(bpy, walk, frames) - heads).max() < 1e-6      # flat where it is: nothing moved
+
+
 @pytest.mark.parametrize("kind", ["stairs", "slope"])
 def test_the_walk_climbs_with_its_feet_on_the_ground(bpy, walk_on, kind):
     walk, heads, frames, floor, origin, d = walk_on
