@@ -79,7 +79,16 @@ def reach_action(obj: bpy.types.Object, options: ReachOptions, context: EditCont
                            [float(f) for f in grid[report.unreached]], float(report.miss.max(initial=0.0) * metres),
                            float(report.max_reach * metres))
     return new_result(obj, new, [src.action], grid, base.fps, _message(src.action.name, new.name, details),
-                      details, measured, list(src.warnings))
+                      details, measured, list(src.warnings) + _out_of_reach(details))
+
+
+def _out_of_reach(d: ReachDetails) -> list[str]:
+    """The warning a TD needs when the hand could not get there (batch and --json users see no report line)."""
+    if not d.unreached_frames:
+        return []
+    n, first, last = len(d.unreached_frames), d.unreached_frames[0], d.unreached_frames[-1]
+    return [f"the target is out of {d.bone}'s reach on {n} frame{'s' if n != 1 else ''} ({first:g}..{last:g}): the "
+            f"hand stops up to {d.max_miss_m * 100:.1f} cm short (the arm reaches {d.max_reach_m * 100:.1f} cm)"]
 
 
 def target_object(name: str) -> bpy.types.Object:

@@ -137,3 +137,4 @@ def test_a_point_out_of_reach_is_clamped_at_the_sources_extension_and_reported(b
     assert np.linalg.norm(out[:, hd] - out[:, ua], axis=-1).max() <= source_max + 1e-5
     assert d.max_miss_m == pytest.approx(np.linalg.norm(out[19:40, hd] - far, axis=-1).max(), abs=1e-4)
     assert "out of reach on 21 frames" in result.message
+    assert [w for w in result.warnings if w.startswith("the target is out of Hand's reach on 21 frames (20..40)")]
