@@ -13,6 +13,11 @@ from ..core.errors import InputError
 from . import compat
 
 
+def metres_per_unit(obj: bpy.types.Object) -> float:
+    """World metres per armature unit (the object's mean scale; Mixamo's 0.01 gives 0.01)."""
+    return float(np.cbrt(abs(np.linalg.det(np.array(obj.matrix_world)[:3, :3]))))
+
+
 def not_an_armature(obj: bpy.types.Object) -> InputError:
     """The error for an object that is not an armature, naming what it is ("it is an empty")."""
     kind = obj.type.lower().replace("_", " ")

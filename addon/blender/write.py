@@ -23,7 +23,7 @@ from ..core.transforms import QuatWXYZ
 from . import compat
 from .channels import LINEAR, ROTATION_PROPS, ChannelValues, bone_name_from_path, rotation_prop
 from .compat import Container
-from .read import ActionRead
+from .read import ActionRead, ActionSource
 
 
 def channel_values(quats: QuatWXYZ, mode: str, previous: np.ndarray | None = None) -> np.ndarray:
@@ -431,3 +431,57 @@ def _same_per_joint(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     if a.shape != b.shape:
         return np.zeros(a.shape[1] if a.ndim > 1 else 0, bool)
     return np.all(a == b, axis=tuple(k for k in range(a.ndim) if k != 1))
+
+
+# --------------------------------------------------------------------------- a run of rotation keys rewritten
+
+def rotation_keys(src: ActionSource, frames: np.ndarray, rotations: Mapping[str, np.ndarray],
+                  weight: np.ndarray) -> ChannelValues:
+    """{bone: {rotation property: (N, k)}} keys at ``frames`` for bones given new (N, 4) ``rotations``
+    over one run (where ``weight`` > 0): the source's own numbers as Blender plays them elsewhere
+    (bit-identical at its keys), the rotations in each bone's mode inside, continuous at both ends
+    (``splice_values``). A bone without curves plays its pose bone's value on every frame."""
+    played = src.evaluate(frames, bones=set(rotations))
+    out: ChannelValues = {}
+    for bone, new in rotations.items():
+        mode = src.modes[bone]
+        prop = rotation_prop(mode)
+        own = played.get(bone, {}).get(prop)
+        if own is None:
+            value = np.array(getattr(src.obj.pose.bones[bone], prop), np.float64)
+            own = np.broadcast_to(value, (len(frames), len(value)))
+        out[bone] = {prop: splice_values(np.asarray(own, np.float64), new, weight, mode)}
+    return out
+
+
+def splice_values(own: np.ndarray, rotations: np.ndarray, weight: np.ndarray, mode: str) -> np.ndarray:
+    """Key values (N, k): ``own`` where ``weight`` is 0, ``rotations`` (N, 4) in ``mode`` where it is
+    not (one run: the range and its blends), continuous with the key before the run.
+
+    After the run ``own`` resumes as it is, unless the run ends on another branch (whole turns
+    of an Euler angle or the other sign of a quaternion, after a spin inside the range): then
+    it resumes on the run's branch, which plays the same, so Blender does not spin between.
+    """
+    on = np.flatnonzero(weight > 0)
+    out = np.array(own)
+    if not len(on):
+        return out
+    i0, i1 = int(on[0]), int(on[-1])
+    previous = own[i0 - 1] if i0 > 0 and mode != "AXIS_ANGLE" else None
+    out[i0:i1 + 1] = channel_values(rotations[i0:i1 + 1], mode, previous)
+    if i1 + 1 < len(out) and mode != "AXIS_ANGLE":
+        out[i1 + 1:] = _follow_on(own[i1 + 1:], rotations[i1 + 1:], out[i1], mode)
+    return out
+
+
+def _follow_on(own: np.ndarray, rotations: np.ndarray, last: np.ndarray, mode: str) -> np.ndarray:
+    """``own`` (the key values after a rewritten run) on the branch of the run's ``last`` key values."""
+    if mode == "QUATERNION":
+        return -own if np.dot(own[0], last) < 0 else own
+    turns = np.round((last - own[0]) / (2 * np.pi))
+    if not turns.any():
+        return own
+    shifted = own + 2 * np.pi * turns
+    if np.all(np.abs(shifted[0] - last) <= np.pi):
+        return shifted
+    return channel_values(rotations, mode, last)       # the other Euler solution: converted, continuously

@@ -26,11 +26,11 @@ from ...core.edits.blend import BlendOptions
 from ...core.errors import InputError
 from ...core.motion import Motion
 from .. import other_curves, quality, read, write
-from ..armature import armature_axes, owner_armature, require_armature
+from ..armature import armature_axes, metres_per_unit, owner_armature, require_armature
 from ..positions import motion_world_positions
 from ..read import ActionRead
 from .base import Edit, EditContext, EditResult, Steps, new_result
-from .transition import MILLIMETRE, _channels, _Clip, _metres_per_unit
+from .transition import MILLIMETRE, _channels, _Clip
 
 
 @dataclass(frozen=True)
@@ -59,7 +59,7 @@ def blend_action(obj: bpy.types.Object, options: BlendOptions, context: EditCont
                        else _base_index(clip_base, options.base_frame, a.fps))
     up, forward = armature_axes(obj)
     result = core.blend(a, b, _weight(options, clip_a), layer, options.timewarp, options.timing,
-                        _mask(obj, options, a), options.align, up, forward, MILLIMETRE / _metres_per_unit(obj))
+                        _mask(obj, options, a), options.align, up, forward, MILLIMETRE / metres_per_unit(obj))
     yield context.mark("core", 0.6)
     new, frames, dropped, written = _write(obj, clip_a, clip_b, result)
     if options.set_scene:

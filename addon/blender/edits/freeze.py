@@ -295,51 +295,7 @@ def written_values(src: read.ActionSource, plan: Plan, frames: np.ndarray,
     """{bone: {rotation property: (N, k)}} the frozen bones' keys at ``frames``: where the weight is 0
     the source's own numbers as Blender plays them (bit-identical at its keys), elsewhere the
     rotations in the bone's mode, following on from them without a turn or a sign flip."""
-    weight = plan.weights(frames)
-    played = src.evaluate(frames, bones=set(plan.frozen))
-    out = {}
-    for bone in plan.frozen:
-        mode = src.modes[bone]
-        prop = rotation_prop(mode)
-        own = played.get(bone, {}).get(prop)
-        if own is None:       # not animated: it plays the pose bone's value on every frame
-            value = np.array(getattr(src.obj.pose.bones[bone], prop), np.float64)
-            own = np.broadcast_to(value, (len(frames), len(value)))
-        out[bone] = {prop: splice_values(np.asarray(own, np.float64), rotations[bone], weight, mode)}
-    return out
-
-
-def splice_values(own: np.ndarray, rotations: np.ndarray, weight: np.ndarray, mode: str) -> np.ndarray:
-    """Key values (N, k): ``own`` where ``weight`` is 0, ``rotations`` (N, 4) in ``mode`` where it is
-    not (one run: the range and its blends), continuous with the key before the run.
-
-    After the run ``own`` resumes as it is, unless the run ends on another branch (whole turns
-    of an Euler angle or the other sign of a quaternion, after a spin inside the range): then
-    it resumes on the run's branch, which plays the same, so Blender does not spin between.
-    """
-    on = np.flatnonzero(weight > 0)
-    out = np.array(own)
-    if not len(on):
-        return out
-    i0, i1 = int(on[0]), int(on[-1])
-    previous = own[i0 - 1] if i0 > 0 and mode != "AXIS_ANGLE" else None
-    out[i0:i1 + 1] = write.channel_values(rotations[i0:i1 + 1], mode, previous)
-    if i1 + 1 < len(out) and mode != "AXIS_ANGLE":
-        out[i1 + 1:] = _follow_on(own[i1 + 1:], rotations[i1 + 1:], out[i1], mode)
-    return out
-
-
-def _follow_on(own: np.ndarray, rotations: np.ndarray, last: np.ndarray, mode: str) -> np.ndarray:
-    """``own`` (the key values after a rewritten run) on the branch of the run's ``last`` key values."""
-    if mode == "QUATERNION":
-        return -own if np.dot(own[0], last) < 0 else own
-    turns = np.round((last - own[0]) / (2 * np.pi))
-    if not turns.any():
-        return own
-    shifted = own + 2 * np.pi * turns
-    if np.all(np.abs(shifted[0] - last) <= np.pi):
-        return shifted
-    return write.channel_values(rotations, mode, last)       # the other Euler solution: converted, continuously
+    return write.rotation_keys(src, frames, {bone: rotations[bone] for bone in plan.frozen}, plan.weights(frames))
 
 
 def mirror_pairs(obj: bpy.types.Object, bones: Sequence[str]) -> dict[str, str]:

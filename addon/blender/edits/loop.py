@@ -31,10 +31,10 @@ from ...core.edits.loop import LoopOptions, Range
 from ...core.errors import InputError
 from ...core.motion import Motion
 from .. import compat, other_curves, quality, write
-from ..armature import WORLD_UP, armature_axes, require_armature, require_not_flat
+from ..armature import WORLD_UP, armature_axes, metres_per_unit, require_armature, require_not_flat
 from ..positions import motion_world_positions
 from .base import Edit, EditContext, EditResult, Hint, Steps, new_result
-from .transition import _Clip, _metres_per_unit
+from .transition import _Clip
 
 _SAME = 1e-4            # Blender frames: a range end this close to a grid frame is on it
 
@@ -141,7 +141,7 @@ def _result(obj: bpy.types.Object, new: bpy.types.Action, plan: _Plan, options: 
             frames: np.ndarray, measured: dict, cyclic: str) -> EditResult:
     part, out, report = run
     clip = plan.clip
-    metres = _metres_per_unit(obj)
+    metres = metres_per_unit(obj)
     n = out.n_frames - 1
     sk = out.skeleton
     moved = _per_joint_offsets(out, part.take(np.arange(n)))

@@ -8,7 +8,7 @@ the armature's current ``matrix_world`` (a rotated or scaled object, a Mixamo 0.
 Writing: only the upper arm's and the forearm's rotation curves are rewritten, keyed on the
 action's frames in each bone's own rotation mode; where the weight is 0 (outside the range and
 its blends) the keys are the source's own numbers as Blender plays them, bit-identical at its
-keys (``freeze.splice_values``), so nothing outside changes. A miss over 1 mm in the world
+keys (``write.rotation_keys``), so nothing outside changes. A miss over 1 mm in the world
 inside the range is reported (frames, largest miss): the arm is never stretched past the
 source's own largest extension.
 """
@@ -26,11 +26,10 @@ from ...core.edits.freeze import covered_range
 from ...core.edits.reach import ReachOptions
 from ...core.errors import InputError
 from .. import quality, read, write
-from ..armature import require_armature
-from ..channels import ChannelValues, rotation_prop
+from ..armature import metres_per_unit, require_armature
+from ..channels import ChannelValues
 from .base import Edit, EditContext, Hint, Steps, new_result
-from .freeze import splice_values
-from .transition import MILLIMETRE, _metres_per_unit
+from .transition import MILLIMETRE
 
 
 @dataclass(frozen=True)
@@ -65,7 +64,7 @@ def reach_action(obj: bpy.types.Object, options: ReachOptions, context: EditCont
         _object_path(scene, target_obj, grid, w, first, options.hold)
     targets = tf.transform_points(np.linalg.inv(np.array(obj.matrix_world)), world)
     yield context.mark("read", 0.3)
-    metres = _metres_per_unit(obj)
+    metres = metres_per_unit(obj)
     out, report = core.reach(base, base.skeleton.index(options.bone), targets, w, MILLIMETRE / metres)
     chain = [base.skeleton.names[j] for j in report.chain]
     values = _keys(src, grid, out, chain[:2], w)
@@ -127,18 +126,7 @@ def _object_path(scene: bpy.types.Scene, ob: bpy.types.Object, grid: np.ndarray,
 
 def _keys(src: read.ActionSource, grid: np.ndarray, out, bones: list, w: np.ndarray) -> ChannelValues:
     """{bone: {rotation property: (F, k)}}: the solved rotations where w > 0, the source's own numbers elsewhere."""
-    played = src.evaluate(grid, bones=set(bones))
-    values = {}
-    for bone in bones:
-        mode = src.modes[bone]
-        prop = rotation_prop(mode)
-        own = played.get(bone, {}).get(prop)
-        if own is None:     # not animated: it plays the pose bone's value on every frame
-            value = np.array(getattr(src.obj.pose.bones[bone], prop), np.float64)
-            own = np.broadcast_to(value, (len(grid), len(value)))
-        rotations = out.rotations[:, out.skeleton.index(bone)]
-        values[bone] = {prop: splice_values(np.asarray(own, np.float64), rotations, w, mode)}
-    return values
+    return write.rotation_keys(src, grid, {bone: out.rotations[:, out.skeleton.index(bone)] for bone in bones}, w)
 
 
 def _message(action: str, new: str, d: ReachDetails) -> str:

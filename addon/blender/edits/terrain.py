@@ -24,9 +24,8 @@ from ...core.edits import terrain as core
 from ...core.edits.terrain import TerrainOptions
 from ...core.errors import InputError
 from .. import quality, read, write
-from ..armature import armature_axes, require_armature
+from ..armature import armature_axes, metres_per_unit, require_armature
 from .base import Edit, EditContext, Hint, Steps, new_result
-from .transition import _metres_per_unit
 
 
 @dataclass(frozen=True)
@@ -95,7 +94,7 @@ def _warnings(ground: str, report: core.TerrainReport, frames: np.ndarray) -> li
 def _details(obj: bpy.types.Object, ground: str, plan: core.TerrainPlan, report: core.TerrainReport,
              frames: np.ndarray) -> TerrainDetails:
     names = plan.motion.skeleton.names
-    metres = _metres_per_unit(obj)
+    metres = metres_per_unit(obj)
     floor = float(tf.transform_points(np.array(obj.matrix_world), plan.contacts.floor * plan.up)[2])
     contacts = {names[f]: [[float(frames[a]), float(frames[b])] for a, b in spans]
                 for f, spans in zip(plan.contacts.feet, plan.contacts.spans)}

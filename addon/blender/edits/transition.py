@@ -29,7 +29,7 @@ from .. import quality as quality_io
 from .. import other_curves, read, write
 from ..channels import rotation_prop
 from ..positions import motion_world_positions
-from ..armature import WORLD_UP, armature_axes, owner_armature, require_armature, require_not_flat
+from ..armature import WORLD_UP, armature_axes, metres_per_unit, owner_armature, require_armature, require_not_flat
 from .base import Edit, EditContext, EditResult, Steps, new_result
 
 MILLIMETRE = 0.001                            # metres: the smallest per-frame motion the cut search counts
@@ -148,7 +148,7 @@ def transition_action(obj: bpy.types.Object, options: TransitionOptions, context
     core.check_cut(a, b, local, blend)
     b, placed, placing = _placed(obj, a, b, clip_b, local, body, options, (up, forward))
     if options.blend is None:
-        blend = min(core.blend_for_offset(a, local.a, b, local.b, IDLE_SPEED / _metres_per_unit(obj)),
+        blend = min(core.blend_for_offset(a, local.a, b, local.b, IDLE_SPEED / metres_per_unit(obj)),
                     b.n_frames - 1 - local.b)
     out = core.transition(a, b, local, blend, options.method)
     yield context.mark("core", 0.6)
@@ -216,7 +216,7 @@ def _size_ratio(obj: bpy.types.Object, a: Motion, clip_b: _Clip, body: int) -> t
     foot = core.lowest_end(a.skeleton, body, motion_world_positions(obj, a.take([0]))[0], WORLD_UP)
     length_a, length_b = core.leg_lengths(a.skeleton, clip_b.motion.skeleton, body, foot)
     return (core.size_ratio(length_a, length_b),
-            (length_a * _metres_per_unit(obj), length_b * _metres_per_unit(clip_b.owner)))
+            (length_a * metres_per_unit(obj), length_b * metres_per_unit(clip_b.owner)))
 
 
 def _output(clip_a: _Clip, grid_a: np.ndarray, out: Motion, cut_a: int, channels: dict) -> tuple:
@@ -278,18 +278,13 @@ def _choose_cut(obj: bpy.types.Object, a: Motion, b: core.AtRateOn, clips: tuple
         raise InputError(f"window B leaves no room for the blend ({blend} frames) before B's end")
     up, forward, body = axes
     feet = _feet(a, up)
-    floor = MILLIMETRE / _metres_per_unit(obj)
+    floor = MILLIMETRE / metres_per_unit(obj)
     contact_a, contact_b = _contacts(a, wa, feet, up), _contacts(b, wb, feet, up)
     # B is an AtRateOn: it takes frames as a Motion does, made only where the search asks for them.
     return core.search_cut(lambda f: core.features(a, f, feet, up, forward, floor, blend, root=body, contact=contact_a),
                            lambda f: core.features(b, f, feet, up, forward, floor, blend, root=body,  # pyright: ignore[reportArgumentType]
                                                    contact=contact_b),
                            wa, wb)
-
-
-def _metres_per_unit(obj: bpy.types.Object) -> float:
-    """World metres per armature unit (the object's mean scale; Mixamo's 0.01 gives 0.01)."""
-    return float(np.cbrt(abs(np.linalg.det(np.array(obj.matrix_world)[:3, :3]))))
 
 
 def _index_a(clip: _Clip, grid: np.ndarray, frame: float, what: str) -> int:
