@@ -83,14 +83,16 @@ def leg_length(skeleton: Skeleton, positions: Vector3, up: Vector3, feet: list[i
 
 
 def detect(skeleton: Skeleton, positions: Vector3, fps: float, up: Vector3,
-           feet: list[int] | None = None) -> Contacts:
-    """The contacts of the clip ``positions`` (F, J, 3) at ``fps`` (feet found when not given)."""
+           feet: list[int] | None = None, floor: float | None = None) -> Contacts:
+    """The contacts of the clip ``positions`` (F, J, 3) at ``fps`` (feet found when not given; the floor,
+    a height along ``up``, found when not given)."""
     up = _unit(up)
     feet = find_feet(skeleton, positions, up) if feet is None else list(feet)
     leg = leg_length(skeleton, positions, up, feet)
     p = np.asarray(positions, float)[:, feet]
     h = p @ up
-    floor = float(np.percentile(h, FLOOR_PERCENTILE)) if h.size else 0.0
+    if floor is None:
+        floor = float(np.percentile(h, FLOOR_PERCENTILE)) if h.size else 0.0
     low = h <= floor + CONTACT_HEIGHT * leg
     v = ground_velocities(p, fps, up)
     ground = ground_velocity(v, low, CONTACT_SPEED * leg, body_travel(skeleton, positions, fps, up))
@@ -101,14 +103,14 @@ def detect(skeleton: Skeleton, positions: Vector3, fps: float, up: Vector3,
 
 
 def motion_contacts(motion, up: Vector3, feet: list[int] | None = None, frames: np.ndarray | None = None,
-                    ) -> Contacts:
+                    floor: float | None = None) -> Contacts:
     """The contacts of a motion (a ``Motion``, or anything with its ``skeleton``, ``fps``, ``n_frames``
     and ``take``) over ``frames`` (default: all), in its skeleton's space (``up`` given there):
     the mask and spans are full length, False outside ``frames``."""
     frames = np.arange(motion.n_frames) if frames is None else np.asarray(frames, np.int64)
     part = motion.take(frames)
     g = fk.local2global(part.skeleton, part.rotations, part.locations, part.scales)
-    found = detect(part.skeleton, fk.joint_positions(g), motion.fps, up, feet)
+    found = detect(part.skeleton, fk.joint_positions(g), motion.fps, up, feet, floor)
     mask = np.zeros((motion.n_frames, len(found.feet)), bool)
     mask[frames] = found.mask
     spans = [[(int(frames[a]), int(frames[b])) for a, b in foot] for foot in found.spans]

@@ -23,6 +23,7 @@ body moves.
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -30,13 +31,21 @@ import numpy as np
 
 from .. import fk
 from ..body import body_root
-from ..contacts import Contacts
+from ..contacts import CONTACT_HEIGHT, Contacts, contact_spans, find_feet, motion_contacts, spans_mask
+from ..edit import EditSpec
+from ..errors import InputError
 from ..ik import SOFTNESS, chain_extension, solve_chain
 from ..motion import Motion
+from ..options import Choice, Cli, Options, option, parse_frame_range, parse_names
 from ..skeleton import Skeleton
 from ..transforms import Vector3
 
 LOCKS = ("toe", "ankle")
+LOCK_CHOICES = (Choice("toe", "Toe", "Pin the ball of the foot (the foot's end bone's head)"),
+                Choice("ankle", "Ankle", "Pin the ankle (the shin's end)"))
+DEFAULT_BLEND_SECONDS = 0.15   # the default release blend (--blend), in seconds of the clip
+GROW_START = 2.0 / 30.0        # spans start this much earlier while the foot is low (see ``grown``)
+GROW_END = 1.0 / 30.0          # and end this much later
 MAX_DROP = 0.15     # the pelvis drops at most this share of the leg's reach (further, a pin is left unreached)
 MISS = 1e-3         # a pin missed by more than this share of the leg's reach is reported (1 mm on a 1 m leg)
 
@@ -55,6 +64,7 @@ class FootlockReport:
     pelvis_drop: float            # the largest drop of the pelvis along up, in the skeleton's units
     dropped_frames: int           # frames where the pelvis dropped
     unreached_frames: int         # frames where a pinned foot stays off its pin (out of reach even so)
+    unreached_spans: tuple = ()   # (first, last) motion frames of each run of those frames
 
 
 def find_leg(skeleton: Skeleton, positions: Vector3, up: Vector3, foot: int) -> Leg:
@@ -121,7 +131,8 @@ def footlock(motion: Motion, contacts: Contacts, up: Vector3, lock: str = "toe",
     for leg, target, reach in zip(legs, ankle_targets, reaches):
         out, solution = solve_chain(out, leg.chain, target, max_reach=reach, keep_end="world")
         unreached |= solution.miss > MISS * reach
-    return out, FootlockReport(float(drop.max(initial=0.0)), int((drop > 0).sum()), int(unreached.sum()))
+    return out, FootlockReport(float(drop.max(initial=0.0)), int((drop > 0).sum()), int(unreached.sum()),
+                               tuple(contact_spans(unreached, 1)))
 
 
 def _pelvis_drop(hips: list[Vector3], ankles: list[Vector3], targets: list[Vector3], reaches: list[float],
@@ -173,3 +184,151 @@ def _dropped(motion: Motion, pelvis: int, drop: np.ndarray, up: Vector3) -> Moti
     locations[:, pelvis] = fk.location_for_head(sk, pelvis, g[:, parent] if parent >= 0 else None,
                                                 g[:, pelvis, :3, 3] - drop[:, None] * up)
     return Motion(sk, motion.fps, motion.rotations, locations, motion.scales, motion.start_time)
+
+
+# --------------------------------------------------------------------------- the edit's declaration
+
+def parse_feet(text: str, flag: str) -> tuple[str, ...]:
+    """``auto`` (found by topology: empty) or comma-separated bone names."""
+    return () if text.strip().lower() == "auto" else parse_names(text, flag)
+
+
+def parse_floor(text: str, flag: str) -> float | None:
+    """``auto`` (the clip's own floor: None) or a finite height in the world's units."""
+    if text.strip().lower() == "auto":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise InputError(f"{flag} expects auto or a height (a number), got {text!r}") from None
+    if not math.isfinite(value):
+        raise InputError(f"{flag} expects auto or a finite height, got {text!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class FootlockOptions(Options):
+    """Foot lock: every contact span pins the foot where it lands, the legs solved by IK."""
+    action: str = option("", "action", "Action", "The clip to lock the feet of (default: the armature's "
+                         "current action)", cli=Cli(flags=("--action",), metavar="ACTION",
+                                                    help="the clip (default: the armature's action)"))
+    feet: tuple = option((), "bones", "Feet", "The feet's end bones, whose heads touch the ground (empty: "
+                         "found from the skeleton, the lowest end bones)", in_panel=False,
+                         cli=Cli(flags=("--feet",), metavar="auto|B,B", parse=parse_feet,
+                                 help="the feet's end bones (default: auto, found from the skeleton)"))
+    lock: str = option("toe", "choice", "Lock", "Which point of the foot is pinned", choices=LOCK_CHOICES)
+    frame_range: tuple | None = option(None, "frame_range", "Range", "Lock only the contacts inside this "
+                                       "frame range (off: the whole action)", advanced=True,
+                                       cli=Cli(flags=("--range",), metavar="A:B", parse=parse_frame_range,
+                                               help="lock only the contacts inside frames A..B"))
+    blend: float | None = option(None, "frames", "Blend", "Frames over which a released pin returns to the "
+                                 "source (default: about 0.15 s)", unit="FRAMES", min=0.0,
+                                 cli=Cli(metavar="FRAMES", help="release blend in frames (default: about 0.15 s)"))
+    floor: float | None = option(None, "float", "Floor", "The floor's height in the world (off: the clip's "
+                                 "own, a low percentile of the feet's heights)", advanced=True,
+                                 cli=Cli(flags=("--floor",), metavar="auto|H", parse=parse_floor,
+                                         help="the floor's world height (default: auto, the clip's own)"))
+
+    def check(self) -> None:
+        if self.blend is not None and not (math.isfinite(self.blend) and self.blend >= 0):
+            raise InputError(f"--blend must be zero or more frames, got {self.blend:g}")
+        if self.floor is not None and not math.isfinite(self.floor):
+            raise InputError(f"--floor must be a finite height, got {self.floor:g}")
+        if len(set(self.feet)) != len(self.feet):
+            raise InputError(f"--feet names a bone twice: {', '.join(self.feet)}")
+
+
+def _summary(options: FootlockOptions) -> str:
+    where = (f"frames {options.frame_range[0]:g} to {options.frame_range[1]:g}" if options.frame_range
+             else "the whole action")
+    return f"Pin the feet ({options.lock}) during their ground contacts over {where}, legs solved by IK"
+
+
+SPEC = EditSpec(name="footlock", options=FootlockOptions, label="Foot Lock",
+                description="Pin each foot where it lands during its ground contacts, the legs solved by IK",
+                operator="foot_lock", icon="CON_KINEMATIC", button="Lock Feet", summary=_summary)
+
+
+# --------------------------------------------------------------------------- the edit on a Motion
+
+@dataclass(frozen=True)
+class FootlockResult:
+    motion: Motion
+    contacts: Contacts            # the spans pinned (inside the range)
+    legs: list[Leg]
+    report: FootlockReport
+    pelvis: int                   # the joint that drops, if any does
+
+
+def feet_and_legs(skeleton: Skeleton, positions: Vector3, up: Vector3, feet: Sequence[int] | None = None
+                  ) -> tuple[list[int], list[Leg]]:
+    """The feet (found in ``positions``' first pose when not given) and their legs; InputError when
+    there are none or one has no hip and knee above it."""
+    found = find_feet(skeleton, positions, up) if feet is None else list(feet)
+    if not found:
+        raise InputError("no feet found: the skeleton has no end bones near the bottom of the body (--feet)")
+    legs = []
+    for foot in found:
+        try:
+            legs.append(find_leg(skeleton, positions[0], up, foot))
+        except ValueError as exc:
+            raise InputError(f"{exc} (--feet)") from None
+    return found, legs
+
+
+def contacts_in(contacts: Contacts, first: int, last: int) -> Contacts:
+    """``contacts`` with every span cut to the motion frames first..last (spans outside dropped)."""
+    spans = [[(max(a, first), min(b, last)) for a, b in foot if b >= first and a <= last]
+             for foot in contacts.spans]
+    n = len(contacts.mask)
+    return Contacts(contacts.feet, spans_mask(spans, n, len(contacts.feet)), spans, contacts.leg_length,
+                    contacts.floor, contacts.ground_velocity)
+
+
+def grown(contacts: Contacts, motion: Motion, up: Vector3) -> Contacts:
+    """``contacts`` with each span started ``GROW_START`` earlier and ended ``GROW_END`` later, as far as the
+    foot stays within ``CONTACT_HEIGHT`` of the floor (spans that meet merge). Why: the contacts' speeds
+    are central differences one frame apart, so a high-rate take's span starts on the frame the foot is
+    slow; over the frames around it the foot still glides at nearly the contact speed, which is sliding
+    as a person (or the quality numbers, at 30 a second) sees it. The two lengths were chosen on the
+    shared CMU walks (12_01, 02_01, 131_01: the quality foot slide drops 83 to 93 %; with 1/30 s at
+    both ends 02_01 drops 77 %)."""
+    g_start, g_end = int(round(GROW_START * motion.fps)), int(round(GROW_END * motion.fps))
+    if not contacts.feet:
+        return contacts
+    sk, n = motion.skeleton, motion.n_frames
+    p = fk.joint_positions(fk.local2global(sk, motion.rotations, motion.locations, motion.scales,
+                                           joints=contacts.feet))
+    low = p @ (np.asarray(up, float) / np.linalg.norm(up)) <= contacts.floor + CONTACT_HEIGHT * contacts.leg_length
+    mask = contacts.mask.copy()
+    for k, foot_spans in enumerate(contacts.spans):
+        for first, last in foot_spans:
+            lo = first
+            while lo > 0 and first - lo < g_start and low[lo - 1, k]:
+                lo -= 1
+            hi = last
+            while hi < n - 1 and hi - last < g_end and low[hi + 1, k]:
+                hi += 1
+            mask[lo:hi + 1, k] = True
+    spans = [contact_spans(mask[:, k]) for k in range(len(contacts.feet))]
+    return Contacts(contacts.feet, mask, spans, contacts.leg_length, contacts.floor, contacts.ground_velocity)
+
+
+def lock_feet(motion: Motion, options: FootlockOptions, *, up: Vector3, feet: Sequence[int] | None = None,
+              frames: tuple[int, int] | None = None, floor: float | None = None,
+              blend: float | None = None) -> FootlockResult:
+    """The edit on a Motion: contacts found over the whole clip (so the range does not move the floor),
+    kept inside ``frames`` (first, last motion frames; default all), pinned by ``footlock``. ``floor``
+    (a height along ``up``, in the skeleton's units) and ``blend`` (motion frames) default to the
+    clip's own floor and about ``DEFAULT_BLEND_SECONDS``."""
+    up = np.asarray(up, float) / np.linalg.norm(up)
+    sk = motion.skeleton
+    first_pose = fk.joint_positions(fk.local2global(sk, motion.rotations[:1], motion.locations[:1],
+                                                    motion.scales[:1]))
+    found, legs = feet_and_legs(sk, first_pose, up, feet)
+    contacts = grown(motion_contacts(motion, up, found, floor=floor), motion, up)
+    if frames is not None:
+        contacts = contacts_in(contacts, int(frames[0]), int(frames[1]))
+    blend = round(DEFAULT_BLEND_SECONDS * motion.fps) if blend is None else float(blend)
+    out, report = footlock(motion, contacts, up, options.lock, blend, legs)
+    return FootlockResult(out, contacts, legs, report, body_root(sk, first_pose[0], up))
