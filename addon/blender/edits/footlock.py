@@ -34,7 +34,7 @@ from .base import Edit, EditContext, Hint, Steps, new_result
 class FootlockDetails(Details):
     """Foot lock's own --json keys."""
     lock: str
-    contacts: list              # per foot: {"foot": bone, "leg": [hip, knee, ankle], "spans": [[first, last], ...]}
+    contacts: list              # per foot: {"foot": the pinned bone, "leg": [hip, knee, ankle], "spans": [[first, last], ...]}
     floor_m: float              # the floor's height in the world (the clip's own, or --floor)
     pelvis: str | None          # the bone that drops when a pin is out of reach
     pelvis_drop_m: float        # how far it dropped at most (world units; 0: it did not move)
@@ -124,7 +124,7 @@ def _details(obj: bpy.types.Object, options: FootlockOptions, frames: np.ndarray
              locked: core.FootlockResult) -> FootlockDetails:
     names = locked.motion.skeleton.names
     scale = _world_scale(obj)
-    contacts = [{"foot": names[leg.foot], "leg": [names[j] for j in leg.chain],
+    contacts = [{"foot": names[leg.lock_joint(options.lock)], "leg": [names[j] for j in leg.chain],
                  "spans": [[float(frames[a]), float(frames[b])] for a, b in spans]}
                 for leg, spans in zip(locked.legs, locked.contacts.spans)]
     report = locked.report
@@ -188,7 +188,7 @@ def _contact_counts(obj: bpy.types.Object, options: FootlockOptions) -> list | s
     action = _current_action(obj, options)
     if action is None or preflight(obj, options):
         return None
-    key = (obj.as_pointer(), action.as_pointer(), action.name, tuple(action.frame_range), options.feet,
+    key = (obj.as_pointer(), action.as_pointer(), action.name, tuple(action.frame_range), options.feet, options.lock,
            options.floor, options.frame_range,
            tuple(np.round(np.array(obj.matrix_world), 6).ravel()))
     if key not in _CONTACTS:
@@ -199,8 +199,9 @@ def _contact_counts(obj: bpy.types.Object, options: FootlockOptions) -> list | s
             src.release()
             up, _ = armature_axes(obj)
             floor = None if options.floor is None else _floor_in_armature(obj, options.floor)
-            feet, _legs = core.feet_and_legs(base.motion.skeleton, _first_pose(base), up, _feet_ids(obj, options.feet))
-            contacts = motion_contacts(base.motion, up, feet, floor=floor)
+            _feet, legs = core.feet_and_legs(base.motion.skeleton, _first_pose(base), up, _feet_ids(obj, options.feet))
+            pinned = [leg.lock_joint(options.lock) for leg in legs]
+            contacts = core.grown(motion_contacts(base.motion, up, pinned, floor=floor), base.motion, up)
             rng = _range_indices(base.frames, options.frame_range)
             if rng is not None:
                 contacts = core.contacts_in(contacts, *rng)

@@ -326,7 +326,9 @@ def lock_feet(motion: Motion, options: FootlockOptions, *, up: Vector3, feet: Se
     first_pose = fk.joint_positions(fk.local2global(sk, motion.rotations[:1], motion.locations[:1],
                                                     motion.scales[:1]))
     found, legs = feet_and_legs(sk, first_pose, up, feet)
-    contacts = grown(motion_contacts(motion, up, found, floor=floor), motion, up)
+    # The pinned point's own contacts: an ankle lock waits for the heel to be down, not the toe.
+    pinned = [leg.lock_joint(options.lock) for leg in legs]
+    contacts = grown(motion_contacts(motion, up, pinned, floor=floor), motion, up)
     if frames is not None:
         contacts = contacts_in(contacts, int(frames[0]), int(frames[1]))
     blend = round(DEFAULT_BLEND_SECONDS * motion.fps) if blend is None else float(blend)
