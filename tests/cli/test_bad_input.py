@@ -265,9 +265,9 @@ def cases_for(d, mocap):
     walk, hum, small = d / "walk.bvh", d / "humanoid.blend", d / "small.bvh"
     out, npz = d / "out" / "o.blend", d / "out" / "p.npz"
     edits = {"resample": ["--fps", "30"], "freeze": ["--bones", "child1", "--rest"],
-             "splice": ["--upper", small], "transition": ["--to", small]}
+             "splice": ["--upper", small], "transition": ["--to", small], "footlock": []}
     hum_edits = {"resample": ["--fps", "30"], "freeze": ["--bones", "LeftArm", "--rest"],
-                 "splice": ["--upper", "Wave"], "transition": ["--to", "Wave"]}
+                 "splice": ["--upper", "Wave"], "transition": ["--to", "Wave"], "footlock": []}
     c = []
 
     def add(argv, message, inputs=()):
@@ -453,6 +453,17 @@ def cases_for(d, mocap):
     add(["transition", hum, "--to", "Nope", "-o", out], "no action named 'Nope'")
     add(["transition", hum, "--to", d / "tiny_time.bvh", "-o", out], "1e+300 frames per second, more than 32767")
     add(["transition", walk, "--to", d / "slow_walk.bvh", "-o", out], "more than the 100,000,000 an edit writes")
+
+    # footlock.
+    fl = ["footlock", hum]
+    add([*fl, "--feet", "Nope,LeftToeBase", "-o", out], "armature 'Humanoid' has no bone named 'Nope' (--feet)")
+    add([*fl, "--feet", "LeftToeBase,LeftToeBase", "-o", out], "--feet names a bone twice")
+    add([*fl, "--floor", "nan", "-o", out], "--floor expects auto or a finite height, got 'nan'")
+    add([*fl, "--floor", "low", "-o", out], "--floor expects auto or a height (a number), got 'low'")
+    add([*fl, "--range", "1:99999", "-o", out], "the range end (99999) is outside the action's frames 1..265")
+    add([*fl, "--range", "-50:10", "-o", out], "the range start (-50) is outside the action's frames 1..265")
+    add([*fl, "--blend", "-1", "-o", out], "Blend must be at least 0, got -1")
+    add([*fl, "--lock", "heel", "-o", out], "invalid choice: 'heel'")
 
     # positions (items 4, 10).
     p = ["positions", walk, "--out"]

@@ -181,3 +181,49 @@ def test_bad_lock_and_the_input_unchanged(walk):
         footlock(m, c, UP, lock="heel")
     footlock(m, c, UP)
     np.testing.assert_array_equal(m.rotations, before)
+
+
+# --------------------------------------------------------------------------- the edit's options and plan
+
+def test_options_parse_and_refuse_bad_values():
+    from addon.core.edits.footlock import FootlockOptions, parse_feet, parse_floor
+    from addon.core.errors import InputError
+    assert parse_feet("auto", "--feet") == () and parse_feet("LToe, RToe", "--feet") == ("LToe", "RToe")
+    assert parse_floor("auto", "--floor") is None and parse_floor("-0.25", "--floor") == -0.25
+    for text in ("nan", "inf", "-inf"):
+        with pytest.raises(InputError, match="finite height"):
+            parse_floor(text, "--floor")
+    with pytest.raises(InputError, match="at least 0"):
+        FootlockOptions(blend=-1.0).validate()
+    with pytest.raises(InputError, match="names a bone twice"):
+        FootlockOptions(feet=("LToe", "LToe")).validate()
+    assert FootlockOptions(blend=0.0, floor=0.1, frame_range=(2.0, 9.0)).validate().lock == "toe"
+
+
+def test_lock_feet_keeps_only_the_spans_inside_the_range_and_pins_them(walk):
+    from addon.core.edits.footlock import FootlockOptions, lock_feet
+    sk, m, _ = walk
+    whole = lock_feet(m, FootlockOptions(), up=UP)
+    part = lock_feet(m, FootlockOptions(), up=UP, frames=(20, 60))
+    assert sum(map(len, whole.contacts.spans)) > sum(map(len, part.contacts.spans)) > 0
+    assert all(20 <= a <= b <= 60 for foot in part.contacts.spans for a, b in foot)
+    p = positions(part.motion)
+    for leg, spans in zip(part.legs, part.contacts.spans):
+        for a, b in spans:
+            seg = p[a:b + 1, leg.foot]
+            assert np.linalg.norm(seg - seg[0], axis=-1).max() < 1e-3
+    np.testing.assert_allclose(part.motion.rotations[:10], m.rotations[:10], atol=1e-12)   # before the range
+
+
+def test_grown_spans_start_earlier_only_where_the_foot_is_low(walk):
+    from addon.core.contacts import CONTACT_HEIGHT
+    from addon.core.edits.footlock import GROW_START, grown
+    sk, m, c = walk
+    g = grown(c, m, UP)
+    h = positions(m)[:, c.feet] @ UP
+    for k in range(len(c.feet)):
+        assert (g.mask[:, k] >= c.mask[:, k]).all()
+        added = g.mask[:, k] & ~c.mask[:, k]
+        assert (h[added, k] <= c.floor + CONTACT_HEIGHT * c.leg_length).all()
+        for (a0, _), (a1, _) in zip(c.spans[k], g.spans[k]):
+            assert a0 - round(GROW_START * m.fps) <= a1 <= a0
