@@ -76,12 +76,13 @@ def test_only_the_legs_and_the_dropped_pelvis_are_rewritten_the_rest_bit_for_bit
 
 def test_knees_bend_the_sources_way_and_no_step_is_over_one_and_a_half_the_sources(walk_locked):
     walk, source, result, frames, before, after = walk_locked
-    for c in result.to_json()["contacts"]:
-        hip, knee, ankle = c["leg"]
+    def bend(h, leg):
+        hip, knee, ankle = leg
+        return np.cross(h[knee] - h[hip], h[ankle] - h[knee])
 
-        def bend(h):
-            return np.cross(h[knee] - h[hip], h[ankle] - h[knee])
-        b0, b1 = bend(before), bend(after)
+    for c in result.to_json()["contacts"]:
+        hip, knee, _ = c["leg"]
+        b0, b1 = bend(before, c["leg"]), bend(after, c["leg"])
         bent = np.linalg.norm(b0, axis=-1) > 1e-3 * np.linalg.norm(before[knee] - before[hip], axis=-1)
         assert (np.sum(b0 * b1, axis=-1)[bent] > 0).all()
     for bone in before:
