@@ -20,7 +20,6 @@ import bpy
 import numpy as np
 
 from ...core import fk
-from ...core.contacts import motion_contacts
 from ...core.edit import Details
 from ...core.edits import footlock as core
 from ...core.edits.footlock import FootlockOptions
@@ -124,11 +123,11 @@ def _details(obj: bpy.types.Object, options: FootlockOptions, frames: np.ndarray
              locked: core.FootlockResult) -> FootlockDetails:
     names = locked.motion.skeleton.names
     scale = _world_scale(obj)
-    contacts = [{"foot": names[leg.lock_joint(options.lock)], "leg": [names[j] for j in leg.chain],
+    contacts = [{"foot": names[leg.lock_joint(options.lock_point)], "leg": [names[j] for j in leg.chain],
                  "spans": [[float(frames[a]), float(frames[b])] for a, b in spans]}
                 for leg, spans in zip(locked.legs, locked.contacts.spans)]
     report = locked.report
-    return FootlockDetails(options.lock, contacts, _floor_in_world(obj, locked.contacts.floor),
+    return FootlockDetails(options.lock_point, contacts, _floor_in_world(obj, locked.contacts.floor),
                            names[locked.pelvis], report.pelvis_drop * scale, report.dropped_frames,
                            [[float(frames[a]), float(frames[b])] for a, b in report.unreached_spans])
 
@@ -188,8 +187,8 @@ def _contact_counts(obj: bpy.types.Object, options: FootlockOptions) -> list | s
     action = _current_action(obj, options)
     if action is None or preflight(obj, options):
         return None
-    key = (obj.as_pointer(), action.as_pointer(), action.name, tuple(action.frame_range), options.feet, options.lock,
-           options.floor, options.frame_range,
+    key = (obj.as_pointer(), action.as_pointer(), action.name, tuple(action.frame_range), options.feet,
+           options.lock_point, options.floor, options.frame_range,
            tuple(np.round(np.array(obj.matrix_world), 6).ravel()))
     if key not in _CONTACTS:
         _CONTACTS.clear()
@@ -199,22 +198,14 @@ def _contact_counts(obj: bpy.types.Object, options: FootlockOptions) -> list | s
             src.release()
             up, _ = armature_axes(obj)
             floor = None if options.floor is None else _floor_in_armature(obj, options.floor)
-            _feet, legs = core.feet_and_legs(base.motion.skeleton, _first_pose(base), up, _feet_ids(obj, options.feet))
-            pinned = [leg.lock_joint(options.lock) for leg in legs]
-            contacts = core.grown(motion_contacts(base.motion, up, pinned, floor=floor), base.motion, up)
-            rng = _range_indices(base.frames, options.frame_range)
-            if rng is not None:
-                contacts = core.contacts_in(contacts, *rng)
+            planned = core.plan(base.motion, options.lock_point, up=up, feet=_feet_ids(obj, options.feet),
+                                frames=_range_indices(base.frames, options.frame_range), floor=floor)
+            contacts = planned.contacts
             names = base.motion.skeleton.names
             _CONTACTS[key] = [(names[f], len(s)) for f, s in zip(contacts.feet, contacts.spans)]
         except InputError as exc:
             _CONTACTS[key] = str(exc)
     return _CONTACTS[key]
-
-
-def _first_pose(base: read.ActionRead) -> np.ndarray:
-    m = base.motion
-    return fk.joint_positions(fk.local2global(m.skeleton, m.rotations[:1], m.locations[:1], m.scales[:1]))
 
 
 def unchanged(obj: bpy.types.Object, options: FootlockOptions) -> str | None:

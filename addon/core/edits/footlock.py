@@ -31,7 +31,7 @@ import numpy as np
 
 from .. import fk
 from ..body import body_root
-from ..contacts import CONTACT_HEIGHT, Contacts, contact_spans, find_feet, motion_contacts, spans_mask
+from ..contacts import CONTACT_HEIGHT, Contacts, contact_spans, detect, find_feet, spans_mask
 from ..edit import EditSpec
 from ..errors import InputError
 from ..ik import SOFTNESS, chain_extension, solve_chain
@@ -216,7 +216,8 @@ class FootlockOptions(Options):
                          "found from the skeleton, the lowest end bones)", in_panel=False,
                          cli=Cli(flags=("--feet",), metavar="auto|B,B", parse=parse_feet,
                                  help="the feet's end bones (default: auto, found from the skeleton)"))
-    lock: str = option("toe", "choice", "Lock", "Which point of the foot is pinned", choices=LOCK_CHOICES)
+    lock_point: str = option("toe", "choice", "Lock", "Which point of the foot is pinned", choices=LOCK_CHOICES,
+                             cli=Cli(flags=("--lock",), help="the point pinned: toe (the ball of the foot) or ankle"))
     frame_range: tuple | None = option(None, "frame_range", "Range", "Lock only the contacts inside this "
                                        "frame range (off: the whole action)", advanced=True,
                                        cli=Cli(flags=("--range",), metavar="A:B", parse=parse_frame_range,
@@ -241,7 +242,7 @@ class FootlockOptions(Options):
 def _summary(options: FootlockOptions) -> str:
     where = (f"frames {options.frame_range[0]:g} to {options.frame_range[1]:g}" if options.frame_range
              else "the whole action")
-    return f"Pin the feet ({options.lock}) during their ground contacts over {where}, legs solved by IK"
+    return f"Pin the feet ({options.lock_point}) during their ground contacts over {where}, legs solved by IK"
 
 
 SPEC = EditSpec(name="footlock", options=FootlockOptions, label="Foot Lock",
@@ -285,21 +286,19 @@ def contacts_in(contacts: Contacts, first: int, last: int) -> Contacts:
                     contacts.floor, contacts.ground_velocity)
 
 
-def grown(contacts: Contacts, motion: Motion, up: Vector3) -> Contacts:
+def grown(contacts: Contacts, feet: Vector3, fps: float, up: Vector3) -> Contacts:
     """``contacts`` with each span started ``GROW_START`` earlier and ended ``GROW_END`` later, as far as the
-    foot stays within ``CONTACT_HEIGHT`` of the floor (spans that meet merge). Why: the contacts' speeds
-    are central differences one frame apart, so a high-rate take's span starts on the frame the foot is
-    slow; over the frames around it the foot still glides at nearly the contact speed, which is sliding
-    as a person (or the quality numbers, at 30 a second) sees it. The two lengths were chosen on the
-    shared CMU walks (12_01, 02_01, 131_01: the quality foot slide drops 83 to 93 %; with 1/30 s at
-    both ends 02_01 drops 77 %)."""
-    g_start, g_end = int(round(GROW_START * motion.fps)), int(round(GROW_END * motion.fps))
+    foot (``feet``: (F, K, 3) the contacts' feet's positions) stays within ``CONTACT_HEIGHT`` of the floor
+    (spans that meet merge). Why: the contacts' speeds are central differences one frame apart, so a
+    high-rate take's span starts on the frame the foot is slow; over the frames around it the foot still
+    glides at nearly the contact speed, which is sliding as a person (or the quality numbers, at 30 a
+    second) sees it. The two lengths were chosen on the shared CMU walks (12_01, 02_01, 131_01: the
+    quality foot slide drops 83 to 93 %; with 1/30 s at both ends 02_01 drops 77 %)."""
+    g_start, g_end = int(round(GROW_START * fps)), int(round(GROW_END * fps))
     if not contacts.feet:
         return contacts
-    sk, n = motion.skeleton, motion.n_frames
-    p = fk.joint_positions(fk.local2global(sk, motion.rotations, motion.locations, motion.scales,
-                                           joints=contacts.feet))
-    low = p @ (np.asarray(up, float) / np.linalg.norm(up)) <= contacts.floor + CONTACT_HEIGHT * contacts.leg_length
+    n = len(feet)
+    low = feet @ (np.asarray(up, float) / np.linalg.norm(up)) <= contacts.floor + CONTACT_HEIGHT * contacts.leg_length
     mask = contacts.mask.copy()
     for k, foot_spans in enumerate(contacts.spans):
         for first, last in foot_spans:
@@ -314,23 +313,85 @@ def grown(contacts: Contacts, motion: Motion, up: Vector3) -> Contacts:
     return Contacts(contacts.feet, mask, spans, contacts.leg_length, contacts.floor, contacts.ground_velocity)
 
 
-def lock_feet(motion: Motion, options: FootlockOptions, *, up: Vector3, feet: Sequence[int] | None = None,
-              frames: tuple[int, int] | None = None, floor: float | None = None,
-              blend: float | None = None) -> FootlockResult:
-    """The edit on a Motion: contacts found over the whole clip (so the range does not move the floor),
-    kept inside ``frames`` (first, last motion frames; default all), pinned by ``footlock``. ``floor``
-    (a height along ``up``, in the skeleton's units) and ``blend`` (motion frames) default to the
-    clip's own floor and about ``DEFAULT_BLEND_SECONDS``."""
+@dataclass(frozen=True)
+class Plan:
+    """What the lock works on: the legs, the pelvis, and the contacts of the pinned points (joint ids of
+    the whole skeleton), with the legs' sub-motion the solve runs on (``ids``: its joints' ids)."""
+    legs: list[Leg]
+    pelvis: int
+    contacts: Contacts
+    sub: Motion
+    ids: list[int]
+
+
+def sub_motion(motion: Motion, joints: Sequence[int]) -> tuple[Motion, list[int]]:
+    """The motion of ``joints`` and all their ancestors (so FK on it is exact), and their ids, parent-first.
+    FK costs per joint: the legs' solve on their own joints instead of the whole body's."""
+    sk = motion.skeleton
+    keep = set()
+    for j in joints:
+        keep.update([int(j)] + [int(a) for a in sk.ancestors(int(j))])
+    ids = sorted(keep)
+    new_id = {j: k for k, j in enumerate(ids)}
+    parents = np.array([new_id[int(sk.parents[j])] if sk.parents[j] >= 0 else -1 for j in ids])
+    sub_sk = Skeleton(tuple(sk.names[j] for j in ids), parents, sk.rest_local2parent[ids],
+                      inherit_rotation=sk.inherit_rotation[ids], inherit_scale=tuple(sk.inherit_scale[j] for j in ids),
+                      local_location=sk.local_location[ids], connected=sk.connected[ids])
+    return Motion(sub_sk, motion.fps, motion.rotations[:, ids], motion.locations[:, ids], motion.scales[:, ids],
+                  motion.start_time), ids
+
+
+def plan(motion: Motion, lock: str, *, up: Vector3, feet: Sequence[int] | None = None,
+         frames: tuple[int, int] | None = None, floor: float | None = None) -> Plan:
+    """The legs and the contacts the lock pins (see ``lock_feet``): the pinned point's own contacts (an
+    ankle lock waits for the heel to be down, not the toe), found over the whole clip (a range does not
+    move the floor), grown (``grown``), kept inside ``frames``."""
     up = np.asarray(up, float) / np.linalg.norm(up)
     sk = motion.skeleton
     first_pose = fk.joint_positions(fk.local2global(sk, motion.rotations[:1], motion.locations[:1],
                                                     motion.scales[:1]))
-    found, legs = feet_and_legs(sk, first_pose, up, feet)
-    # The pinned point's own contacts: an ankle lock waits for the heel to be down, not the toe.
-    pinned = [leg.lock_joint(options.lock) for leg in legs]
-    contacts = grown(motion_contacts(motion, up, pinned, floor=floor), motion, up)
+    _found, legs = feet_and_legs(sk, first_pose, up, feet)
+    pelvis = body_root(sk, first_pose[0], up)
+    pinned = [leg.lock_joint(lock) for leg in legs]
+    sub, ids = sub_motion(motion, [j for leg in legs for j in (*leg.chain, leg.foot)] + [pelvis])
+    p_sub = fk.joint_positions(fk.local2global(sub.skeleton, sub.rotations, sub.locations, sub.scales))
+    # ``detect`` reads the whole body in the first pose only (its root and size) and the root and the
+    # pinned points over the clip: those are all in the sub-motion.
+    positions = np.zeros((motion.n_frames, sk.n_joints, 3))
+    positions[:, ids] = p_sub
+    positions[0] = first_pose[0]
+    found = detect(sk, positions, motion.fps, up, pinned, floor)
+    contacts = grown(found, positions[:, pinned], motion.fps, up)
     if frames is not None:
         contacts = contacts_in(contacts, int(frames[0]), int(frames[1]))
+    return Plan(legs, pelvis, contacts, sub, ids)
+
+
+def lock_feet(motion: Motion, options: FootlockOptions, *, up: Vector3, feet: Sequence[int] | None = None,
+              frames: tuple[int, int] | None = None, floor: float | None = None,
+              blend: float | None = None) -> FootlockResult:
+    """The edit on a Motion: the contacts of ``plan`` pinned by ``footlock``, solved on the legs' sub-motion.
+    ``frames`` (first, last motion frames; default all) limits the spans; ``floor`` (a height along ``up``,
+    in the skeleton's units) and ``blend`` (motion frames) default to the clip's own floor and about
+    ``DEFAULT_BLEND_SECONDS``. Only the chains' rotations (and the pelvis's location, when it drops) are
+    copied back: every other joint's channels are the source's arrays."""
+    up = np.asarray(up, float) / np.linalg.norm(up)
+    p = plan(motion, options.lock_point, up=up, feet=feet, frames=frames, floor=floor)
     blend = round(DEFAULT_BLEND_SECONDS * motion.fps) if blend is None else float(blend)
-    out, report = footlock(motion, contacts, up, options.lock, blend, legs)
-    return FootlockResult(out, contacts, legs, report, body_root(sk, first_pose[0], up))
+    local = {j: k for k, j in enumerate(p.ids)}
+    sub_legs = [Leg(local[leg.foot], (local[leg.chain[0]], local[leg.chain[1]], local[leg.chain[2]]))
+                for leg in p.legs]
+    sub_contacts = Contacts([local[j] for j in p.contacts.feet], p.contacts.mask, p.contacts.spans,
+                            p.contacts.leg_length, p.contacts.floor, p.contacts.ground_velocity)
+    out_sub, report = footlock(p.sub, sub_contacts, up, options.lock_point, blend, sub_legs)
+    rotations, locations = motion.rotations, motion.locations
+    if out_sub is not p.sub:
+        rotations = motion.rotations.copy()
+        for leg in p.legs:
+            for j in leg.chain:
+                rotations[:, j] = out_sub.rotations[:, local[j]]
+        if report.dropped_frames:
+            locations = motion.locations.copy()
+            locations[:, p.pelvis] = out_sub.locations[:, local[p.pelvis]]
+    out = Motion(motion.skeleton, motion.fps, rotations, locations, motion.scales, motion.start_time)
+    return FootlockResult(out, p.contacts, p.legs, report, p.pelvis)

@@ -147,7 +147,7 @@ def test_quaternion_bones_are_written_as_quaternions_and_pinned(bpy, walk):
 
 
 def test_a_range_locks_only_the_contacts_inside_it(bpy, walk):
-    result = run_edit("footlock", walk, frame_range=(100.0, 300.0), lock="ankle", blend=10.0).to_json()
+    result = run_edit("footlock", walk, frame_range=(100.0, 300.0), lock_point="ankle", blend=10.0).to_json()
     spans = [s for c in result["contacts"] for s in c["spans"]]
     assert spans and all(100 <= a <= b <= 300 for a, b in spans)
     every = np.arange(1, 525, dtype=float)

@@ -197,7 +197,7 @@ def test_options_parse_and_refuse_bad_values():
         FootlockOptions(blend=-1.0).validate()
     with pytest.raises(InputError, match="names a bone twice"):
         FootlockOptions(feet=("LToe", "LToe")).validate()
-    assert FootlockOptions(blend=0.0, floor=0.1, frame_range=(2.0, 9.0)).validate().lock == "toe"
+    assert FootlockOptions(blend=0.0, floor=0.1, frame_range=(2.0, 9.0)).validate().lock_point == "toe"
 
 
 def test_lock_feet_keeps_only_the_spans_inside_the_range_and_pins_them(walk):
@@ -219,7 +219,7 @@ def test_grown_spans_start_earlier_only_where_the_foot_is_low(walk):
     from addon.core.contacts import CONTACT_HEIGHT
     from addon.core.edits.footlock import GROW_START, grown
     sk, m, c = walk
-    g = grown(c, m, UP)
+    g = grown(c, positions(m)[:, c.feet], m.fps, UP)
     h = positions(m)[:, c.feet] @ UP
     for k in range(len(c.feet)):
         assert (g.mask[:, k] >= c.mask[:, k]).all()
