@@ -34,7 +34,7 @@ from ..body import body_root
 from ..contacts import CONTACT_HEIGHT, Contacts, contact_spans, detect, find_feet, spans_mask
 from ..edit import EditSpec
 from ..errors import InputError
-from ..ik import SOFTNESS, chain_extension, solve_chain
+from ..ik import SOFTNESS, solve_chain
 from ..motion import Motion
 from ..options import Choice, Cli, Options, option, parse_frame_range, parse_names
 from ..skeleton import Skeleton
@@ -123,14 +123,24 @@ def footlock(motion: Motion, contacts: Contacts, up: Vector3, lock: str = "toe",
         lock_path = p[:, leg.lock_joint(lock)]
         offset = pin_offsets(lock_path, contacts.spans[k], contacts.ground_velocity, motion.fps, blend)
         ankle_targets.append(p[:, leg.chain[2]] + offset)     # the foot keeps its world orientation
-    reaches = [chain_extension(motion, leg.chain) for leg in legs]
+    # ``chain_extension``'s reach, from the positions at hand (one FK pass fewer per leg).
+    reaches = [float(np.linalg.norm(p[:, leg.chain[2]] - p[:, leg.chain[0]], axis=-1).max()) for leg in legs]
     drop = _pelvis_drop([p[:, leg.chain[0]] for leg in legs], [p[:, leg.chain[2]] for leg in legs],
                         ankle_targets, reaches, up, blend)
-    out = _dropped(motion, body_root(sk, p[0], up), drop, up) if drop.any() else motion
+    out = _dropped(motion, body_root(sk, p[0], up), drop, up, g) if drop.any() else motion
     unreached = np.zeros(motion.n_frames, bool)
+    rotations = None
     for leg, target, reach in zip(legs, ankle_targets, reaches):
-        out, solution = solve_chain(out, leg.chain, target, max_reach=reach, keep_end="world")
+        # Each leg is solved on its own joints (the chain and its ancestors): FK costs per joint.
+        leg_motion, ids = sub_motion(out, leg.chain)
+        local = [ids.index(j) for j in leg.chain]
+        solved, solution = solve_chain(leg_motion, local, target, max_reach=reach, keep_end="world")
+        rotations = out.rotations.copy() if rotations is None else rotations
+        for j, k in zip(leg.chain, local):
+            rotations[:, j] = solved.rotations[:, k]
         unreached |= solution.miss > MISS * reach
+    if rotations is not None:
+        out = out.with_rotations(rotations)
     return out, FootlockReport(float(drop.max(initial=0.0)), int((drop > 0).sum()), int(unreached.sum()),
                                tuple(contact_spans(unreached, 1)))
 
@@ -173,12 +183,14 @@ def _moving_mean(x: np.ndarray, width: int) -> np.ndarray:
     return np.convolve(padded, kernel, mode="valid")
 
 
-def _dropped(motion: Motion, pelvis: int, drop: np.ndarray, up: Vector3) -> Motion:
-    """``motion`` with the pelvis's head moved down by ``drop`` (F,) along ``up`` (its location channel)."""
+def _dropped(motion: Motion, pelvis: int, drop: np.ndarray, up: Vector3, g: np.ndarray | None = None) -> Motion:
+    """``motion`` with the pelvis's head moved down by ``drop`` (F,) along ``up`` (its location channel);
+    ``g``: the motion's skeleton-space transforms when at hand."""
     sk = motion.skeleton
     if sk.connected[pelvis]:
         raise ValueError(f"the pelvis {sk.names[pelvis]!r} is connected: it cannot drop")
-    g = fk.local2global(sk, motion.rotations, motion.locations, motion.scales)
+    if g is None:
+        g = fk.local2global(sk, motion.rotations, motion.locations, motion.scales)
     parent = int(sk.parents[pelvis])
     locations = np.array(motion.locations)
     locations[:, pelvis] = fk.location_for_head(sk, pelvis, g[:, parent] if parent >= 0 else None,
