@@ -44,3 +44,14 @@ def test_bench_runs_at_ten_seconds(tmp_path):
     assert {"fk_core", "fk_new_output", "first_touch", "action_copy"} <= take["baselines"].keys()
     assert not {"bake_resample", "bake_freeze", "bake_splice", "fk_python_loop"} & take["baselines"].keys()
     assert {"resample_vs_floor", "fk_rate", "memory_resample"} <= data["targets"].keys()
+
+
+def test_footlock_bench_runs_on_a_short_take(tmp_path):
+    """bench/bench_footlock.py end to end on a 2-second take (its bake on the first second, scaled)."""
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", BLENDER_USER_RESOURCES=str(tmp_path / "user"))
+    proc = subprocess.run([sys.executable, str(REPO / "bench" / "bench_footlock.py"), "--seconds", "2",
+                           "--slice", "1", "--repeat", "1"], capture_output=True, text=True, env=env, cwd=REPO,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "footlock edit:" in proc.stdout and "scaled linearly to 240" in proc.stdout
+    assert "x faster than Blender" in proc.stdout

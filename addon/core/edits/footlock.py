@@ -128,21 +128,26 @@ def footlock(motion: Motion, contacts: Contacts, up: Vector3, lock: str = "toe",
     drop = _pelvis_drop([p[:, leg.chain[0]] for leg in legs], [p[:, leg.chain[2]] for leg in legs],
                         ankle_targets, reaches, up, blend)
     out = _dropped(motion, body_root(sk, p[0], up), drop, up, g) if drop.any() else motion
+    out, unreached = _solved_legs(out, legs, ankle_targets, reaches)
+    return out, FootlockReport(float(drop.max(initial=0.0)), int((drop > 0).sum()), int(unreached.sum()),
+                               tuple(contact_spans(unreached, 1)))
+
+
+def _solved_legs(motion: Motion, legs: Sequence[Leg], targets: Sequence[Vector3], reaches: Sequence[float]
+                 ) -> tuple[Motion, np.ndarray]:
+    """(the motion with each leg's ankle on its target, (F,) frames where a target stays out of reach).
+    Each leg is solved on its own joints (the chain and its ancestors): FK costs per joint, and the
+    legs share no joint that a solve changes."""
     unreached = np.zeros(motion.n_frames, bool)
-    rotations = None
-    for leg, target, reach in zip(legs, ankle_targets, reaches):
-        # Each leg is solved on its own joints (the chain and its ancestors): FK costs per joint.
-        leg_motion, ids = sub_motion(out, leg.chain)
+    rotations = motion.rotations.copy()
+    for leg, target, reach in zip(legs, targets, reaches):
+        leg_motion, ids = sub_motion(motion, leg.chain)
         local = [ids.index(j) for j in leg.chain]
         solved, solution = solve_chain(leg_motion, local, target, max_reach=reach, keep_end="world")
-        rotations = out.rotations.copy() if rotations is None else rotations
         for j, k in zip(leg.chain, local):
             rotations[:, j] = solved.rotations[:, k]
         unreached |= solution.miss > MISS * reach
-    if rotations is not None:
-        out = out.with_rotations(rotations)
-    return out, FootlockReport(float(drop.max(initial=0.0)), int((drop > 0).sum()), int(unreached.sum()),
-                               tuple(contact_spans(unreached, 1)))
+    return motion.with_rotations(rotations), unreached
 
 
 def _pelvis_drop(hips: list[Vector3], ankles: list[Vector3], targets: list[Vector3], reaches: list[float],
