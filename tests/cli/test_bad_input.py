@@ -260,6 +260,9 @@ def _version():
     return tuple(_bpy.app.version)
 
 
+NO_FEET = "no feet found: the skeleton has no end bones near the bottom of the body (--feet)"
+
+
 def cases_for(d, mocap):
     """[(argv, message, extra inputs)]: every case, over every command."""
     walk, hum, small = d / "walk.bvh", d / "humanoid.blend", d / "small.bvh"
@@ -308,7 +311,8 @@ def cases_for(d, mocap):
                               ("unsorted", "has keys out of order (key 2 at frame 5 comes after frame 10)"),
                               ("modifier_only", "has no keys on the bones")]:
             if cmd != "info":
-                add([cmd, d / f"{name}.blend", *rig_opts], message)
+                # The rig (two bones) has no legs: footlock's preflight says so before the action is read.
+                add([cmd, d / f"{name}.blend", *rig_opts], NO_FEET if cmd == "footlock" else message)
         add([cmd, "--json"], "required: IN" if cmd == "info" else "required")
 
     # Every edit: outputs that cannot be, or must not be, written.
@@ -437,7 +441,7 @@ def cases_for(d, mocap):
     if _version() >= (4, 4, 0):
         for cmd, opts in edits.items():
             opts = ["--bones", "Root", "--rest"] if cmd == "freeze" else opts
-            add([cmd, d / "other_slot.blend", *opts, "-o", out],
+            add([cmd, d / "other_slot.blend", *opts, "-o", out], NO_FEET if cmd == "footlock" else
                 "action 'Elsewhere' has no F-curves (no keys) for armature 'Rig': its slot 'OBRig' holds none")
     add([*s, "--upper", mocap / "131_01.bvh", "--root-bone", "Spine1", "-o", out],
         "bone 'Spine1' is missing from the upper motion's armature", [mocap / "131_01.bvh"])
