@@ -248,3 +248,17 @@ def test_an_input_whose_name_starts_with_a_minus(tmp_path, mocap_dir):
                           text=True, env=env, cwd=tmp_path, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert len(json.loads(proc.stdout)["armatures"][0]["bones"]) == 31
+
+
+def test_footlock_json_lists_the_contacts_and_bad_feet_write_nothing(tmp_path, mocap_dir):
+    walk = mocap_dir / "cmu_12_01_walk.bvh"
+    out = tmp_path / "locked.blend"
+    data = json.loads(motion("footlock", walk, "--feet", "LeftToeBase,RightToeBase", "--blend", "12",
+                             "--json", "-o", out).stdout)
+    assert out.is_file() and data["command"] == "footlock" and data["options"]["blend"] == 12.0
+    assert [c["foot"] for c in data["contacts"]] == ["LeftToeBase", "RightToeBase"]
+    assert all(len(c["spans"]) == 4 for c in data["contacts"]) and data["quality"]["foot_slide_leg_s"]
+    bad = motion("footlock", walk, "--feet", "LeftToe", "-o", tmp_path / "bad.blend", check=False)
+    assert bad.returncode == 2 and error_line(bad) == (
+        "error: armature 'cmu_12_01_walk' has no bone named 'LeftToe' (--feet)")
+    assert not (tmp_path / "bad.blend").exists()
