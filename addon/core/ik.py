@@ -163,17 +163,22 @@ def _frame(direction: Vector3, normal: Vector3) -> np.ndarray:
 # --------------------------------------------------------------------------- on a Motion
 
 def solve_chain(motion: Motion, chain: Sequence[int], target: Vector3, max_reach: float | None = None,
-                keep_end: str = "world") -> tuple[Motion, TwoBoneSolution]:
+                keep_end: str = "world", *, transforms: np.ndarray | None = None) -> tuple[Motion, TwoBoneSolution]:
     """Motion with the chain ``(a, b, c)`` (joint ids) solved so that c's head is on ``target`` (F, 3).
 
     Targets are in skeleton space. Only a's and b's rotation channels change, and c's when
     ``keep_end`` is ``"world"`` (c keeps its source world orientation, as a planted foot does);
     ``"local"`` keeps c's own channel (it turns with the shin). Every other channel is shared with
-    ``motion`` unchanged. ``max_reach`` defaults to the chain's full length.
+    ``motion`` unchanged. ``max_reach`` defaults to the chain's full length. ``transforms`` (F, J, 4, 4):
+    the motion's skeleton-space transforms (``fk.local2global``) when the caller has them: the solve
+    then runs no FK pass for the chain's source pose nor for a's parent (only for a's and b's new poses).
     """
     a, b, c = (int(j) for j in chain)
     sk = motion.skeleton
-    g = fk.local2global(sk, motion.rotations, motion.locations, motion.scales, joints=[a, b, c])
+    if transforms is None:
+        g = fk.local2global(sk, motion.rotations, motion.locations, motion.scales, joints=[a, b, c])
+    else:
+        g = transforms[:, [a, b, c]]
     p = g[..., :3, 3]
     sol = two_bone_ik(p[:, 0], p[:, 1], p[:, 2], target, max_reach=max_reach)
     rest = rest_rotations(sk)
@@ -183,18 +188,26 @@ def solve_chain(motion: Motion, chain: Sequence[int], target: Vector3, max_reach
         wanted[c] = world[:, 2]
     elif keep_end != "local":
         raise ValueError(f"keep_end must be 'world' or 'local', got {keep_end!r}")
-    return _with_world_rotations(motion, wanted), sol
+    known = None
+    if transforms is not None and sk.parents[a] >= 0:
+        known = {int(sk.parents[a]): transforms[:, int(sk.parents[a])]}
+    return _with_world_rotations(motion, wanted, known), sol
 
 
-def _with_world_rotations(motion: Motion, wanted: dict[int, QuatWXYZ]) -> Motion:
-    """Motion whose joints in ``wanted`` (parent-first ids) get those skeleton-space orientations."""
+def _with_world_rotations(motion: Motion, wanted: dict[int, QuatWXYZ],
+                          known: dict[int, np.ndarray] | None = None) -> Motion:
+    """Motion whose joints in ``wanted`` (parent-first ids) get those skeleton-space orientations.
+    ``known``: skeleton-space poses (F, 4, 4) of joints no joint in ``wanted`` moves (no FK for those)."""
     sk = motion.skeleton
     rotations = motion.rotations.copy()
     rest = rest_rotations(sk)
+    known = known or {}
     for j in sorted(wanted):                       # parents first: each sees its solved parent
         parent = sk.parents[j]
         pose = None
-        if parent >= 0:
+        if parent in known:
+            pose = known[int(parent)]
+        elif parent >= 0:
             pose = fk.local2global(sk, rotations, motion.locations, motion.scales, joints=[int(parent)])[:, 0]
         q = basis_for_world(sk, j, pose, wanted[j], rest[j])
         rotations[:, j] = tf.quat_toward(q, motion.rotations[:, j])

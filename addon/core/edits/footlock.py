@@ -102,12 +102,14 @@ def _smootherstep(x: np.ndarray) -> np.ndarray:
 
 
 def footlock(motion: Motion, contacts: Contacts, up: Vector3, lock: str = "toe", blend: float = 6.0,
-             legs: Sequence[Leg] | None = None) -> tuple[Motion, FootlockReport]:
+             legs: Sequence[Leg] | None = None, *, transforms: np.ndarray | None = None
+             ) -> tuple[Motion, FootlockReport]:
     """The motion with every contact span of ``contacts`` pinned (see the module docstring).
 
     ``contacts`` are the motion's own (frames of the motion, positions in skeleton space, ``up``
     given there). Only the legs' chains' rotations change, and the pelvis's location where it
-    must drop; every other channel is the source's.
+    must drop; every other channel is the source's. ``transforms`` (F, J, 4, 4): the motion's
+    skeleton-space transforms (``fk.local2global``) when the caller has them (one FK pass fewer).
     """
     if lock not in LOCKS:
         raise ValueError(f"lock must be one of {LOCKS}, got {lock!r}")
@@ -115,7 +117,7 @@ def footlock(motion: Motion, contacts: Contacts, up: Vector3, lock: str = "toe",
         return motion, FootlockReport(0.0, 0, 0)
     sk = motion.skeleton
     up = np.asarray(up, float) / np.linalg.norm(up)
-    g = fk.local2global(sk, motion.rotations, motion.locations, motion.scales)
+    g = fk.local2global(sk, motion.rotations, motion.locations, motion.scales) if transforms is None else transforms
     p = fk.joint_positions(g)
     legs = list(legs) if legs is not None else [find_leg(sk, p[0], up, f) for f in contacts.feet]
     ankle_targets = []
@@ -127,23 +129,39 @@ def footlock(motion: Motion, contacts: Contacts, up: Vector3, lock: str = "toe",
     reaches = [float(np.linalg.norm(p[:, leg.chain[2]] - p[:, leg.chain[0]], axis=-1).max()) for leg in legs]
     drop = _pelvis_drop([p[:, leg.chain[0]] for leg in legs], [p[:, leg.chain[2]] for leg in legs],
                         ankle_targets, reaches, up, blend)
-    out = _dropped(motion, body_root(sk, p[0], up), drop, up, g) if drop.any() else motion
-    out, unreached = _solved_legs(out, legs, ankle_targets, reaches)
+    out, g_out = motion, g
+    if drop.any():
+        pelvis = body_root(sk, p[0], up)
+        out = _dropped(motion, pelvis, drop, up, g)
+        g_out = _translated(sk, g, pelvis, -drop[:, None] * up)
+    out, unreached = _solved_legs(out, legs, ankle_targets, reaches, g_out)
     return out, FootlockReport(float(drop.max(initial=0.0)), int((drop > 0).sum()), int(unreached.sum()),
                                tuple(contact_spans(unreached, 1)))
 
 
-def _solved_legs(motion: Motion, legs: Sequence[Leg], targets: Sequence[Vector3], reaches: Sequence[float]
-                 ) -> tuple[Motion, np.ndarray]:
+def _translated(sk: Skeleton, g: np.ndarray, joint: int, shift: Vector3) -> np.ndarray:
+    """``g`` (F, J, 4, 4) with ``joint`` and its descendants moved by ``shift`` (F, 3): the FK of a motion
+    whose ``joint`` only changed location that way (a location moves the whole subtree rigidly)."""
+    moved = [j for j in range(sk.n_joints) if j == joint or joint in sk.ancestors(j)]
+    out = g.copy()
+    for j in moved:
+        out[:, j, :3, 3] += shift
+    return out
+
+
+def _solved_legs(motion: Motion, legs: Sequence[Leg], targets: Sequence[Vector3], reaches: Sequence[float],
+                 transforms: np.ndarray | None = None) -> tuple[Motion, np.ndarray]:
     """(the motion with each leg's ankle on its target, (F,) frames where a target stays out of reach).
     Each leg is solved on its own joints (the chain and its ancestors): FK costs per joint, and the
-    legs share no joint that a solve changes."""
+    legs share no joint that a solve changes. ``transforms``: the motion's FK, when at hand."""
     unreached = np.zeros(motion.n_frames, bool)
     rotations = motion.rotations.copy()
     for leg, target, reach in zip(legs, targets, reaches):
         leg_motion, ids = sub_motion(motion, leg.chain)
         local = [ids.index(j) for j in leg.chain]
-        solved, solution = solve_chain(leg_motion, local, target, max_reach=reach, keep_end="world")
+        leg_g = None if transforms is None else transforms[:, ids]
+        solved, solution = solve_chain(leg_motion, local, target, max_reach=reach, keep_end="world",
+                                       transforms=leg_g)
         for j, k in zip(leg.chain, local):
             rotations[:, j] = solved.rotations[:, k]
         unreached |= solution.miss > MISS * reach
@@ -339,6 +357,7 @@ class Plan:
     contacts: Contacts
     sub: Motion
     ids: list[int]
+    sub_transforms: np.ndarray | None = None   # (F, len(ids), 4, 4) the sub-motion's FK (reused by the solve)
 
 
 def sub_motion(motion: Motion, joints: Sequence[int]) -> tuple[Motion, list[int]]:
@@ -371,7 +390,8 @@ def plan(motion: Motion, lock: str, *, up: Vector3, feet: Sequence[int] | None =
     pelvis = body_root(sk, first_pose[0], up)
     pinned = [leg.lock_joint(lock) for leg in legs]
     sub, ids = sub_motion(motion, [j for leg in legs for j in (*leg.chain, leg.foot)] + [pelvis])
-    p_sub = fk.joint_positions(fk.local2global(sub.skeleton, sub.rotations, sub.locations, sub.scales))
+    g_sub = fk.local2global(sub.skeleton, sub.rotations, sub.locations, sub.scales)
+    p_sub = fk.joint_positions(g_sub)
     # ``detect`` reads the whole body in the first pose only (its root and size) and the root and the
     # pinned points over the clip: those are all in the sub-motion.
     positions = np.zeros((motion.n_frames, sk.n_joints, 3))
@@ -381,7 +401,7 @@ def plan(motion: Motion, lock: str, *, up: Vector3, feet: Sequence[int] | None =
     contacts = grown(found, positions[:, pinned], motion.fps, up)
     if frames is not None:
         contacts = contacts_in(contacts, int(frames[0]), int(frames[1]))
-    return Plan(legs, pelvis, contacts, sub, ids)
+    return Plan(legs, pelvis, contacts, sub, ids, g_sub)
 
 
 def lock_feet(motion: Motion, options: FootlockOptions, *, up: Vector3, feet: Sequence[int] | None = None,
@@ -400,7 +420,8 @@ def lock_feet(motion: Motion, options: FootlockOptions, *, up: Vector3, feet: Se
                 for leg in p.legs]
     sub_contacts = Contacts([local[j] for j in p.contacts.feet], p.contacts.mask, p.contacts.spans,
                             p.contacts.leg_length, p.contacts.floor, p.contacts.ground_velocity)
-    out_sub, report = footlock(p.sub, sub_contacts, up, options.lock_point, blend, sub_legs)
+    out_sub, report = footlock(p.sub, sub_contacts, up, options.lock_point, blend, sub_legs,
+                               transforms=p.sub_transforms)
     rotations, locations = motion.rotations, motion.locations
     if out_sub is not p.sub:
         rotations = motion.rotations.copy()
