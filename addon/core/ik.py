@@ -211,7 +211,21 @@ def _with_world_rotations(motion: Motion, wanted: dict[int, QuatWXYZ],
             pose = fk.local2global(sk, rotations, motion.locations, motion.scales, joints=[int(parent)])[:, 0]
         q = basis_for_world(sk, j, pose, wanted[j], rest[j])
         rotations[:, j] = tf.quat_toward(q, motion.rotations[:, j])
+        if sk.is_default_inheritance:          # the next joint's parent pose: one FK step, not a pass
+            known[j] = _pose_step(motion, j, pose, rotations[:, j])
     return motion.with_rotations(rotations)
+
+
+def _pose_step(motion: Motion, j: int, parent_pose: np.ndarray | None, rotation: QuatWXYZ) -> np.ndarray:
+    """(F, 4, 4) joint j's skeleton-space pose for ``rotation`` given its parent's: the textbook chain's
+    ``G_parent @ rest_local2parent_j @ basis_j``, in ``fk.local2global``'s order (the same numbers)."""
+    sk = motion.skeleton
+    loc = None
+    if motion.locations is not None and not sk.connected[j]:   # a connected joint's location is ignored
+        loc = motion.locations[:, j]
+    scl = None if motion.scales is None else motion.scales[:, j]
+    local = np.matmul(sk.rest_local2parent[j], fk.basis_matrices(rotation, loc, scl))
+    return local if parent_pose is None else np.matmul(parent_pose, local)
 
 
 def chain_extension(motion: Motion, chain: Sequence[int]) -> float:

@@ -129,37 +129,39 @@ def footlock(motion: Motion, contacts: Contacts, up: Vector3, lock: str = "toe",
     reaches = [float(np.linalg.norm(p[:, leg.chain[2]] - p[:, leg.chain[0]], axis=-1).max()) for leg in legs]
     drop = _pelvis_drop([p[:, leg.chain[0]] for leg in legs], [p[:, leg.chain[2]] for leg in legs],
                         ankle_targets, reaches, up, blend)
-    out, g_out = motion, g
+    out, shift = motion, None
     if drop.any():
         pelvis = body_root(sk, p[0], up)
         out = _dropped(motion, pelvis, drop, up, g)
-        g_out = _translated(sk, g, pelvis, -drop[:, None] * up)
-    out, unreached = _solved_legs(out, legs, ankle_targets, reaches, g_out)
+        shift = (pelvis, -drop[:, None] * up)
+    out, unreached = _solved_legs(out, legs, ankle_targets, reaches, g, shift)
     return out, FootlockReport(float(drop.max(initial=0.0)), int((drop > 0).sum()), int(unreached.sum()),
                                tuple(contact_spans(unreached, 1)))
 
 
-def _translated(sk: Skeleton, g: np.ndarray, joint: int, shift: Vector3) -> np.ndarray:
-    """``g`` (F, J, 4, 4) with ``joint`` and its descendants moved by ``shift`` (F, 3): the FK of a motion
-    whose ``joint`` only changed location that way (a location moves the whole subtree rigidly)."""
-    moved = [j for j in range(sk.n_joints) if j == joint or joint in sk.ancestors(j)]
-    out = g.copy()
-    for j in moved:
-        out[:, j, :3, 3] += shift
-    return out
+def _translate(sk: Skeleton, g: np.ndarray, joint: int, shift: Vector3) -> None:
+    """Move ``joint`` and its descendants in ``g`` (F, J, 4, 4, in place) by ``shift`` (F, 3): the FK of
+    a motion whose ``joint`` only changed location that way (a location moves its whole subtree rigidly)."""
+    for j in range(sk.n_joints):
+        if j == joint or joint in sk.ancestors(j):
+            g[:, j, :3, 3] += shift
 
 
 def _solved_legs(motion: Motion, legs: Sequence[Leg], targets: Sequence[Vector3], reaches: Sequence[float],
-                 transforms: np.ndarray | None = None) -> tuple[Motion, np.ndarray]:
+                 transforms: np.ndarray | None = None, shift: tuple[int, Vector3] | None = None
+                 ) -> tuple[Motion, np.ndarray]:
     """(the motion with each leg's ankle on its target, (F,) frames where a target stays out of reach).
     Each leg is solved on its own joints (the chain and its ancestors): FK costs per joint, and the
-    legs share no joint that a solve changes. ``transforms``: the motion's FK, when at hand."""
+    legs share no joint that a solve changes. ``transforms``: the motion's FK, when at hand, before the
+    pelvis dropped by ``shift`` (its id and (F, 3) move), if it did."""
     unreached = np.zeros(motion.n_frames, bool)
     rotations = motion.rotations.copy()
     for leg, target, reach in zip(legs, targets, reaches):
         leg_motion, ids = sub_motion(motion, leg.chain)
         local = [ids.index(j) for j in leg.chain]
-        leg_g = None if transforms is None else transforms[:, ids]
+        leg_g = None if transforms is None else transforms[:, ids]     # a copy: shifted in place
+        if leg_g is not None and shift is not None and shift[0] in ids:     # else the drop does not move it
+            _translate(leg_motion.skeleton, leg_g, ids.index(shift[0]), shift[1])
         solved, solution = solve_chain(leg_motion, local, target, max_reach=reach, keep_end="world",
                                        transforms=leg_g)
         for j, k in zip(leg.chain, local):
