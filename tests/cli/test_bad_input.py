@@ -260,14 +260,17 @@ def _version():
     return tuple(_bpy.app.version)
 
 
+NO_FEET = "no feet found: the skeleton has no end bones near the bottom of the body (--feet)"
+
+
 def cases_for(d, mocap):
     """[(argv, message, extra inputs)]: every case, over every command."""
     walk, hum, small = d / "walk.bvh", d / "humanoid.blend", d / "small.bvh"
     out, npz = d / "out" / "o.blend", d / "out" / "p.npz"
     edits = {"resample": ["--fps", "30"], "freeze": ["--bones", "child1", "--rest"],
-             "splice": ["--upper", small], "transition": ["--to", small]}
+             "splice": ["--upper", small], "transition": ["--to", small], "footlock": []}
     hum_edits = {"resample": ["--fps", "30"], "freeze": ["--bones", "LeftArm", "--rest"],
-                 "splice": ["--upper", "Wave"], "transition": ["--to", "Wave"]}
+                 "splice": ["--upper", "Wave"], "transition": ["--to", "Wave"], "footlock": []}
     c = []
 
     def add(argv, message, inputs=()):
@@ -308,7 +311,8 @@ def cases_for(d, mocap):
                               ("unsorted", "has keys out of order (key 2 at frame 5 comes after frame 10)"),
                               ("modifier_only", "has no keys on the bones")]:
             if cmd != "info":
-                add([cmd, d / f"{name}.blend", *rig_opts], message)
+                # The rig (two bones) has no legs: footlock's preflight says so before the action is read.
+                add([cmd, d / f"{name}.blend", *rig_opts], NO_FEET if cmd == "footlock" else message)
         add([cmd, "--json"], "required: IN" if cmd == "info" else "required")
 
     # Every edit: outputs that cannot be, or must not be, written.
@@ -437,7 +441,7 @@ def cases_for(d, mocap):
     if _version() >= (4, 4, 0):
         for cmd, opts in edits.items():
             opts = ["--bones", "Root", "--rest"] if cmd == "freeze" else opts
-            add([cmd, d / "other_slot.blend", *opts, "-o", out],
+            add([cmd, d / "other_slot.blend", *opts, "-o", out], NO_FEET if cmd == "footlock" else
                 "action 'Elsewhere' has no F-curves (no keys) for armature 'Rig': its slot 'OBRig' holds none")
     add([*s, "--upper", mocap / "131_01.bvh", "--root-bone", "Spine1", "-o", out],
         "bone 'Spine1' is missing from the upper motion's armature", [mocap / "131_01.bvh"])
@@ -490,6 +494,16 @@ def cases_for(d, mocap):
     add(["blend", walk, "--with", small, "-o", out], "the two armatures have no bones in common")
     add(["blend", hum, "--with", small, "-o", out],
         "the clips' lengths differ more than 3 times (45 and 3 samples): the time warp's slope is limited to 1/3..3")
+    # footlock.
+    fl = ["footlock", hum]
+    add([*fl, "--feet", "Nope,LeftToeBase", "-o", out], "armature 'Humanoid' has no bone named 'Nope' (--feet)")
+    add([*fl, "--feet", "LeftToeBase,LeftToeBase", "-o", out], "--feet names a bone twice")
+    add([*fl, "--floor", "nan", "-o", out], "--floor expects auto or a finite height, got 'nan'")
+    add([*fl, "--floor", "low", "-o", out], "--floor expects auto or a height (a number), got 'low'")
+    add([*fl, "--range", "1:99999", "-o", out], "the range end (99999) is outside the action's frames 1..265")
+    add([*fl, "--range", "-50:10", "-o", out], "the range start (-50) is outside the action's frames 1..265")
+    add([*fl, "--blend", "-1", "-o", out], "Blend must be at least 0, got -1")
+    add([*fl, "--lock", "heel", "-o", out], "invalid choice: 'heel'")
 
     # positions (items 4, 10).
     p = ["positions", walk, "--out"]

@@ -18,9 +18,10 @@ EDIT_NAMES = (
     "splice",
     "transition",
     "blend",
-    "loop",
-    "reach",
+    "footlock",
     "terrain",
+    "reach",
+    "loop",
 )
 
 
