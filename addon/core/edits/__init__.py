@@ -18,6 +18,7 @@ EDIT_NAMES = (
     "splice",
     "transition",
     "blend",
+    "mirror",
 )
 
 
