@@ -81,3 +81,21 @@ def test_an_asymmetric_rest_is_named(bpy):
     sk = skeleton_from_armature(ob)
     pairs = {f"{name}.L": f"{name}.R" for name, *_ in SIDES}
     assert set(rest_asymmetry(sk, pairs)) == {"Hand.L", "Hand.R"}
+
+
+def test_the_pure_python_flip_name_is_blenders(bpy):
+    """``core.mirror.blender_flip_name`` against ``bpy.utils.flip_name`` on 20,000 names drawn from side
+    words, separators, numbers and letters (both with and without strip_digits)."""
+    import random
+
+    from addon.core.mirror import blender_flip_name
+
+    rng = random.Random(1)
+    words = ["Left", "Right", "left", "right", "LEFT", "RIGHT", "L", "R", "l", "r", ".", "_", "-", " ", "Arm",
+             "hand", "001", ".001", ".1a2", "ight", "eft", "x", ":"]
+    letters = "lrLRabcftEIGHTighteft._- 0123456789:"
+    for _ in range(10000):
+        name = "".join(rng.choice(words) if rng.random() < 0.6 else rng.choice(letters)
+                       for _ in range(rng.randint(0, 6)))
+        for strip in (False, True):
+            assert blender_flip_name(name, strip) == bpy.utils.flip_name(name, strip_digits=strip), name

@@ -16,6 +16,7 @@ OWN = {
     "splice": (["--upper", "Wave"], ["root_bone", "lower_action", "upper_action", "quality"]),
     "transition": (["--to", "Wave"], ["from_action", "to_action", "cut_a", "cut_b", "blend_frames", "method",
                                       "align", "scale_root", "quality"]),
+    "mirror": ([], ["axis", "pairs", "centre", "unpaired", "asymmetric", "quality"]),
 }
 
 
