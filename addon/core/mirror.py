@@ -75,13 +75,17 @@ def mirror_motion(motion: Motion, pairs: Mapping[str, str], axis: str = "x") -> 
     rotations = motion.rotations[:, partners] * np.array([1.0, 1.0, -1.0, -1.0])
     locations = np.array(motion.locations[:, partners])
     locations[..., 0] *= -1.0
-    if symmetric.all():
+    closed = ~symmetric & _conjugation_applies(sk, partners)
+    for k in np.flatnonzero(closed):
+        rotations[:, k], locations[:, k] = _conjugated(sk, k, int(partners[k]), motion, axis)
+    solved = ~symmetric & ~closed
+    if not solved.any():
         return Motion(sk, motion.fps, rotations, locations, np.array(motion.scales[:, partners]), motion.start_time)
     poses = fk.local2global(sk, motion.rotations, motion.locations, motion.scales)
     want = mirrored_poses(sk, poses, partners, axis)
     rest = rest_rotations(sk)
     world = world_rotations_of_poses(want, rest)
-    for k in np.flatnonzero(~symmetric):                       # parents first: their poses are final
+    for k in np.flatnonzero(solved):                           # parents first: their poses are final
         parent = int(sk.parents[k])
         parent_pose = want[:, parent] if parent >= 0 else None
         q = basis_for_world(sk, k, parent_pose, world[:, k], rest[k])
@@ -89,6 +93,48 @@ def mirror_motion(motion: Motion, pairs: Mapping[str, str], axis: str = "x") -> 
         if not sk.connected[k]:
             locations[:, k] = fk.location_for_head(sk, k, parent_pose, want[:, k, :3, 3])
     return Motion(sk, motion.fps, rotations, locations, np.array(motion.scales[:, partners]), motion.start_time)
+
+
+def _conjugation_applies(skeleton: Skeleton, partners: np.ndarray) -> np.ndarray:
+    """(J,) bool: the joint and its partner inherit by default and hang from partner parents (or are both
+    roots), so that its mirrored basis is its partner's conjugated by a constant (``_conjugated``)."""
+    default = skeleton.inherit_rotation & skeleton.local_location & np.array(
+        [m == "FULL" for m in skeleton.inherit_scale], bool)
+    parents = skeleton.parents
+    out = np.zeros(skeleton.n_joints, bool)
+    for k in range(skeleton.n_joints):
+        j, pk = int(partners[k]), int(parents[k])
+        pj = int(parents[j])
+        out[k] = default[k] and default[j] and ((pk < 0 and pj < 0) or (pk >= 0 and pj >= 0 and partners[pk] == pj))
+    return out
+
+
+def _conjugated(skeleton: Skeleton, k: int, j: int, motion: Motion, axis: str) -> tuple[np.ndarray, np.ndarray]:
+    """Joint k's mirrored (rotations (F, 4), locations (F, 3)) from its partner j's channels.
+
+    With default inheritance a joint's motion from its rest, ``M = G B^-1``, is its parent's times
+    ``B basis B^-1``; mirrored parents (``M'_p = S M_pj S``) then give ``basis_k = C basis_j C^-1``
+    with ``C = B_k^-1 S B_j`` a constant: no FK and no solve. ``C``'s rotation part is improper,
+    ``A = R_a T``, so the rotation is the partner's reflected (``T``: y and z negated) and turned by
+    ``R_a``; the location is ``A t + c - (A R Sc A^-1) c``, exact with the partner's scale too where
+    it is uniform (a non-uniform scale along turned axes has no exact mirror: the partner's is kept).
+    A partner without location keeps k at its rest head (zero location): on heads that are not each
+    other's mirror this is where the exact mirror would slide the bone by their difference.
+    """
+    rest = skeleton.rest_global
+    c = np.linalg.solve(rest[k], reflection(axis) @ rest[j])
+    a, shift = c[:3, :3], c[:3, 3]
+    q_a = tf.polar_to_quat(a @ reflection("x")[:3, :3])
+    q_j = motion.rotations[:, j]
+    q = tf.quat_multiply(tf.quat_multiply(q_a, q_j * np.array([1.0, 1.0, -1.0, -1.0])), tf.quat_conjugate(q_a))
+    t_j = motion.locations[:, j]
+    if not t_j.any():
+        return q, np.zeros_like(t_j)       # an unlocated partner: k stays on its rest head (heads that are not
+                                           # mirrored would otherwise make every bone slide by their offset)
+    basis = tf.quat_to_matrix(tf.quat_normalize(q_j)) * motion.scales[:, j][:, None, :]      # R Sc
+    turned = a @ basis @ np.linalg.inv(a)
+    location = t_j @ a.T + shift - turned @ shift
+    return q, location              # conjugation keeps the partner's signs: continuous where it is
 
 
 def symmetric_chains(skeleton: Skeleton, partners: np.ndarray, axis: str = "x") -> np.ndarray:

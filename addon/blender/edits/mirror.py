@@ -1,9 +1,13 @@
 """Mirror on Blender data: a copy of the action in which every bone plays its partner's motion reflected.
 
-The action is read on its keys' grid, mirrored in the core (``core.edits.mirror``) and written as a
-copy of the source with only the channels that changed rewritten (``write.rewrite_changed``): each
-bone keyed in its own rotation mode, whatever its partner's (the core works on quaternions, so a
-pair with an Euler bone and a quaternion bone converts exactly), every other curve bit-identical.
+Where a bone and its ancestors have symmetric rests and it shares its partner's rotation mode and
+animated components (the common case: Rigify, Mixamo, a symmetrized rig), it is mirrored curve by
+curve, as Paste X-Flipped does on channels: the partner's F-curves copied with the components
+across the plane negated, keys, handles, interpolation and sub-frame times kept, exact between
+frames. Every other bone is read on the keys' grid, mirrored in the core (``core.edits.mirror``)
+and rewritten there (``write.rewrite_changed``): keyed in its own rotation mode, whatever its
+partner's (the core works on quaternions, so an Euler bone paired with a quaternion one converts
+exactly). Every other curve of the copy stays bit-identical.
 The bones' other curves (custom properties, B-Bone properties) are copied as they are, not swapped.
 
 Warnings name the bones whose rest is not their partner's mirrored (their motion from the rest is
@@ -22,12 +26,16 @@ from ...core.edit import Details
 from ...core.edits import mirror as core
 from ...core.edits.mirror import MirrorOptions
 from ...core.errors import InputError
+from ...core.motion import Motion
+from ...core.skeleton import Skeleton
 from ...core.mirror import Pairing, pair_bones, partner_ids, reflection, rest_asymmetry, symmetric_chains
-from .. import quality, read, write
+from .. import compat, quality, read, write
 from ..armature import require_armature
+from ..channels import rotation_prop
 from .base import Edit, EditContext, EditResult, Hint, Steps, new_result
 
 LISTED = 6          # names a warning lists before "and N more"
+ERROR_FRAMES = 12   # frames the mirror's own error is measured at (Blender's evaluation, one call per key)
 
 
 @dataclass(frozen=True)
@@ -49,14 +57,101 @@ def mirror_action(obj: bpy.types.Object, options: MirrorOptions, context: EditCo
     src.release()
     yield context.mark("read", 0.3)
     pairs = pairing.as_dict()
+    sk = got.motion.skeleton
+    partners = partner_ids(sk, pairs)
+    copied = curve_copies(src, sk, partners, symmetric_chains(sk, partners, options.axis))
     out = core.mirror(got.motion, options, pairs=pairs)
-    asymmetric = rest_asymmetry(got.motion.skeleton, pairs, options.axis)
+    asymmetric = rest_asymmetry(sk, pairs, options.axis)
+    out = _keep(out, got.motion, [sk.index(b) for b in copied])      # written curve by curve below
     yield context.mark("core", 0.6)
-    new = write.rewrite_changed(obj, got, out, f"{src.action.name}_mirrored")
+    with write.undo_on_failure(obj):
+        new = write.rewrite_changed(obj, got, out, f"{src.action.name}_mirrored")
+        _write_copies(obj, new, copied)
     context.mark("write", 0.9)
     measured = _quality(obj, context.scene, src.action, new, got, pairs, options.axis)
     context.mark("core", 1.0)
     return _result(obj, new, got, options, pairing, asymmetric, measured, list(src.warnings))
+
+
+# What a key holds besides its frame and value, copied as it is (``co`` and the handles carry the value).
+KEY_VECTORS = ("co", "handle_left", "handle_right")
+KEY_ENUMS = ("interpolation", "handle_left_type", "handle_right_type", "easing", "type")
+KEY_FLOATS = ("back", "amplitude", "period")
+# Paste X-Flipped on a bone's own channels: its basis conjugated by T = diag(-1, 1, 1), per component.
+SIGNS = {"location": (-1.0, 1.0, 1.0), "rotation_quaternion": (1.0, 1.0, -1.0, -1.0),
+         "rotation_axis_angle": (1.0, 1.0, -1.0, -1.0), "rotation_euler": (1.0, -1.0, -1.0), "scale": (1.0, 1.0, 1.0)}
+
+
+@dataclass(frozen=True)
+class CurveCopy:
+    """One F-curve of the result: the partner's source curve, its values (and handles) times ``sign``."""
+    source: bpy.types.FCurve
+    bone: str
+    prop: str
+    index: int
+    sign: float
+
+
+def curve_copies(src: read.ActionSource, sk: Skeleton, partners: np.ndarray,
+                 symmetric: np.ndarray) -> dict[str, list[CurveCopy]]:
+    """{bone: its new curves} for the bones mirrored curve by curve: a symmetric chain (``basis_k =
+    T basis_j T``), the partner in the same rotation mode, both animating the same channel components,
+    without F-curve modifiers. Their keys, handles, interpolation and sub-frame times are the partner's,
+    exact between frames too, and no rotation is converted. The other bones are sampled and solved."""
+    played: dict[str, dict[tuple[str, int], bpy.types.FCurve]] = {}
+    for c in src.curves:
+        if c.prop in ("location", "scale", rotation_prop(src.modes[c.bone])):
+            played.setdefault(c.bone, {})[(c.prop, c.index)] = c.fcurve
+    out = {}
+    for k in np.flatnonzero(symmetric):
+        bone, other = sk.names[k], sk.names[int(partners[k])]
+        mine, theirs = played.get(bone, {}), played.get(other, {})
+        if (src.modes[bone] != src.modes[other] or set(mine) != set(theirs)
+                or any(len(fc.modifiers) for fc in list(mine.values()) + list(theirs.values()))):
+            continue
+        out[bone] = [CurveCopy(fc, bone, prop, index, SIGNS[prop][index]) for (prop, index), fc in theirs.items()]
+    return out
+
+
+def _keep(out: Motion, source: Motion, joints: list[int]) -> Motion:
+    """``out`` with the source's channels at ``joints`` (so ``rewrite_changed`` leaves their curves)."""
+    rotations, locations, scales = np.array(out.rotations), np.array(out.locations), np.array(out.scales)
+    rotations[:, joints], locations[:, joints], scales[:, joints] = (source.rotations[:, joints],
+                                                                   source.locations[:, joints],
+                                                                   source.scales[:, joints])
+    return Motion(out.skeleton, out.fps, rotations, locations, scales, out.start_time)
+
+
+def _write_copies(obj: bpy.types.Object, action: bpy.types.Action, copied: dict[str, list[CurveCopy]]) -> None:
+    """Replace each copied bone's curves in ``action`` by its partner's source curves, flipped."""
+    container = compat.channels_for(obj, action)
+    for bone, copies in copied.items():
+        write.remove_channel_curves(container, bone, {c.prop for c in copies})
+        for c in copies:
+            _copy_curve(container, c, obj.pose.bones[bone].path_from_id(c.prop))
+
+
+def _copy_curve(container: compat.Container, c: CurveCopy, path: str) -> None:
+    src = c.source.keyframe_points
+    n = len(src)
+    fc = compat.new_fcurve(container, path, c.index, c.bone)
+    fc.extrapolation = c.source.extrapolation
+    dst = fc.keyframe_points
+    dst.add(n)
+    vec = np.empty(2 * n, np.float32)
+    for attr in KEY_VECTORS:
+        src.foreach_get(attr, vec)
+        if c.sign != 1.0:
+            vec[1::2] *= c.sign
+        dst.foreach_set(attr, vec)
+    raw = np.empty(n, np.uint8)           # the enums' raw storage (write.KeyWriter does the same)
+    for attr in KEY_ENUMS:
+        src.foreach_get(attr, raw)
+        dst.foreach_set(attr, raw)
+    values = np.empty(n, np.float32)
+    for attr in KEY_FLOATS:
+        src.foreach_get(attr, values)
+        dst.foreach_set(attr, values)
 
 
 def bone_pairing(obj: bpy.types.Object, options: MirrorOptions) -> Pairing:
@@ -70,12 +165,14 @@ def bone_pairing(obj: bpy.types.Object, options: MirrorOptions) -> Pairing:
 
 def _quality(obj: bpy.types.Object, scene: bpy.types.Scene, source: bpy.types.Action, new: bpy.types.Action,
              got: read.ActionRead, pairs: dict[str, str], axis: str) -> dict:
-    """The common numbers, and ``mirror_error``: on the analysis grid, as Blender plays both actions, the
+    """The common numbers, and ``mirror_error``: at ``ERROR_FRAMES`` frames of the analysis grid, as Blender
+    plays both actions (``FCurve.evaluate``), the
     largest distance (armature units) between a joint of the result and its partner's of the source
     reflected, over the joints whose rest and ancestors' rests are symmetric (exactly zero in theory)."""
     at = quality.analysis_frames(got.frame_start, got.frame_end, read.effective_fps(scene))
     report = quality.measure(obj, scene, source, new, at)
-    a, b = quality.played_motion(obj, source, at), quality.played_motion(obj, new, at)
+    few = at[np.unique(np.linspace(0, len(at) - 1, min(len(at), ERROR_FRAMES)).round().astype(int))]
+    a, b = quality.played_motion(obj, source, few), quality.played_motion(obj, new, few)
     sk = a.skeleton
     partners = partner_ids(sk, pairs)
     checked = symmetric_chains(sk, partners, axis)

@@ -199,6 +199,29 @@ def test_asymmetric_rest_and_unpaired_bones_are_named(bpy):
     assert "Hand.L" in text and "Hand.R" in text and "Ear.L" in text
 
 
+@pytest.mark.parametrize("y_up", [False, True])
+def test_rolls_that_differ_still_put_every_joint_where_its_partner_was_reflected(bpy, y_up):
+    """Rolls are not mirrored (the rest is asymmetric, named in the warning) but the heads and tails are:
+    each joint's motion from its rest is mirrored, so world positions are still the partner's reflected."""
+    ob = rig(bpy, "underscore")
+    with bpy.context.temp_override(active_object=ob, object=ob):
+        bpy.ops.object.mode_set(mode="EDIT")
+        ob.data.edit_bones["Arm_r"].roll += 0.4
+        ob.data.edit_bones["Hand_r"].roll -= 1.0
+        ob.data.edit_bones["Thigh_l"].roll += 0.3
+        bpy.ops.object.mode_set(mode="OBJECT")
+    frames = np.arange(1, 7)
+    animate(bpy, ob, 9, frames, same_modes=False, scale_sigma=0.0)
+    if y_up:
+        make_y_up(bpy, ob)
+    source = blender_pose_matrices(bpy, ob, frames)
+    result = run_edit("mirror", ob)
+    assert {"Arm_l", "Arm_r", "Hand_l", "Hand_r", "Thigh_l", "Thigh_r"} == set(result.details.asymmetric)
+    ours = blender_pose_matrices(bpy, ob, frames)
+    want = (S @ source[:, partners(ob, result)] @ S)[..., :3, 3]
+    assert np.abs(ours[..., :3, 3] - want).max() <= 1e-5 * size_of(source)
+
+
 def test_an_asymmetric_rest_mirrors_to_its_rest(bpy):
     """On a rest that is not symmetric, mirroring twice is exact (bones scaled evenly: a non-uniform scale
     along one bone's axes is no scale along a differently turned partner's)."""
@@ -298,3 +321,29 @@ def test_cmu_as_imported_warns_of_its_rest_and_mirrors_twice_to_itself(bpy, moca
     size = size_of(source)
     assert np.abs(twice[..., :3, 3] - source[..., :3, 3]).max() <= 1e-6 * size
     assert np.abs(twice[..., :3, :3] - source[..., :3, :3]).max() <= 1e-6
+
+
+def test_a_symmetric_rig_keeps_its_keys_and_plays_mirrored_between_frames(bpy):
+    """Bezier keys every 4 frames on a symmetric rig, pairs sharing modes: the result keeps the partner's
+    keys (same count, frames and interpolation) and between them plays the partner reflected (sub-frames)."""
+    from addon.blender import compat
+    ob = rig(bpy, "dot")
+    rng = np.random.default_rng(12)
+    modes = {}
+    for pb in ob.pose.bones:
+        modes[pb.name] = modes.get(bpy.utils.flip_name(pb.name)) or ROTATION_MODES[rng.integers(len(ROTATION_MODES))]
+    action = animate_randomly(bpy, ob, rng, np.arange(1, 30, 4), modes=modes, scale_sigma=0.1,
+                              interpolation="BEZIER")
+    frames = np.linspace(1, 29, 37)                     # whole frames and sub-frames
+    source = blender_pose_matrices(bpy, ob, frames)
+    result = run_edit("mirror", ob)
+    ours = blender_pose_matrices(bpy, ob, frames)
+    want = S @ source[:, partners(ob, result)] @ S
+    assert np.abs(ours[..., :3, 3] - want[..., :3, 3]).max() <= 1e-5 * size_of(want)
+    assert np.abs(ours[..., :3, :3] - want[..., :3, :3]).max() <= 1e-5
+    new = compat.channels_for(ob, result.action).fcurves
+    old = compat.channels_for(ob, action).fcurves
+    arm_r = [fc for fc in new if fc.data_path.startswith('pose.bones["Arm.R"]')]
+    assert arm_r and all(len(fc.keyframe_points) == 8 and fc.keyframe_points[1].interpolation == "BEZIER"
+                         for fc in arm_r)
+    assert len(new) == len(old)
