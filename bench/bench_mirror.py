@@ -8,7 +8,9 @@ Workload (``workload.build``): the CMU 12_01 walk tiled to the size at 120 fps, 
 (``walk``: 96 F-curves) and quaternion channels (``walk_quat``: 127). Timed per take, best of
 ``--repeat``:
 
-* the edit (``mirror``, every bone paired by name: read, core, write, quality numbers);
+* the edit (``mirror``, every bone paired by name: read, core, write, quality numbers) on the takes as
+  imported (CMU's measured rest is not symmetric: every bone is sampled and solved) and on the Euler
+  take with its rest made symmetric (``symmetrize_rest``: every bone mirrored curve by curve);
 * the per-frame loop a user would script: on a copy of the action, at every frame ``frame_set``,
   ``pose.copy()``, ``pose.paste(flipped=True)`` and ``keyframe_insert`` of each bone's animated
   channels (its rotation in its mode, and location where it has location curves), which
@@ -89,6 +91,9 @@ def paste_loop(ob, n_frames):
         else:
             pb.bone.select = True
     scene = bpy.context.scene
+    bpy.context.view_layer.objects.active = ob
+    for other in bpy.context.view_layer.objects:
+        other.select_set(other is ob)
     with bpy.context.temp_override(object=ob, active_object=ob, selected_pose_bones=list(ob.pose.bones)):
         bpy.ops.object.mode_set(mode="POSE")
         t = time.perf_counter()
@@ -127,12 +132,38 @@ def bench_take(label, ob, n_frames, args):
     return row
 
 
+def symmetrize_rest(ob):
+    """The armature's rest made symmetric across X (centre bones into the plane, each Right/R bone its
+    Left/L partner reflected, roll negated), as a symmetric production rig is: the curve-by-curve path."""
+    bpy.context.view_layer.objects.active = ob          # mode_set acts on the view layer's active object
+    with bpy.context.temp_override(active_object=ob, object=ob):
+        bpy.ops.object.mode_set(mode="EDIT")
+        bones = ob.data.edit_bones
+        right = {}
+        for eb in bones:
+            name = eb.name
+            other = ("Right" + name[4:] if name.startswith("Left") else
+                     "R" + name[1:] if name[:1] == "L" and name[1:2].isupper() else None)
+            if other is not None and other in bones:
+                right[other] = name
+        for eb in bones:
+            if eb.name not in right and eb.name not in right.values():
+                eb.head.x = eb.tail.x = 0.0
+                eb.roll = 0.0
+        for r, left in right.items():
+            a, b = bones[left], bones[r]
+            b.head, b.tail, b.roll = (-a.head.x, a.head.y, a.head.z), (-a.tail.x, a.tail.y, a.tail.z), -a.roll
+        bpy.ops.object.mode_set(mode="OBJECT")
+
+
 def bench_size(label, seconds, args):
     print(f"== {label}: building the workload ...", flush=True)
     w = workload.build(seconds)
     out = {}
     for take, ob in (("euler", w.walk), ("quaternion", w.walk_quat)):
         out[take] = bench_take(f"{label} {take} ({w.n_keys(ob):,} keys)", ob, w.n_frames, args)
+    symmetrize_rest(w.walk)
+    out["euler_symmetric_rest"] = bench_take(f"{label} euler, rest made symmetric", w.walk, w.n_frames, args)
     return out
 
 

@@ -53,30 +53,36 @@ def mirror_action(obj: bpy.types.Object, options: MirrorOptions, context: EditCo
     require_armature(obj)
     pairing = bone_pairing(obj, options)
     src = read.open_action(obj, context.resolve(options.action).action, context.scene)
-    got = src.read()
-    src.release()
-    yield context.mark("read", 0.3)
     pairs = pairing.as_dict()
-    sk = got.motion.skeleton
+    sk = src.skeleton
     partners = partner_ids(sk, pairs)
     copied = curve_copies(src, sk, partners, symmetric_chains(sk, partners, options.axis))
-    out = core.mirror(got.motion, options, pairs=pairs)
+    grid = src.grid()
+    name = f"{src.action.name}_mirrored"
+    solved = len(copied) < sk.n_joints          # some bones are sampled and solved, not copied
+    got = src.read(grid) if solved else None
+    yield context.mark("read", 0.3)
+    out = _keep(core.mirror(got.motion, options, pairs=pairs), got.motion, [sk.index(b) for b in copied]) \
+        if got is not None else None            # the copied bones' curves are written curve by curve below
     asymmetric = rest_asymmetry(sk, pairs, options.axis)
-    out = _keep(out, got.motion, [sk.index(b) for b in copied])      # written curve by curve below
     yield context.mark("core", 0.6)
     with write.undo_on_failure(obj):
-        new = write.rewrite_changed(obj, got, out, f"{src.action.name}_mirrored")
+        new = write.rewrite_changed(obj, got, out, name) if got is not None and out is not None else \
+            write.copy_action_for(obj, src.action, name)[0]
         _write_copies(obj, new, copied)
+    src.release()
     context.mark("write", 0.9)
-    measured = _quality(obj, context.scene, src.action, new, got, pairs, options.axis)
+    measured = _quality(obj, context.scene, src.action, new, grid, pairs, options.axis)
     context.mark("core", 1.0)
-    return _result(obj, new, got, options, pairing, asymmetric, measured, list(src.warnings))
+    return _result(obj, new, src, grid, options, pairing, asymmetric, measured)
 
 
 # What a key holds besides its frame and value, copied as it is (``co`` and the handles carry the value).
 KEY_VECTORS = ("co", "handle_left", "handle_right")
 KEY_ENUMS = ("interpolation", "handle_left_type", "handle_right_type", "easing", "type")
 KEY_FLOATS = ("back", "amplitude", "period")
+_INTERPOLATION = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items
+BEZIER = _INTERPOLATION["BEZIER"].value      # CONSTANT 0, LINEAR 1, BEZIER 2; the easing types come after
 # Paste X-Flipped on a bone's own channels: its basis conjugated by T = diag(-1, 1, 1), per component.
 SIGNS = {"location": (-1.0, 1.0, 1.0), "rotation_quaternion": (1.0, 1.0, -1.0, -1.0),
          "rotation_axis_angle": (1.0, 1.0, -1.0, -1.0), "rotation_euler": (1.0, -1.0, -1.0), "scale": (1.0, 1.0, 1.0)}
@@ -138,18 +144,24 @@ def _copy_curve(container: compat.Container, c: CurveCopy, path: str) -> None:
     fc.extrapolation = c.source.extrapolation
     dst = fc.keyframe_points
     dst.add(n)
+    raw = np.empty(n, np.uint8)           # the enums' raw storage (write.KeyWriter does the same)
+    src.foreach_get("interpolation", raw)
+    bezier, easing = bool((raw == BEZIER).any()), bool((raw > BEZIER).any())
+    # Handles shape only Bezier segments, easing and its amounts only the easing ones (BACK, ELASTIC, ...):
+    # a LINEAR mocap curve needs its keys and interpolation alone.
+    vectors = KEY_VECTORS if bezier else KEY_VECTORS[:1]
+    enums = KEY_ENUMS if easing else KEY_ENUMS[:3] + KEY_ENUMS[4:] if bezier else KEY_ENUMS[:1] + KEY_ENUMS[4:]
     vec = np.empty(2 * n, np.float32)
-    for attr in KEY_VECTORS:
+    for attr in vectors:
         src.foreach_get(attr, vec)
         if c.sign != 1.0:
             vec[1::2] *= c.sign
         dst.foreach_set(attr, vec)
-    raw = np.empty(n, np.uint8)           # the enums' raw storage (write.KeyWriter does the same)
-    for attr in KEY_ENUMS:
+    for attr in enums:
         src.foreach_get(attr, raw)
         dst.foreach_set(attr, raw)
     values = np.empty(n, np.float32)
-    for attr in KEY_FLOATS:
+    for attr in KEY_FLOATS if easing else ():
         src.foreach_get(attr, values)
         dst.foreach_set(attr, values)
 
@@ -164,12 +176,12 @@ def bone_pairing(obj: bpy.types.Object, options: MirrorOptions) -> Pairing:
 
 
 def _quality(obj: bpy.types.Object, scene: bpy.types.Scene, source: bpy.types.Action, new: bpy.types.Action,
-             got: read.ActionRead, pairs: dict[str, str], axis: str) -> dict:
+             grid: np.ndarray, pairs: dict[str, str], axis: str) -> dict:
     """The common numbers, and ``mirror_error``: at ``ERROR_FRAMES`` frames of the analysis grid, as Blender
     plays both actions (``FCurve.evaluate``), the
     largest distance (armature units) between a joint of the result and its partner's of the source
     reflected, over the joints whose rest and ancestors' rests are symmetric (exactly zero in theory)."""
-    at = quality.analysis_frames(got.frame_start, got.frame_end, read.effective_fps(scene))
+    at = quality.analysis_frames(float(grid[0]), float(grid[-1]), read.effective_fps(scene))
     report = quality.measure(obj, scene, source, new, at)
     few = at[np.unique(np.linspace(0, len(at) - 1, min(len(at), ERROR_FRAMES)).round().astype(int))]
     a, b = quality.played_motion(obj, source, few), quality.played_motion(obj, new, few)
@@ -185,10 +197,11 @@ def _quality(obj: bpy.types.Object, scene: bpy.types.Scene, source: bpy.types.Ac
     return report
 
 
-def _result(obj: bpy.types.Object, new: bpy.types.Action, got: read.ActionRead, options: MirrorOptions,
-            pairing: Pairing, asymmetric: dict[str, float], measured: dict, warnings: list[str]) -> EditResult:
-    message = (f"Mirrored {got.action.name} across {options.axis.upper()} as {new.name}: {len(pairing.pairs)} pairs, "
-               f"{len(pairing.centre)} centre bones, {len(got.frames)} frames")
+def _result(obj: bpy.types.Object, new: bpy.types.Action, src: read.ActionSource, grid: np.ndarray,
+            options: MirrorOptions, pairing: Pairing, asymmetric: dict[str, float], measured: dict) -> EditResult:
+    message = (f"Mirrored {src.action.name} across {options.axis.upper()} as {new.name}: {len(pairing.pairs)} pairs, "
+               f"{len(pairing.centre)} centre bones, {len(grid)} frames")
+    warnings = list(src.warnings)
     if asymmetric:
         warnings.append(f"the rest pose is not symmetric across {options.axis.upper()} at {len(asymmetric)} bones "
                         f"({_listed(asymmetric)}): they take their partner's motion from its rest, so they are not "
@@ -198,7 +211,7 @@ def _result(obj: bpy.types.Object, new: bpy.types.Action, got: read.ActionRead, 
                         f"they mirror onto themselves; pair them with --map LEFT:RIGHT,...")
     details = MirrorDetails(options.axis, [list(p) for p in pairing.pairs], list(pairing.centre),
                             list(pairing.unpaired), {k: round(v, 9) for k, v in asymmetric.items()})
-    return new_result(obj, new, [got.action], got.frames, got.motion.fps, message, details, measured, warnings)
+    return new_result(obj, new, [src.action], grid, src.grid_fps(grid), message, details, measured, warnings)
 
 
 def _listed(names: object) -> str:
