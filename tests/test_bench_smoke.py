@@ -44,3 +44,20 @@ def test_bench_runs_at_ten_seconds(tmp_path):
     assert {"fk_core", "fk_new_output", "first_touch", "action_copy"} <= take["baselines"].keys()
     assert not {"bake_resample", "bake_freeze", "bake_splice", "fk_python_loop"} & take["baselines"].keys()
     assert {"resample_vs_floor", "fk_rate", "memory_resample"} <= data["targets"].keys()
+
+
+def test_mirror_bench_runs_at_ten_seconds(tmp_path):
+    """bench/bench_mirror.py at 10 s with a 2-frame paste loop: its rows and targets, no timing asserted."""
+    out = tmp_path / "mirror.json"
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", BLENDER_USER_RESOURCES=str(tmp_path / "user"))
+    proc = subprocess.run([sys.executable, str(REPO / "bench" / "bench_mirror.py"), "--sizes", "10s", "--repeat", "1",
+                           "--loop-frames", "2", "--json", str(out)],
+                          capture_output=True, text=True, env=env, cwd=REPO, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    data = json.loads(out.read_text())
+    rows = data["rows"]["10s"]
+    assert set(rows) == {"euler", "quaternion", "euler_symmetric_rest"}
+    for row in rows.values():
+        assert {"edit_s", "floor_s", "loop_s", "vs_loop", "vs_floor", "pairs"} <= row.keys()
+        assert row["loop_extrapolated"] and row["loop_frames_measured"] == 2 and row["pairs"] == 12
+    assert len(data["judged"]) == 6

@@ -16,6 +16,7 @@ look sided but have no partner (they mirror onto themselves, as centre bones).
 """
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import bpy
@@ -132,18 +133,29 @@ def _write_copies(obj: bpy.types.Object, action: bpy.types.Action, copied: dict[
     """Replace each copied bone's curves in ``action`` by its partner's source curves, flipped."""
     container = compat.channels_for(obj, action)
     for bone, copies in copied.items():
-        write.remove_channel_curves(container, bone, {c.prop for c in copies})
+        paths = {c.prop: obj.pose.bones[bone].path_from_id(c.prop) for c in copies}
+        own = [container.fcurves.find(paths[c.prop], index=c.index) for c in copies]
+        if all(fc is not None and len(fc.keyframe_points) == len(c.source.keyframe_points) and not len(fc.modifiers)
+               for fc, c in zip(own, copies)):
+            for fc, c in zip(own, copies):      # as many keys (mocap, a symmetric rig's keying): values in place
+                _copy_keys(c, fc)
+            continue
+        write.remove_channel_curves(container, bone, set(paths))
         for c in copies:
-            _copy_curve(container, c, obj.pose.bones[bone].path_from_id(c.prop))
+            _copy_curve(container, c, paths[c.prop])
 
 
 def _copy_curve(container: compat.Container, c: CurveCopy, path: str) -> None:
-    src = c.source.keyframe_points
-    n = len(src)
     fc = compat.new_fcurve(container, path, c.index, c.bone)
+    fc.keyframe_points.add(len(c.source.keyframe_points))
+    _copy_keys(c, fc)
+
+
+def _copy_keys(c: CurveCopy, fc: bpy.types.FCurve) -> None:
+    """The source curve's keys into ``fc``'s (as many), values and handles times the sign."""
+    src, dst = c.source.keyframe_points, fc.keyframe_points
+    n = len(src)
     fc.extrapolation = c.source.extrapolation
-    dst = fc.keyframe_points
-    dst.add(n)
     raw = np.empty(n, np.uint8)           # the enums' raw storage (write.KeyWriter does the same)
     src.foreach_get("interpolation", raw)
     bezier, easing = bool((raw == BEZIER).any()), bool((raw > BEZIER).any())
@@ -214,7 +226,7 @@ def _result(obj: bpy.types.Object, new: bpy.types.Action, src: read.ActionSource
     return new_result(obj, new, [src.action], grid, src.grid_fps(grid), message, details, measured, warnings)
 
 
-def _listed(names: object) -> str:
+def _listed(names: Iterable[str]) -> str:
     names = list(names)     # a dict gives its keys
     more = f" and {len(names) - LISTED} more" if len(names) > LISTED else ""
     return ", ".join(names[:LISTED]) + more
