@@ -132,6 +132,8 @@ def _keep(out: Motion, source: Motion, joints: list[int]) -> Motion:
 def _write_copies(obj: bpy.types.Object, action: bpy.types.Action, copied: dict[str, list[CurveCopy]]) -> None:
     """Replace each copied bone's curves in ``action`` by its partner's source curves, flipped."""
     container = compat.channels_for(obj, action)
+    if container is None:       # the copy of an action with the bones' curves has their slot's channels
+        raise InputError(f"action {action.name!r} holds no curves for {obj.name!r}")
     for bone, copies in copied.items():
         paths = {c.prop: obj.pose.bones[bone].path_from_id(c.prop) for c in copies}
         own = [container.fcurves.find(paths[c.prop], index=c.index) for c in copies]
