@@ -97,6 +97,7 @@ class CurveCopy:
     prop: str
     index: int
     sign: float
+    keys: np.ndarray        # (K, 2) float32: the source curve's keys as the read stored them (frame, value)
 
 
 def curve_copies(src: read.ActionSource, sk: Skeleton, partners: np.ndarray,
@@ -106,9 +107,11 @@ def curve_copies(src: read.ActionSource, sk: Skeleton, partners: np.ndarray,
     without F-curve modifiers. Their keys, handles, interpolation and sub-frame times are the partner's,
     exact between frames too, and no rotation is converted. The other bones are sampled and solved."""
     played: dict[str, dict[tuple[str, int], bpy.types.FCurve]] = {}
+    keys: dict[bpy.types.FCurve, np.ndarray] = {}
     for c in src.curves:
         if c.prop in ("location", "scale", rotation_prop(src.modes[c.bone])):
             played.setdefault(c.bone, {})[(c.prop, c.index)] = c.fcurve
+            keys[c.fcurve] = c.co
     out = {}
     for k in np.flatnonzero(symmetric):
         bone, other = sk.names[k], sk.names[int(partners[k])]
@@ -116,7 +119,8 @@ def curve_copies(src: read.ActionSource, sk: Skeleton, partners: np.ndarray,
         if (src.modes[bone] != src.modes[other] or set(mine) != set(theirs)
                 or any(len(fc.modifiers) for fc in list(mine.values()) + list(theirs.values()))):
             continue
-        out[bone] = [CurveCopy(fc, bone, prop, index, SIGNS[prop][index]) for (prop, index), fc in theirs.items()]
+        out[bone] = [CurveCopy(fc, bone, prop, index, SIGNS[prop][index], keys[fc])
+                     for (prop, index), fc in theirs.items()]
     return out
 
 
@@ -140,7 +144,7 @@ def _write_copies(obj: bpy.types.Object, action: bpy.types.Action, copied: dict[
         if all(fc is not None and len(fc.keyframe_points) == len(c.source.keyframe_points) and not len(fc.modifiers)
                for fc, c in zip(own, copies)):
             for fc, c in zip(own, copies):      # as many keys (mocap, a symmetric rig's keying): values in place
-                _copy_keys(c, fc)
+                _copy_keys(c, fc, in_place=True)
             continue
         write.remove_channel_curves(container, bone, set(paths))
         for c in copies:
@@ -153,14 +157,23 @@ def _copy_curve(container: compat.Container, c: CurveCopy, path: str) -> None:
     _copy_keys(c, fc)
 
 
-def _copy_keys(c: CurveCopy, fc: bpy.types.FCurve) -> None:
-    """The source curve's keys into ``fc``'s (as many), values and handles times the sign."""
+def _copy_keys(c: CurveCopy, fc: bpy.types.FCurve, in_place: bool = False) -> None:
+    """The source curve's keys into ``fc``'s (as many), values and handles times the sign. In place, where
+    both curves' keys interpolate alike and not by Bezier or easing (mocap), only the keys are set."""
     src, dst = c.source.keyframe_points, fc.keyframe_points
     n = len(src)
     fc.extrapolation = c.source.extrapolation
     raw = np.empty(n, np.uint8)           # the enums' raw storage (write.KeyWriter does the same)
     src.foreach_get("interpolation", raw)
     bezier, easing = bool((raw == BEZIER).any()), bool((raw > BEZIER).any())
+    if in_place and not bezier and not easing and len(c.keys) == n:
+        mine = np.empty(n, np.uint8)
+        dst.foreach_get("interpolation", mine)
+        if np.array_equal(raw, mine):
+            co = np.array(c.keys, np.float32).ravel()
+            co[1::2] *= c.sign
+            dst.foreach_set("co", co)
+            return
     # Handles shape only Bezier segments, easing and its amounts only the easing ones (BACK, ELASTIC, ...):
     # a LINEAR mocap curve needs its keys and interpolation alone.
     vectors = KEY_VECTORS if bezier else KEY_VECTORS[:1]
