@@ -117,11 +117,24 @@ def curve_copies(src: read.ActionSource, sk: Skeleton, partners: np.ndarray,
         bone, other = sk.names[k], sk.names[int(partners[k])]
         mine, theirs = played.get(bone, {}), played.get(other, {})
         if (src.modes[bone] != src.modes[other] or set(mine) != set(theirs)
-                or any(len(fc.modifiers) for fc in list(mine.values()) + list(theirs.values()))):
+                or any(len(fc.modifiers) for fc in list(mine.values()) + list(theirs.values()))
+                or not _unkeyed_mirror(src.obj, bone, other, src.modes[bone], set(mine))):
             continue
         out[bone] = [CurveCopy(fc, bone, prop, index, SIGNS[prop][index], keys[fc])
                      for (prop, index), fc in theirs.items()]
     return out
+
+
+def _unkeyed_mirror(obj: bpy.types.Object, bone: str, other: str, mode: str, keyed: set) -> bool:
+    """Whether the components without curves hold mirrored values (the pose bones' own, as playback
+    reads them): else the bone is solved, which keys them (Paste X-Flipped would swap them too)."""
+    a, b = obj.pose.bones[bone], obj.pose.bones[other]
+    for prop in ("location", rotation_prop(mode), "scale"):
+        mine, theirs = np.array(getattr(a, prop), float), np.array(getattr(b, prop), float)
+        for i, sign in enumerate(SIGNS[prop]):
+            if (prop, i) not in keyed and abs(mine[i] - sign * theirs[i]) > 1e-6:
+                return False
+    return True
 
 
 def _keep(out: Motion, source: Motion, joints: list[int]) -> Motion:

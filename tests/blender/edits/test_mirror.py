@@ -347,3 +347,21 @@ def test_a_symmetric_rig_keeps_its_keys_and_plays_mirrored_between_frames(bpy):
     assert arm_r and all(len(fc.keyframe_points) == 8 and fc.keyframe_points[1].interpolation == "BEZIER"
                          for fc in arm_r)
     assert len(new) == len(old)
+
+
+def test_unkeyed_channels_holding_values_are_mirrored_too(bpy):
+    """Channels without curves play the pose bones' own values: where the two sides' differ, the mirror
+    keys them (as Paste X-Flipped swaps them), so the result still plays the partner reflected."""
+    ob = rig(bpy)
+    frames = np.arange(1, 6)
+    rng = np.random.default_rng(13)
+    animate_randomly(bpy, ob, rng, frames, modes={pb.name: "XYZ" for pb in ob.pose.bones}, scale_sigma=0.0,
+                     with_location=False)
+    ob.pose.bones["Hand.L"].location = (0.05, -0.02, 0.03)      # held, not keyed
+    ob.pose.bones["Hand.R"].scale = (1.2, 1.2, 1.2)
+    source = blender_pose_matrices(bpy, ob, frames)
+    result = run_edit("mirror", ob)
+    ours = blender_pose_matrices(bpy, ob, frames)
+    want = S @ source[:, partners(ob, result)] @ S
+    assert np.abs(ours[..., :3, 3] - want[..., :3, 3]).max() <= 1e-5 * size_of(want)
+    assert np.abs(ours[..., :3, :3] - want[..., :3, :3]).max() <= 1e-5
