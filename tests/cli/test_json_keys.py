@@ -19,6 +19,7 @@ OWN = {
     "reach": (["--bone", "LeftHand", "--target", "0.5,-0.3,1.2", "--range", "10:30"],
               ["bone", "chain", "target", "hold", "range", "blend", "reached_frames", "unreached_frames", "max_miss_m",
                "max_reach_m", "quality"]),
+    "mirror": ([], ["axis", "pairs", "centre", "unpaired", "asymmetric", "quality"]),
 }
 
 

@@ -22,6 +22,7 @@ EDIT_NAMES = (
     "terrain",
     "reach",
     "loop",
+    "mirror",
 )
 
 
