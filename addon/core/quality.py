@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .contacts import Contacts, ground_velocities
+from .contacts import Contacts, contact_spans, ground_velocities
 from .transforms import QuatWXYZ, Vector3
 
 CM = 100.0                 # centimetres per metre (the seam's numbers)
@@ -41,6 +41,41 @@ def foot_slide(positions: Vector3, fps: float, up: Vector3, contacts: Contacts) 
     up = np.asarray(up, float) / np.linalg.norm(up)
     v = ground_velocities(np.asarray(positions, float)[:, contacts.feet], fps, up) - contacts.ground_velocity
     return float(np.linalg.norm(v, axis=-1)[contacts.mask].mean())
+
+
+@dataclass(frozen=True)
+class Slide:
+    """The longest slide of a planted foot: how far it moved over the ground in one planted span."""
+    foot: int                  # joint id
+    distance: float            # the positions' units, relative to the ground
+    first: int                 # first and last frame of the span (inclusive)
+    last: int
+
+
+def worst_slide(positions: Vector3, fps: float, up: Vector3, feet: list[int], planted: np.ndarray,
+                ground: np.ndarray) -> Slide | None:
+    """The planted span in which a foot travels furthest over the ground, or None (no span).
+
+    ``planted`` (F, len(feet)): where each foot should stay put (the clip it comes from plants it
+    there); ``ground`` (F, 3) or (3,): the ground's velocity per second (an in-place cycle's belt).
+    A span's slide is the ground-plane path of the foot relative to the ground, frame to frame: a
+    foot that slides 20 cm and back reports 40 cm (it was seen sliding twice).
+    """
+    if not feet or len(positions) < 2:
+        return None
+    up = np.asarray(up, float) / np.linalg.norm(up)
+    step = np.diff(np.asarray(positions, float)[:, feet], axis=0)             # (F-1, K, 3)
+    g = np.broadcast_to(np.asarray(ground, float), (len(positions), 3))
+    step -= (0.5 * (g[1:] + g[:-1]) / fps)[:, None, :]
+    step -= (step @ up)[..., None] * up
+    moved = np.linalg.norm(step, axis=-1)                                    # (F-1, K)
+    worst: Slide | None = None
+    for k, foot in enumerate(feet):
+        for first, last in contact_spans(planted[:, k], 2):
+            distance = float(moved[first:last, k].sum())
+            if worst is None or distance > worst.distance:
+                worst = Slide(int(foot), distance, int(first), int(last))
+    return worst
 
 
 def steps(positions: Vector3) -> np.ndarray:

@@ -214,7 +214,7 @@ class MotionOperator(_Operator):
         report = self.edit.describe(result)
         getattr(context.scene.motion_toolkit, self.edit.name).last_result = report
         for w in result.warnings:
-            self.report({"WARNING"}, w)
+            self.report({"WARNING"}, sources.capitalised(w))     # as the UI says it: no command-line flags
         self.report({"INFO"}, report)
         return {"FINISHED"}
 

@@ -123,6 +123,7 @@ def clip_defaults(edit: Edit, action: bpy.types.Action | None, scene: bpy.types.
     out: dict[str, Any] = {}
     for f in fields(edit.options):
         out.update(ui_kind(f).clip_values(f, action, scene))
+    out.update(edit.clip_defaults(action, scene))     # the edit's own (a bool field's property is its name)
     return out
 
 

@@ -25,7 +25,7 @@ def test_transition_operator_runs_with_a_manual_cut(bpy, addon, capfd):
     new = ob.animation_data.action
     assert new.name == "Walk>Run" and new.frame_range[:] == (1.0, 30.0 + (40 - 5))
     out = capfd.readouterr()
-    assert "Info: Transition Walk to Run at 30/5 (inertialize, 6 frames) as Walk>Run: seam" in out.out + out.err
+    assert "Info: Transition Walk to Run as Walk>Run: cut at frame 30 of Walk, frame 5 of Run; blended over 6 frames" in out.out + out.err
     # Before the cut the pose is Walk's, as Blender plays it.
     bpy.context.scene.frame_set(12)
     got = [tuple(pb.rotation_quaternion) for pb in ob.pose.bones]
@@ -68,8 +68,9 @@ def test_the_panel_shows_the_chosen_cut_and_seam_after_a_run(bpy, addon):
     assert settings.last_result == ""
     assert bpy.ops.motion.transition(to_action="Run", use_cut=True, cut_a=30, cut_b=5) == {"FINISHED"}
     # The default blend: 0.2 s at 24 fps, 4.8 frames, rounded.
-    assert settings.last_result.startswith("Transition Walk to Run at 30/5 (inertialize, 5 frames) as Walk>Run: seam ")
-    assert "foot slide" in settings.last_result
+    assert settings.last_result.startswith("Transition Walk to Run as Walk>Run: cut at frame 30 of Walk, frame 5 of "
+                                           "Run; blended over 5 frames (inertialize); ")
+    assert "join" in settings.last_result
     from addon.ui.panels import draw_last_result
 
     class Layout:        # records what draw_last_result draws

@@ -96,6 +96,10 @@ def no_hints(_obj: bpy.types.Object, _options: Options) -> tuple[Hint, ...]:
     return ()
 
 
+def no_defaults(_action: bpy.types.Action, _scene: bpy.types.Scene) -> dict[str, Any]:
+    return {}
+
+
 def action_in_file(name: str) -> ActionRef:
     """The default way to resolve an action option: an action of the open file."""
     return ActionRef(find_action(name))
@@ -148,6 +152,9 @@ class Edit:
       button and the operator refuses; the CLI and batch run it anyway (a library's copy).
     * ``describe(result)``: the report line and the panel's last-result text.
     * ``hints(obj, options)``: what the panel and the dialog show under the settings.
+    * ``clip_defaults(action, scene)``: {field name: value} the sidebar and the dialog take when the
+      source ``action`` is picked (the dialog: for what neither the caller nor the sidebar set),
+      besides what follows the clip for every edit (a range, a frame, a duration).
     """
     spec: EditSpec
     run: Callable[[bpy.types.Object, Any, EditContext], "EditResult | Steps"]
@@ -155,6 +162,7 @@ class Edit:
     unchanged: Callable[[bpy.types.Object, Any], str | None] = no_reason
     describe: Callable[[EditResult], str] = describe
     hints: Callable[[bpy.types.Object, Any], Sequence[Hint]] = no_hints
+    clip_defaults: Callable[[bpy.types.Action, bpy.types.Scene], dict[str, Any]] = no_defaults
 
     @property
     def name(self) -> str:

@@ -27,7 +27,7 @@ from ...core.edit import Details
 from ...core.errors import InputError
 from .. import compat, other_curves, quality, read, write
 from ..channels import ChannelValues
-from .base import Edit, EditContext, Steps, new_result
+from .base import Edit, EditContext, Hint, Steps, new_result
 
 
 def scene_rate(fps: float) -> tuple[int, float]:
@@ -72,7 +72,9 @@ def resample_action(obj: bpy.types.Object, options: ResampleOptions, context: Ed
                                                                    frame_end)
     del other_keys
     _retime_playback(src, new, frame_start, timing)
+    new[RATE_KEY] = float(timing.fps)
     if options.set_scene:
+        warnings += _retimed_warning(scene, timing.fps, (src.action, new))
         scene.render.fps, scene.render.fps_base = scene_rate(timing.fps)
         scene.frame_start, scene.frame_end = int(frames[0]), int(frames[-1])
     context.mark("write", 1.0)
@@ -194,4 +196,80 @@ def unchanged(obj: bpy.types.Object, options: ResampleOptions) -> str | None:
     return None
 
 
-EDIT = Edit(core.SPEC, run=resample_action, unchanged=unchanged)
+# --------------------------------------------------------------------------- the other actions a new scene rate retimes
+
+RATE_KEY = "motion_toolkit_fps"     # custom property of a resample's result: the rate its keys are made for
+NAMED_MAX = 3                       # actions a warning names before "and N more"
+
+
+def retimed_actions(scene_fps: float, fps: float, exclude: tuple[bpy.types.Action | None, ...]) -> list[str]:
+    """The actions of the file that play at another speed once the scene plays ``fps`` instead of
+    ``scene_fps``: Blender plays every action on the scene's frames, so each keyed one does, except
+    ``exclude`` (the source and the result), a resample's result made for ``fps``, and an action
+    such a result was made from (its copy at that rate exists)."""
+    if abs(scene_fps - fps) < 1e-6:
+        return []
+    at_rate = [a for a in bpy.data.actions if abs(float(a.get(RATE_KEY, 0.0)) - fps) < 1e-6 and write.is_result(a)]
+    copied = {str(a.get(write.SOURCE_KEY, "")) for a in at_rate}
+    return [a.name for a in bpy.data.actions if a not in exclude and a not in at_rate and a.name not in copied
+            and compat.all_fcurves(a)]
+
+
+def speed_words(scene_fps: float, fps: float) -> str:
+    """How an action made for ``scene_fps`` plays on a scene at ``fps``: '4x slower', '1.25x faster'."""
+    return f"{scene_fps / fps:.3g}x slower" if fps < scene_fps else f"{fps / scene_fps:.3g}x faster"
+
+
+def names_words(names: list[str]) -> str:
+    """'Wave', 'Wave and Run', 'Wave, Run, Jump and 4 more'."""
+    shown = names[:NAMED_MAX] if len(names) <= NAMED_MAX else names[:NAMED_MAX - 1]
+    rest = len(names) - len(shown)
+    if rest:
+        return f"{', '.join(shown)} and {rest} more"
+    return shown[0] if len(shown) == 1 else f"{', '.join(shown[:-1])} and {shown[-1]}"
+
+
+def _retimed_warning(scene: bpy.types.Scene, fps: float, exclude: tuple[bpy.types.Action, ...]) -> list[str]:
+    """The warning naming the actions a new scene rate retimes (``retimed_actions``), or none."""
+    old = scene.render.fps / scene.render.fps_base
+    names = retimed_actions(old, core.standard_rate(fps), exclude)
+    if not names:
+        return []
+    verb = "plays" if len(names) == 1 else "play"
+    return [f"the scene now plays {fps:.4g} fps: {names_words(names)}, keyed for its {old:.4g} fps, {verb} "
+            f"{speed_words(old, core.standard_rate(fps))} (--keep-scene-fps leaves the scene's rate alone)"]
+
+
+def _source_of(obj: bpy.types.Object, options: ResampleOptions) -> bpy.types.Action | None:
+    ad = obj.animation_data
+    return bpy.data.actions.get(options.action) if options.action else (ad.action if ad else None)
+
+
+def hints(obj: bpy.types.Object, options: ResampleOptions) -> tuple[Hint, ...]:
+    """What the panel says under the settings when a new frame rate changes another action's speed:
+    with Set Scene FPS, which actions then play slower or faster; without it, that the result does
+    until the scene is set to its rate."""
+    if options.target != "FPS":
+        return ()
+    scene = bpy.context.scene
+    old, fps = scene.render.fps / scene.render.fps_base, core.standard_rate(options.fps)
+    names = retimed_actions(old, fps, (_source_of(obj, options),))
+    if not names:
+        return ()
+    if options.set_scene:
+        verb = "plays" if len(names) == 1 else "play"
+        return (Hint(f"{names_words(names)} then {verb} {speed_words(old, fps)} (keyed for {old:.4g} fps): "
+                     "untick Set Scene FPS to keep the scene's rate", None, "ERROR"),)
+    return (Hint(f"The scene stays at {old:.4g} fps for {names_words(names)}: the result plays "
+                 f"{speed_words(fps, old)} in it", None, "INFO"),)
+
+
+def defaults(action: bpy.types.Action, scene: bpy.types.Scene) -> dict[str, Any]:
+    """The settings that follow the clip: Set Scene FPS off when other actions are keyed for the scene's
+    rate (setting it would retime them; the hint says which)."""
+    fps = scene.render.fps / scene.render.fps_base
+    others = retimed_actions(fps, fps + 1.0, (action,))       # any rate but the scene's: who is made for it
+    return {"set_scene": False} if others else {}
+
+
+EDIT = Edit(core.SPEC, run=resample_action, unchanged=unchanged, hints=hints, clip_defaults=defaults)

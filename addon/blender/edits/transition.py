@@ -11,6 +11,8 @@ B-Bone properties, the object's channels) are not carried, and a warning names t
 """
 from __future__ import annotations
 
+import re
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import bpy
@@ -26,7 +28,7 @@ from ...core.errors import InputError
 from ...core.motion import Motion
 from ...core.skeleton import Skeleton
 from .. import quality as quality_io
-from .. import other_curves, read, write
+from .. import markers, other_curves, read, write
 from ..channels import rotation_prop
 from ..positions import motion_world_positions
 from ..armature import WORLD_UP, armature_axes, owner_armature, require_armature, require_not_flat
@@ -35,6 +37,8 @@ from .base import Edit, EditContext, EditResult, Steps, new_result
 MILLIMETRE = 0.001                            # metres: the smallest per-frame motion the cut search counts
 QUALITY_SECONDS = 1.0                         # the quality numbers look this far before and after the blend
 IDLE_SPEED = 0.05                             # metres per second: the default blend treats slower joints as this
+PLANTED_CM = 2.0                              # a planted foot that slides less than this near the cut stays put
+CUT_MARKER, BLEND_END_MARKER = "Cut", "Blend end"    # the timeline markers a run places (``blender.markers``)
 
 
 class _Clip:
@@ -156,10 +160,12 @@ def transition_action(obj: bpy.types.Object, options: TransitionOptions, context
     if options.set_scene:
         scene.frame_start, scene.frame_end = int(np.floor(frames[0])), int(np.ceil(frames[-1]))
     context.mark("write", 0.9)
-    report = _quality(obj, scene, a, b, out, local, blend, new)
+    cut_frame = float(grid_a[cut.a])
+    report = _quality(obj, scene, (a, b, out), local, blend, new, lambda i: cut_frame + i * step)
     clip_a.warnings += placing + _seam_warning(report["seam"])
+    markers.place(scene, [(CUT_MARKER, round(cut_frame)), (BLEND_END_MARKER, round(cut_frame + blend * step))])
     context.mark("core", 1.0)
-    return _result(obj, new, (clip_a, clip_b, float(grid_a[cut.a]), a.fps), cut, blend * step, options, frames, report)
+    return _result(obj, new, (clip_a, clip_b, cut_frame, a.fps), cut, blend * step, options, frames, report)
 
 
 def _few_bones(clip_a: _Clip, clip_b: _Clip, allowed: bool) -> list[str]:
@@ -341,17 +347,19 @@ def _channels(skeleton: Skeleton, animated_a: dict, animated_b: dict, placed: in
     return out
 
 
-def _quality(obj: bpy.types.Object, scene: bpy.types.Scene, a: Motion, b: Motion, out: Motion, cut: Cut, blend: int,
-             action: bpy.types.Action) -> dict:
+def _quality(obj: bpy.types.Object, scene: bpy.types.Scene, motions: tuple[Motion, Motion, Motion], cut: Cut,
+             blend: int, action: bpy.types.Action, frame_at: Callable[[int], float]) -> dict:
     """Seam (world space, cm of Blender units) and foot slide around the cut (``blender.quality``: scene
-    metres and leg lengths per second, contacts relative to the ground), and the written quaternion
-    sign flips and Euler jumps.
+    metres and leg lengths per second, contacts relative to the ground), the worst slide of a planted
+    foot there (``worst_slide``), and the written quaternion sign flips and Euler jumps.
 
-    The clips are measured where the edit joins them: from QUALITY_SECONDS before the cut to
-    QUALITY_SECONDS after the end of the blend, A and B on their own and the result, all on A's
-    frames at A's rate (B sampled there), so the numbers say what the transition did and cost the
-    same however long the clips are.
+    ``motions``: A, B (placed) and the result; ``frame_at``: the result's Blender frame that many
+    output frames after the cut. The clips are measured where the edit joins them: from
+    QUALITY_SECONDS before the cut to QUALITY_SECONDS after the end of the blend, A and B on their
+    own and the result, all on A's frames at A's rate (B sampled there), so the numbers say what the
+    transition did and cost the same however long the clips are.
     """
+    a, b, out = motions
     margin = int(round(QUALITY_SECONDS * a.fps))
     ka, kb = min(margin, cut.a), min(margin, cut.b)
     after = blend + margin
@@ -371,9 +379,75 @@ def _quality(obj: bpy.types.Object, scene: bpy.types.Scene, a: Motion, b: Motion
               "leg_length_m": found["a"].leg_length * metres,
               "window_frames": [int(cut.a - ka), int(cut.a + after)]}
     report.update(quality_io.slide_numbers(slides, found, found["a"].leg_length, metres))
+    report["worst_slide"] = _worst_slide(a.skeleton, positions, found, (ka, kb), a.fps, metres,
+                                         lambda i: frame_at(i - ka))
     report.update(sign_flips=quality_io.written_quaternion_flips(obj, action),
                   euler_jumps=quality_io.written_euler_jumps(obj, action))
     return report
+
+
+def _worst_slide(skeleton: Skeleton, positions: dict, found: dict, cuts: tuple[int, int], fps: float,
+                 metres: float, frame_at: Callable[[int], float]) -> dict:
+    """The --json ``worst_slide``: the result's planted foot that slides furthest near the cut
+    (``core.quality.worst_slide``), planted where the clip it plays there plants it (A before the
+    cut, B from the cut on: a foot B plants but the blend drags is the skate an animator sees),
+    and the worst each clip slides on its own over the same frames (what the capture holds)."""
+    ka, kb = cuts
+    n, feet = len(positions["result"]), found["a"].feet
+    planted = np.zeros((n, len(feet)), bool)
+    planted[:min(ka, n)] = found["a"].mask[:min(ka, n)]
+    j = np.arange(ka, n) - ka + kb
+    inside = j < len(found["b"].mask)
+    planted[ka:][inside] = found["b"].mask[j[inside]]
+    ground = np.zeros((n, 3))
+    ground[:ka], ground[ka:] = found["a"].ground_velocity, found["b"].ground_velocity
+    worst = quality.worst_slide(positions["result"], fps, WORLD_UP, feet, planted, ground)
+    own = {clip: quality.worst_slide(positions[clip], fps, WORLD_UP, feet, found[clip].mask,
+                                     found[clip].ground_velocity) for clip in ("a", "b")}
+    out: dict = {f"{clip}_m": (s.distance * metres if s else 0.0) for clip, s in own.items()}
+    if worst is None:
+        return {"foot": None, "m": 0.0, **out}
+    where = "after" if worst.first >= ka else "before" if worst.last < ka else "across"
+    return {"foot": skeleton.names[worst.foot], "m": worst.distance * metres, "frames": round(frame_at(worst.last) - frame_at(worst.first), 3),
+            "first_frame": round(frame_at(worst.first), 3), "last_frame": round(frame_at(worst.last), 3),
+            "where": where, **out}
+
+
+def slide_words(slide: dict) -> str:
+    """The worst slide in an animator's words: 'left foot (LeftToeBase) slides 27 cm over 15 frames after
+    the cut (frames 229-244)', or that the feet stay planted."""
+    if slide.get("foot") is None:
+        return "no planted foot near the cut"
+    cm = 100 * slide["m"]
+    if cm < PLANTED_CM:
+        return f"feet stay planted at the cut (at most {cm:.1f} cm of slide)"
+    where = {"after": "after the cut", "before": "before the cut", "across": "across the cut"}[slide["where"]]
+    frames = round(slide["frames"])
+    return (f"{foot_words(slide['foot'])} slides {_length(slide['m'])} over {frames} frame{'s' * (frames != 1)} "
+            f"{where} (frames {slide['first_frame']:g}-{slide['last_frame']:g})")
+
+
+def foot_words(bone: str) -> str:
+    """'left foot (LeftToeBase)' for a bone named as a left or right one, else 'foot LeftToeBase'."""
+    n = bone.lower()
+    for side in ("left", "right"):
+        s = side[0]
+        if side in n or re.match(rf"^{s}[A-Z_.]", bone) or re.search(rf"[._]{s}$", n):
+            return f"{side} foot ({bone})"
+    return f"foot {bone}"
+
+
+def _length(metres: float) -> str:
+    return f"{100 * metres:.0f} cm" if metres < 1 else f"{metres:.2f} m"
+
+
+def seam_words(seam: dict) -> str:
+    """The seam in plain words: whether the join moves faster than the clips do around the cut."""
+    own = max(seam["a_step_cm"], seam["b_step_cm"])
+    if seam["step_cm"] <= 1.5 * own + 0.1:
+        return f"smooth join (at most {seam['step_cm']:.1f} cm a frame, the clips move up to {own:.1f})"
+    return (f"visible jump at the cut ({seam['step_cm']:.1f} cm in a frame, {seam['step_cm'] / max(own, 1e-9):.1f} "
+            "times the clips' own motion there)")
 
 
 def _result(obj: bpy.types.Object, new: bpy.types.Action, clips: tuple, cut: Cut,
@@ -381,12 +455,9 @@ def _result(obj: bpy.types.Object, new: bpy.types.Action, clips: tuple, cut: Cut
     """The edit's result; ``clips``: clip A, clip B, the cut's Blender frame in A and the output's rate."""
     clip_a, clip_b, cut_a, rate = clips
     cut_b = round(clip_b.frame_of(cut.b / rate), 6)   # B's own frames: not whole when rates differ
-    seam = report["seam"]
-    slide = report["foot_slide_m_s"]
-    message = (f"Transition {clip_a.action.name} to {clip_b.action.name} at {cut_a:g}/{cut_b:g} "
-               f"({options.method}, {blend_frames:g} frames) as {new.name}: seam {seam['step_cm']:.1f} cm/frame, "
-               f"A {seam['a_step_cm']:.1f}, B {seam['b_step_cm']:.1f}; foot slide {100 * slide['result']:.1f} cm/s "
-               f"(A {100 * slide['a']:.1f}, B {100 * slide['b']:.1f})")
+    message = (f"Transition {clip_a.action.name} to {clip_b.action.name} as {new.name}: cut at frame {cut_a:g} of "
+               f"{clip_a.action.name}, frame {cut_b:g} of {clip_b.action.name}; blended over {blend_frames:g} "
+               f"frames ({options.method}); {slide_words(report['worst_slide'])}; {seam_words(report['seam'])}")
     details = TransitionDetails(from_action=clip_a.action.name, to_action=clip_b.action.name, cut_a=cut_a,
                                 cut_b=cut_b, blend_frames=blend_frames, method=options.method, align=options.align,
                                 scale_root=options.scale_root)

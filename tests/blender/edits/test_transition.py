@@ -514,3 +514,42 @@ def test_a_clip_spanning_more_keys_than_an_edit_writes_is_refused_before_it_is_r
                                          r"than the 100,000,000 an edit writes"):
         run_edit("transition", ob, to_action="Long")
     assert ob.animation_data.action.name == "A"
+
+
+def _ground_path(bpy, ob, bone, frames):
+    """The ground-plane path length (world metres) of ``bone``'s head over whole ``frames``, as Blender
+    plays the armature (frame_set + pose bone matrices)."""
+    heads = world_pose(bpy, ob, frames)[:, [b.name for b in ob.data.bones].index(bone), :3, 3]
+    return float(np.linalg.norm(np.diff(heads[:, :2], axis=0), axis=-1).sum())
+
+
+def test_the_worst_foot_slide_near_the_cut_is_said_in_words_and_marked(bpy, mocap_dir, walk):
+    """Walk into wave with the automatic cut: the report names the planted foot that slides furthest
+    near the cut, in centimetres over frames (Blender's own evaluation of that bone over those frames
+    gives the same path), and the timeline gets a "Cut" and a "Blend end" marker; a second run
+    replaces them, a marker of the user's (even one named "Cut") stays."""
+    from addon.blender.files import import_bvh
+    wave = import_bvh(mocap_dir / "cmu-13_26.bvh", scale=CMU_METRES, update_scene=False)
+    bpy.context.view_layer.objects.active = walk
+    scene = bpy.context.scene
+    scene.timeline_markers.new("Cut", frame=5)              # the user's own
+    result = run_edit("transition", walk, to_action=wave.animation_data.action.name)
+    slide = result.to_json()["quality"]["worst_slide"]
+    d = result.to_json()
+    assert f"cut at frame {d['cut_a']:g} of {d['from_action']}, frame {d['cut_b']:g} of {d['to_action']}" \
+        in result.message
+    assert slide["foot"] in ("LeftToeBase", "RightToeBase", "LeftFoot", "RightFoot"), slide
+    side = "left" if slide["foot"].startswith("Left") else "right"
+    cm = 100 * slide["m"]
+    words = f"{side} foot ({slide['foot']}) slides {cm:.0f} cm over {slide['frames']:g} frames"
+    assert words in result.message, (words, result.message)
+    frames = np.arange(slide["first_frame"], slide["last_frame"] + 1)
+    assert _ground_path(bpy, walk, slide["foot"], frames) == pytest.approx(slide["m"], rel=0.05, abs=0.005)
+    assert slide["m"] > slide["a_m"] and slide["m"] > slide["b_m"]     # the skate is the edit's, not the capture's
+    marks = sorted((m.name, m.frame) for m in scene.timeline_markers)
+    blend_end = round(d["cut_a"] + d["blend_frames"])
+    assert marks == sorted([("Cut", 5), ("Cut", round(d["cut_a"])), ("Blend end", blend_end)])
+    again = run_edit("transition", walk, to_action=wave.animation_data.action.name, cut=(300.0, 100.0))
+    marks = sorted((m.name, m.frame) for m in scene.timeline_markers)
+    blend_end = 300 + round(again.to_json()["blend_frames"])
+    assert marks == sorted([("Cut", 5), ("Cut", 300), ("Blend end", blend_end)]), marks
