@@ -116,12 +116,17 @@ def slide_numbers(slides: dict, found: dict, leg: float, metres: float) -> dict:
 
 
 def headline(q: dict) -> str:
-    """The numbers a report shows: 'foot slide 4.1 cm/s, 0.046 leg/s (source 4.1 cm/s, 0.046 leg/s),
-    0 quaternion sign flips, 0 Euler jumps' (cm of the scene's metres, per source second)."""
-    m, leg = q["foot_slide_m_s"], q["foot_slide_leg_s"]
-    return (f"foot slide {m['result'] * 100:.1f} cm/s, {leg['result']:.3f} leg/s (source "
-            f"{m['source'] * 100:.1f} cm/s, {leg['source']:.3f} leg/s), {q['sign_flips']} quaternion sign flips, "
-            f"{q['euler_jumps']} Euler jumps")
+    """The numbers a report shows, in an animator's words: 'feet slide 4.1 cm/s while planted (source 4.1
+    cm/s)' (cm of the scene's metres, per source second), then the keys that make Blender spin the long
+    way round, when there are any; leg lengths per second and zero counts are in the JSON."""
+    m = q["foot_slide_m_s"]
+    out = f"feet slide {m['result'] * 100:.1f} cm/s while planted (source {m['source'] * 100:.1f} cm/s)"
+    flips, jumps = q["sign_flips"], q["euler_jumps"]
+    if flips:
+        out += f", {flips} quaternion key{'s' * (flips != 1)} flip sign (a spin the long way round)"
+    if jumps:
+        out += f", {jumps} Euler key{'s' * (jumps != 1)} jump more than half a turn"
+    return out
 
 
 def value_flips(values: ChannelValues) -> int:

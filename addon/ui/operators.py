@@ -34,6 +34,7 @@ from ..blender.edits import EDITS, Edit, EditContext, EditResult
 from ..core.errors import InputError
 from ..core.options import Field, Options, applies, fields
 from . import props, sources
+from .settings import remember_result
 from .kinds import ui_kind
 
 # The wait between an interactive edit's steps (one per event-loop turn: Esc is read between them).
@@ -179,7 +180,7 @@ class MotionOperator(_Operator):
             self._steps.close()         # raises GeneratorExit where the edit waits: nothing written yet
             self.finish(context)
             message = f"{self.bl_label} cancelled: nothing was changed"
-            getattr(context.scene.motion_toolkit, self.edit.name).last_result = message    # shown under the button
+            remember_result(context.scene, self.edit, message, None)     # the tab's last-result box
             self.report({"WARNING"}, message)
             return {"CANCELLED"}
         if event.type != "TIMER":       # any window timer's tick: one step (Event has no .timer before 4.4)
@@ -212,7 +213,7 @@ class MotionOperator(_Operator):
         self.finish(context)
         self.remember(result, self._selected)
         report = self.edit.describe(result)
-        getattr(context.scene.motion_toolkit, self.edit.name).last_result = report
+        remember_result(context.scene, self.edit, report, result.action)
         for w in result.warnings:
             self.report({"WARNING"}, sources.capitalised(w))     # as the UI says it: no command-line flags
         self.report({"INFO"}, report)
@@ -222,6 +223,10 @@ class MotionOperator(_Operator):
         """End the progress display, the wait cursor and the timer."""
         wm = context.window_manager
         wm.progress_end()
+        if context.screen is not None:      # the sidebar shows the end now, not at the next hover
+            for area in context.screen.areas:
+                if area.type == "VIEW_3D":
+                    area.tag_redraw()
         timer = getattr(self, "_timer", None)
         if timer is not None:
             wm.event_timer_remove(timer)

@@ -84,10 +84,9 @@ def test_an_exact_resample_from_120_to_30_fps_reports_the_same_numbers_for_sourc
     assert 0.01 < q["foot_slide_m_s"]["source"] < 0.2                 # cm/s, not the 120 fps noise
     assert 0.4 < q["contact_share"]["source"] < 0.8                   # a walk: each foot down about half the time
     assert 0.8 < q["leg_length_m"] < 1.2 and q["ground_speed_m_s"]["source"] == 0.0
-    m, leg = q["foot_slide_m_s"], q["foot_slide_leg_s"]
-    assert describe(result) == result.message + (
-        f"; foot slide {100 * m['result']:.1f} cm/s, {leg['result']:.3f} leg/s (source {100 * m['source']:.1f} "
-        f"cm/s, {leg['source']:.3f} leg/s), 0 quaternion sign flips, 0 Euler jumps")
+    m = q["foot_slide_m_s"]
+    assert describe(result) == result.message + (      # no flips or jumps: not said (the JSON has the zeros)
+        f"; feet slide {100 * m['result']:.1f} cm/s while planted (source {100 * m['source']:.1f} cm/s)")
 
 
 def test_a_speed_change_alone_does_not_change_the_numbers(bpy, walk):
@@ -163,7 +162,7 @@ def test_no_op_edits_report_the_same_numbers(bpy, walk):
     q = frozen.to_json()["quality"]
     assert q["feet"] == ["LeftToeBase", "RightToeBase"] and q["sign_flips"] == 0
     assert q["foot_slide_m_s"]["result"] == q["foot_slide_m_s"]["source"] > 0     # the legs are untouched
-    assert describe(frozen).startswith(frozen.message + "; foot slide ")
+    assert describe(frozen).startswith(frozen.message + "; feet slide ")
 
 
 def test_an_euler_curve_with_a_190_degree_jump_is_counted(bpy, walk):
@@ -180,7 +179,7 @@ def test_an_euler_curve_with_a_190_degree_jump_is_counted(bpy, walk):
             fc.update()
     frozen = run_edit("freeze", walk, bones=("RightArm",), value="rest")     # copies the other curves
     assert frozen.to_json()["quality"]["euler_jumps"] == 1 and frozen.to_json()["quality"]["sign_flips"] == 0
-    assert describe(frozen).endswith("0 quaternion sign flips, 1 Euler jumps")
+    assert describe(frozen).endswith("cm/s), 1 Euler key jump more than half a turn")
     resampled = run_edit("resample", walk, fps=30.0, action=source.name)      # the values as played, at 30 fps
     assert resampled.to_json()["quality"]["euler_jumps"] == 1
 

@@ -114,7 +114,7 @@ CASES = [
     ("transition", dict(to_action="Wave", use_window_b=True, window_b_start=1, window_b_end=9000),
      "Window B's end (9000) is outside"),
     ("transition", dict(to_action="Wave", use_window_a=True, window_a_start=20, window_a_end=10),
-     "Window A 20..10: the end is before the start"),
+     "From Window 20..10: the end is before the start"),
     ("transition", dict(to_action="Wave", use_blend=True, blend=NAN), "Blend must be a finite number, got nan"),
     ("transition", dict(to_action="Wave", use_blend=True, blend=INF), "Blend must be a finite number, got inf"),
     ("transition", dict(to_action="Wave", use_blend=True, blend=-1.0), "Blend must be at least 0, got -1"),

@@ -84,7 +84,24 @@ def test_the_panel_shows_the_chosen_cut_and_seam_after_a_run(bpy, addon):
             self.lines.append(text)
     layout = Layout()
     draw_last_result(layout, settings.last_result)
-    assert layout.lines[0] == "Transition Walk to Run at 30/5"           # wrapped to the sidebar's width
+    assert layout.lines[:2] == ["Transition Walk to Run as", "Walk>Run:"]     # wrapped to the sidebar's width
     assert max(len(line) for line in layout.lines) <= 34
     assert " ".join(layout.lines).startswith(settings.last_result.partition(": ")[0])
-    assert any(line.startswith("seam ") for line in layout.lines) and layout.lines[-1].startswith("foot slide")
+    assert "cut at frame 30 of Walk, frame 5" in layout.lines
+    assert "smooth join (at most 96.0 cm a" in layout.lines      # a random rig: the clips' own steps are big
+    tab = bpy.context.scene.motion_toolkit            # the tab's one box: this run's, until its action goes
+    assert (tab.last_result, tab.last_action) == (settings.last_result, ob.animation_data.action.name)
+    from addon.ui.panels import last_result_shown
+    assert last_result_shown(bpy.context.scene)
+    bpy.data.actions.remove(ob.animation_data.action)
+    assert not last_result_shown(bpy.context.scene)
+
+
+def test_a_long_list_of_bones_is_summarised_in_the_last_result_box():
+    from addon.ui.panels import names_summary, summarised
+    bones = [f"Bone{i}" for i in range(31)]
+    message = f"Froze {', '.join(bones)} in Walk (WORLD, the rest pose) as Walk_frozen"
+    assert summarised(message) == "Froze Bone0, Bone1 and 29 more in Walk (WORLD, the rest pose) as Walk_frozen"
+    assert summarised("Froze Hips, Spine in Walk (LOCAL, the mean pose)") == \
+        "Froze Hips, Spine in Walk (LOCAL, the mean pose)"
+    assert names_summary(["LeftArm", "RightArm", "Head"]) == "LeftArm, RightArm, Head"

@@ -147,7 +147,7 @@ def transition_action(obj: bpy.types.Object, options: TransitionOptions, context
     b, local = b_all.take(np.arange(start, b_all.n_frames)), Cut(cut.a, cut.b - start)
     clip_b.source.release()
     core.check_cut(a, b, local, blend)
-    b, placed, placing = _placed(obj, a, b, clip_b, local, body, options, (up, forward))
+    b, placed, placing = _placed(obj, a, b, (clip_a, clip_b), local, body, options, (up, forward))
     if options.blend is None:
         blend = min(core.blend_for_offset(a, local.a, b, local.b, IDLE_SPEED / _metres_per_unit(obj)),
                     b.n_frames - 1 - local.b)
@@ -181,16 +181,17 @@ def _seam_warning(seam: dict) -> list[str]:
     if seam["step_cm"] <= 1.5 * own + 0.1:
         return []
     return [f"the seam moves a joint {seam['step_cm']:.2f} cm per frame, {seam['step_cm'] / max(own, 1e-9):.1f} "
-            f"times the clips' own steps there (A {seam['a_step_cm']:.2f}, B {seam['b_step_cm']:.2f} cm): "
+            f"times the clips' own steps there (From {seam['a_step_cm']:.2f}, To {seam['b_step_cm']:.2f} cm): "
             "another cut or a longer blend (--blend) may hide it"]
 
 
-def _placed(obj: bpy.types.Object, a: Motion, b: Motion, clip_b: _Clip, cut: Cut, body: int,
+def _placed(obj: bpy.types.Object, a: Motion, b: Motion, clips: tuple[_Clip, _Clip], cut: Cut, body: int,
             options: TransitionOptions, axes: tuple) -> tuple:
     """(B placed, the joint that places it, warnings): B's body scaled to A's size and its feet put on
     A's floor (``--scale-root auto``, when the leg lengths differ by more than SIZE_TOLERANCE), then
     moved on the ground onto A's at the cut (``--align ground``), through the joint that places the
     body (the pelvis below static joints, or the highest joint above it that moves)."""
+    clip_a, clip_b = clips
     up, forward = axes
     moving = moving_joints(a.rotations, a.locations) | moving_joints(b.rotations, b.locations)
     placed = placement_joint(a.skeleton, body, moving)
@@ -198,11 +199,13 @@ def _placed(obj: bpy.types.Object, a: Motion, b: Motion, clip_b: _Clip, cut: Cut
     lift, warnings = 0.0, []
     if abs(ratio - 1.0) > core.SIZE_TOLERANCE:
         scaled = options.scale_root == "auto"
-        warnings.append(f"the bodies differ in size: legs {metres[0]:.3f} m in A, {metres[1]:.3f} m in B "
-                        f"(ratio {ratio:.3f}): " + (f"B's root translation is scaled by {ratio:.3f} and its feet "
-                                                     "put on A's floor (--scale-root none keeps it)" if scaled else
-                                                     "B keeps its root translation, its feet may float or sink "
-                                                     "(--scale-root auto scales it)"))
+        names = clip_a.action.name, clip_b.action.name
+        warnings.append(f"the bodies differ in size: legs {metres[0]:.3f} m in {names[0]}, {metres[1]:.3f} m in "
+                        f"{names[1]} (ratio {ratio:.3f}): " + (
+                            f"{names[1]}'s root translation is scaled by {ratio:.3f} and its feet put on "
+                            f"{names[0]}'s floor (--scale-root none keeps it)" if scaled else
+                            f"{names[1]} keeps its root translation, its feet may float or sink "
+                            "(--scale-root auto scales it)"))
         if scaled:
             b = core.move_body(b, placed, np.eye(4), ratio)
             lift = core.floor_height(a, up) - core.floor_height(b, up)

@@ -83,37 +83,40 @@ def parse_cut(text: str, flag: str) -> tuple | None:
 @dataclass(frozen=True)
 class TransitionOptions(Options):
     """Transition: clip A up to a cut, then clip B from its cut, aligned and blended."""
-    from_action: str = option("", "action", "From", "Clip A, played up to the cut (default: the armature's "
+    from_action: str = option("", "action", "From", "The clip played up to the cut (default: the armature's "
                               "current action)", cli=Cli(flags=("--from",), metavar="ACTION",
                                                           help="clip A (default: the armature's action)"))
-    to_action: str = option("", "action", "To", "Clip B, played from the cut on",
+    to_action: str = option("", "action", "To", "The clip played from the cut on",
                             cli=Cli(flags=("--to",), metavar="ACTION|FILE[:ACTION]", required=True,
                                     help="clip B: an action, or a .blend/.bvh file (FILE:ACTION)"))
-    cut: tuple | None = option(None, "frame_pair", "Cut", "The frames of A and B where the output switches "
-                               "(off: found automatically)",
+    cut: tuple | None = option(None, "frame_pair", "Cut", "The frame of the From clip and of the To clip where the "
+                               "output switches (off: found automatically)",
                                cli=Cli(metavar="auto|A:B", parse=parse_cut,
                                        help="source frames of the cut in A and in B (default: auto)"))
-    window_a: tuple | None = option(None, "frame_range", "Window A", "Frames of A where the cut is searched "
-                                    "(default: its last half)", shown=lambda o: o.cut is None, advanced=True,
+    window_a: tuple | None = option(None, "frame_range", "From Window", "Frames of the From clip where the cut is "
+                                    "searched (default: its last half)", shown=lambda o: o.cut is None, advanced=True,
                                     cli=Cli(flags=("--window-a",), metavar="A0:A1", parse=parse_frame_range))
-    window_b: tuple | None = option(None, "frame_range", "Window B", "Frames of B where the cut is searched "
-                                    "(default: its first half)", shown=lambda o: o.cut is None, advanced=True,
+    window_b: tuple | None = option(None, "frame_range", "To Window", "Frames of the To clip where the cut is "
+                                    "searched (default: its first half)", shown=lambda o: o.cut is None, advanced=True,
                                     cli=Cli(flags=("--window-b",), metavar="B0:B1", parse=parse_frame_range))
-    blend: float | None = option(None, "frames", "Blend", "Blend length in frames of A (default: about 0.2 s)",
+    blend: float | None = option(None, "frames", "Blend", "Blend length in frames of the From clip (default: "
+                                 "about 0.2 s)",
                                  unit="FRAMES", min=0.0, cli=Cli(metavar="FRAMES"))
     fps: float | None = option(None, "float", "Rate", "Frames per second of the result from the cut on "
                                "(default: the higher of the two clips' rates; A keeps its own keys before the cut)",
                                min=0.0, min_exclusive=True, advanced=True,
                                cli=Cli(flags=("--fps",), metavar="FPS",
                                        help="rate of the result (default: the higher of the two clips')"))
-    method: str = option("inertialize", "choice", "Method", "How A turns into B", choices=METHOD_CHOICES,
+    method: str = option("inertialize", "choice", "Method", "How the From clip turns into the To clip", choices=METHOD_CHOICES,
                          advanced=True)
-    align: str = option("ground", "choice", "Align", "Where B is placed", choices=ALIGN_CHOICES, advanced=True)
-    scale_root: str = option("auto", "choice", "Scale Root", "When B's body is of another size: scale its "
-                             "root translation by the leg lengths' ratio, its feet on A's floor (auto), or not",
+    align: str = option("ground", "choice", "Align", "Where the To clip is placed", choices=ALIGN_CHOICES, advanced=True)
+    scale_root: str = option("auto", "choice", "Scale Root", "When the To clip's body is of another size: "
+                             "scale its root translation by the leg lengths' ratio, its feet on the From clip's "
+                             "floor (auto), or not",
                              choices=SCALE_ROOT_CHOICES, advanced=True)
-    allow_few_bones: bool = option(False, "bool", "Allow Few Bones", "Run even when B's armature has fewer than "
-                                   "half of A's bones (the others hold their rest pose after the cut)", advanced=True,
+    allow_few_bones: bool = option(False, "bool", "Allow Few Bones", "Run even when the To clip's armature has "
+                                   "fewer than half of the From clip's bones (the others hold their rest pose after the "
+                                   "cut)", advanced=True,
                                    cli=Cli(flags=("--allow-few-bones",),
                                            help="run even when B has fewer than half of A's bones"))
     set_scene: bool = set_frame_range_option()
@@ -124,8 +127,9 @@ class TransitionOptions(Options):
 
 
 SPEC = EditSpec(name="transition", options=TransitionOptions, label="Transition",
-                description="Join two clips into one continuous motion: A up to a cut, then B, aligned and blended",
-                operator="transition", icon="NLA_PUSHDOWN", button="Transition")
+                description="Join two clips into one continuous motion: the From clip up to a cut, then the To clip, "
+                            "aligned and blended",
+                operator="transition", icon="IPO_EASE_IN_OUT", button="Transition")
 
 
 @dataclass(frozen=True)

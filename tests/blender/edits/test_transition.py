@@ -96,7 +96,7 @@ def test_a_smaller_subject_is_scaled_to_a_s_size(bpy, mocap_dir, walk):
     result = run_edit("transition", walk, to_action=wave.animation_data.action.name, cut=(400.0, 900.0),
                       blend=24.0)
     (warning,) = [w for w in result.warnings if "differ in size" in w]
-    assert "legs 1.064 m in A, 1.166 m in B (ratio 0.913)" in warning
+    assert f"legs 1.064 m in {walk.animation_data.action.name}, 1.166 m in cmu-13_26 (ratio 0.913)" in warning
     ratio = float(re.search(r"ratio ([0-9.]+)", warning).group(1))
     k = np.arange(424, 524, 5)
     p_out = world_pose(bpy, walk, k)[:, 0, :3, 3]
@@ -288,7 +288,7 @@ def test_a_smaller_body_walks_on_a_s_floor_at_a_s_scale(bpy, tmp_path, scale_roo
     result = run_edit("transition", a, to_action=b.animation_data.action.name, cut=(30.0, 10.0), blend=6.0,
                       scale_root=scale_root)
     (warning,) = [w for w in result.warnings if "differ in size" in w]
-    assert "legs 0.962 m in A, 0.769 m in B (ratio 1.250)" in warning
+    assert "legs 0.962 m in a, 0.769 m in b (ratio 1.250)" in warning
     k = np.arange(37, 61)
     floor_out = np.median(_lowest_heights(bpy, a, k))
     speed_out = np.linalg.norm(np.diff(_hips_world(bpy, a, [40, 55]), axis=0)[0, :2]) / 0.5
