@@ -23,7 +23,7 @@ PKG_ID = "motion_toolkit"
 REPO_MODULE = "user_default"
 MODULE = f"bl_ext.{REPO_MODULE}.{PKG_ID}"
 SAMPLE = REPO / "sample_blends" / "humanoid_walk_wave.blend"
-MENUS = ("VIEW3D_MT_pose", "VIEW3D_MT_object_animation")
+MENUS = ("VIEW3D_MT_object_animation",)      # the Pose menu shows it as its Animation submenu
 # From the registry (read without bpy): every registered edit's operator and sidebar panel.
 PANELS = tuple(f"VIEW3D_PT_motion_{s.name}" for s in specs())
 OPERATORS = sorted(s.operator for s in specs())

@@ -139,6 +139,58 @@ class UiFloat(UiKind):
         return {f.name: round(float(seconds), 3)} if seconds > 0 else {}
 
 
+# Blender's frame-rate presets (Output Properties > Format > Frame Rate), then Custom.
+FPS_PRESETS = (23.976, 24.0, 25.0, 29.97, 30.0, 50.0, 59.94, 60.0, 120.0, 240.0)
+CUSTOM = len(FPS_PRESETS)
+
+
+def _preset_label(fps: float) -> str:
+    return f"{fps:g}"
+
+
+class UiRate(UiFloat):
+    """A frame rate: in the sidebar, a menu of Blender's presets and Custom (which shows the number);
+    the menu holds nothing of its own (it reads and sets the number), operators keep the number."""
+
+    def properties(self, f: Field, panel: bool) -> dict[str, Any]:
+        out = super().properties(f, panel)
+        if panel:
+            items = [(f"{p:g}", _preset_label(p), f"{p:g} frames per second", i) for i, p in enumerate(FPS_PRESETS)]
+            items.append(("CUSTOM", "Custom", "Type the frame rate", CUSTOM))
+            out[self.preset(f)] = EnumProperty(name=f.spec.label, description=f.spec.description, items=items,
+                                               options=NOT_ANIMATABLE, get=self._getter(f), set=self._setter(f))
+        return out
+
+    @staticmethod
+    def preset(f: Field) -> str:
+        return f"{f.name}_preset"
+
+    @staticmethod
+    def _getter(f: Field) -> Callable[[Any], int]:
+        def get(self: Any) -> int:
+            if self.get(f"_{f.name}_custom"):
+                return CUSTOM
+            value = float(getattr(self, f.name))
+            return next((i for i, p in enumerate(FPS_PRESETS) if abs(p - value) < 5e-4), CUSTOM)
+        return get
+
+    @staticmethod
+    def _setter(f: Field) -> Callable[[Any, int], None]:
+        def set_(self: Any, value: int) -> None:
+            self[f"_{f.name}_custom"] = value == CUSTOM      # Custom stays chosen while the number matches a preset
+            if value != CUSTOM:
+                setattr(self, f.name, FPS_PRESETS[value])
+        return set_
+
+    def draw(self, layout: bpy.types.UILayout, owner: Any, f: Field, panel: bool, ob: bpy.types.Object | None) -> None:
+        if not panel or not hasattr(owner, self.preset(f)):
+            layout.prop(owner, f.name)
+            return
+        layout.prop(owner, self.preset(f))
+        if getattr(owner, self.preset(f)) == "CUSTOM":
+            layout.prop(owner, f.name, text="Custom")
+
+
 class UiFrame(UiKind):
     """A Blender frame: a whole frame in the UI, the current one (inside the clip) by default."""
     fills_from_choice = True
@@ -290,8 +342,14 @@ UI_KINDS: dict[type[kinds.Kind], UiKind] = {
 }
 
 
+_RATE = UiRate()
+
+
 def ui_kind(f: Field) -> UiKind:
-    """The Blender half of the field's kind (of its nearest kind class that has one)."""
+    """The Blender half of the field's kind (of its nearest kind class that has one); a number in frames
+    per second is a rate (presets in the sidebar)."""
+    if f.spec.unit == "FPS" and isinstance(f.kind, kinds.Number) and f.default is not None:
+        return _RATE
     return next(UI_KINDS[k] for k in type(f.kind).__mro__ if k in UI_KINDS)
 
 

@@ -382,7 +382,8 @@ def _menu_entry(self: bpy.types.Menu, context: bpy.types.Context) -> None:
     self.layout.menu(MOTION_MT_edit.bl_idname)
 
 
-MENUS = ("VIEW3D_MT_pose", "VIEW3D_MT_object_animation")
+# Object > Animation, which the Pose menu also shows as its Animation submenu: one place in both modes.
+MENUS = ("VIEW3D_MT_object_animation",)
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(
     OPERATORS + (MOTION_OT_clean_up_results, MOTION_MT_edit))
 

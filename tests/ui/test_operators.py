@@ -89,7 +89,10 @@ def test_register_unregister_leaves_nothing_behind(bpy):
     before_menus = menu_entries(bpy, ("VIEW3D_MT_pose", "VIEW3D_MT_object_animation"))
     for _ in range(2):
         motion_addon.register()
-        assert menu_entries(bpy, before_menus) == {m: n + 1 for m, n in before_menus.items()}
+        # In Object > Animation only, which is also Pose > Animation (not at the Pose menu's top level).
+        assert menu_entries(bpy, before_menus) == {"VIEW3D_MT_pose": before_menus["VIEW3D_MT_pose"],
+                                                   "VIEW3D_MT_object_animation":
+                                                   before_menus["VIEW3D_MT_object_animation"] + 1}
         assert hasattr(bpy.types, "MOTION_OT_resample") and hasattr(bpy.types, "VIEW3D_PT_motion_splice")
         assert hasattr(bpy.types.Scene, "motion_toolkit")
         motion_addon.unregister()

@@ -105,3 +105,27 @@ def test_a_long_list_of_bones_is_summarised_in_the_last_result_box():
     assert summarised("Froze Hips, Spine in Walk (LOCAL, the mean pose)") == \
         "Froze Hips, Spine in Walk (LOCAL, the mean pose)"
     assert names_summary(["LeftArm", "RightArm", "Head"]) == "LeftArm, RightArm, Head"
+
+
+def test_undo_takes_the_cut_markers_back_with_the_edit(bpy, addon):
+    """The run places "Cut" and "Blend end"; undo restores the timeline as it was (the user's own marker),
+    and the next run replaces the markers of the one before, never the user's."""
+    ob, walk, run = rig_with_two_actions(bpy)
+    scene = bpy.context.scene
+    scene.timeline_markers.new("Cut", frame=2)                 # the user's
+    bpy.ops.ed.undo_push(message="before")
+
+    def marks():
+        return sorted((m.name, m.frame) for m in bpy.context.scene.timeline_markers)
+    assert bpy.ops.motion.transition(to_action="Run", use_cut=True, cut_a=30, cut_b=5, use_blend=True,
+                                     blend=6.0) == {"FINISHED"}
+    assert marks() == [("Blend end", 36), ("Cut", 2), ("Cut", 30)]
+    bpy.ops.ed.undo_push(message="after")     # as the operator's own step in a window (background pushes none)
+    bpy.ops.ed.undo()
+    assert marks() == [("Cut", 2)]
+    assert bpy.context.object.animation_data.action.name == "Walk"
+    assert bpy.ops.motion.transition(to_action="Run", use_cut=True, cut_a=20, cut_b=5, use_blend=True,
+                                     blend=6.0) == {"FINISHED"}
+    assert bpy.ops.motion.transition(to_action="Run", use_cut=True, cut_a=25, cut_b=5, use_blend=True,
+                                     blend=6.0) == {"FINISHED"}
+    assert marks() == [("Blend end", 31), ("Cut", 2), ("Cut", 25)]
