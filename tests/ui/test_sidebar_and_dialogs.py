@@ -356,3 +356,19 @@ def test_the_chosen_splice_root_is_shown_before_the_click(bpy, addon):
     current = panel_state(edit_named("splice"), bpy.context)[2]
     assert field_hints(edit_named("splice"), current, ob) == {"root_bone": "Automatic: Spine1",
                                                               "lower_action": "Using Walk"}
+
+
+def test_with_mirror_on_the_freeze_panel_names_the_counterparts(bpy, addon):
+    """Mirror on with LeftArm selected: the panel says RightArm gets the mirrored hold too."""
+    from addon.blender.edits import edit_named
+    from addon.core.edits.freeze import FreezeOptions
+    from tests.builders import animate_randomly, edit_armature, humanoid_bones
+    import numpy as np
+    ob = edit_armature(bpy, "Hum", humanoid_bones())
+    animate_randomly(bpy, ob, np.random.default_rng(0), frames=np.arange(1, 11), action_name="Walk")
+    freeze = edit_named("freeze")
+    assert [h.text for h in freeze.hints(ob, FreezeOptions(bones=("LeftArm",), mirror=True))] == \
+        ["Mirrored to RightArm"]
+    assert freeze.hints(ob, FreezeOptions(bones=("LeftArm",))) == ()
+    (hint,) = freeze.hints(ob, FreezeOptions(bones=("Spine",), mirror=True))
+    assert hint.icon == "ERROR" and hint.text.startswith("none of Spine has a mirror counterpart")

@@ -37,8 +37,8 @@ from ...core.errors import InputError
 from .. import quality, read, write
 from ..armature import require_armature
 from ..channels import ChannelValues, rotation_prop
-from ..bones import expand_bones
-from .base import Edit, EditContext, Steps, new_result
+from ..bones import expand_bones, selected_bones
+from .base import Edit, EditContext, Hint, Steps, new_result
 
 BETWEEN_FRAMES_TOL = 1e-4   # radians a WORLD hold may drift between two keys, at their midpoint
 MAX_SPLITS = 5              # halvings of a segment between two keys at most (keys 1/32 frame apart)
@@ -384,4 +384,20 @@ def current_pose(obj: bpy.types.Object, motion: Motion) -> Motion:
     return Motion(motion.skeleton, motion.fps, rot, loc, scale)
 
 
-EDIT = Edit(core.SPEC, run=freeze_action)
+def hints(obj: bpy.types.Object, options: FreezeOptions) -> tuple[Hint, ...]:
+    """With Mirror on, the counterparts the selected (or given) bones are mirrored to, under the bones."""
+    if not options.mirror or obj is None or obj.type != "ARMATURE":
+        return ()
+    bones = list(options.bones) or list(selected_bones(obj))
+    if not bones:
+        return ()
+    try:
+        pairs = mirror_pairs(obj, bones)
+    except InputError as exc:
+        return (Hint(str(exc), None, "ERROR"),)
+    names = list(pairs)
+    shown = ", ".join(names) if len(names) <= 3 else f"{', '.join(names[:2])} and {len(names) - 2} more"
+    return (Hint(f"Mirrored to {shown}", None, "MOD_MIRROR"),)
+
+
+EDIT = Edit(core.SPEC, run=freeze_action, hints=hints)
