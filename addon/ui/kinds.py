@@ -196,7 +196,23 @@ class UiFrame(UiKind):
     fills_from_choice = True
 
     def properties(self, f: Field, panel: bool) -> dict[str, Any]:
-        return {f.name: IntProperty(default=1 if f.default is None else int(f.default), **common(f))}
+        default = 1 if f.default is None else int(f.default)
+        if not panel or f.default is not None:
+            return {f.name: IntProperty(default=default, **common(f))}
+        # The sidebar's Frame is the scene's current frame until one is typed (stored under its own name,
+        # as a plain property stores it, so saved files keep their value).
+        key = f.name
+
+        def get(self: Any) -> int:
+            stored = self.get(key)
+            if stored is not None:
+                return int(stored)
+            scene = self.id_data
+            return int(scene.frame_current) if isinstance(scene, bpy.types.Scene) else default
+
+        def set_(self: Any, value: int) -> None:
+            self[key] = int(value)
+        return {f.name: IntProperty(default=default, get=get, set=set_, **common(f))}
 
     def value(self, f: Field, owner: Any) -> Any:
         return float(getattr(owner, f.name))

@@ -372,3 +372,15 @@ def test_with_mirror_on_the_freeze_panel_names_the_counterparts(bpy, addon):
     assert freeze.hints(ob, FreezeOptions(bones=("LeftArm",))) == ()
     (hint,) = freeze.hints(ob, FreezeOptions(bones=("Spine",), mirror=True))
     assert hint.icon == "ERROR" and hint.text.startswith("none of Spine has a mirror counterpart")
+
+
+def test_the_freeze_frame_is_the_current_frame_until_one_is_typed(bpy, addon):
+    rig(bpy, frames=67)
+    s = bpy.context.scene.motion_toolkit.freeze
+    bpy.context.scene.frame_set(12)
+    assert s.frame == 12
+    bpy.context.scene.frame_set(20)
+    assert s.frame == 20                            # follows the playhead
+    s.frame = 7
+    bpy.context.scene.frame_set(30)
+    assert s.frame == 7                             # typed: kept
