@@ -70,3 +70,13 @@ def test_an_action_already_resampled_to_the_new_rate_is_not_named(bpy, walk_and_
     assert edit_named("resample").hints(walk, ResampleOptions(fps=30.0)) == ()
     result = run_edit("resample", walk, fps=30.0, set_scene=True)
     assert not [w for w in result.warnings if "slower" in w]
+
+
+def test_set_scene_fps_is_drawn_with_a_frame_rate_only(bpy, addon):
+    from addon.core.edits.resample import ResampleOptions
+    from addon.core.options import fields
+    from addon.ui.operators import shown_in_ui
+    (f,) = [f for f in fields(ResampleOptions) if f.name == "set_scene"]
+    assert shown_in_ui(ResampleOptions(target="FPS"), f)
+    assert not shown_in_ui(ResampleOptions(target="FACTOR", factor=2.0), f)
+    assert not shown_in_ui(ResampleOptions(target="DURATION", duration=2.0), f)

@@ -61,6 +61,9 @@ class ResampleOptions(Options):
                            cli=Cli(help="low-pass filter before downsampling"))
     set_scene: bool = option(True, "bool", "Set Scene FPS",
                              "Set the scene's fps and frame range so timing is unchanged",
+                             # drawn with a frame rate only (a duration or speed keeps the rate; the range
+                             # follows the same setting)
+                             drawn=lambda o: o.target == "FPS",
                              cli=Cli(flags=("--keep-scene-fps",), invert=True,
                                      help="leave the scene's fps and frame range alone"))
 
