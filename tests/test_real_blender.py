@@ -1116,6 +1116,90 @@ def test_gui_menu_and_f3_open_dialogs_prefilled_from_the_sidebar(box, ext_zip, s
         assert (ARTIFACTS / f"gui_dialog_{name}").is_file(), name
 
 
+# The sidebar after a transition, every edit panel open: the Resample panel at 30 fps (its preset menu,
+# the hint naming the wave it would slow), the Last Result box with the transition's report in plain
+# words, and the timeline's Cut and Blend end markers (logged).
+GUI_SIDEBAR_STEPS = r"""
+def step():
+    now = time.monotonic()
+    if now - T0 > P["timeout"]:
+        finish(False, "timeout in phase " + S["phase"])
+        return None
+    win, area, region = view3d()
+    ob = bpy.data.objects[P["armature"]]
+    phase, waited = S["phase"], now - S["since"]
+    if phase == "setup":
+        area.spaces.active.show_region_ui = True
+        for o in win.view_layer.objects:
+            o.select_set(o == ob)
+        win.view_layer.objects.active = ob
+        try:
+            region.active_panel_category = "Motion"
+        except (TypeError, AttributeError) as exc:
+            log("category not settable yet:", exc)
+        settings = bpy.context.scene.motion_toolkit
+        settings.resample.target = "FPS"
+        settings.resample.fps_preset = "30"
+        ob.motion_toolkit.transition_to_action = bpy.data.actions["Wave"]
+        area.tag_redraw()
+        if region.active_panel_category == "Motion" and region.width > 1 and bpy.context.mode == "OBJECT":
+            with override():
+                S["transition"] = sorted(bpy.ops.motion.transition(to_action="Wave"))
+            goto("shot")
+    elif phase == "shot" and waited > 1.5:
+        mt = bpy.context.scene.motion_toolkit
+        S["last_result"], S["last_action"] = mt.last_result, mt.last_action
+        S["markers"] = sorted((m.name, m.frame) for m in bpy.context.scene.timeline_markers)
+        S["fps_preset"] = mt.resample.fps_preset
+        S["hints"] = [h.text for h in __import__(P["module"] + ".addon.blender.edits", fromlist=["x"]).edit_named(
+            "resample").hints(ob, __import__(P["module"] + ".addon.core.edits.resample",
+                                             fromlist=["x"]).ResampleOptions(fps=30.0))]
+        sidebar_shot("sidebar_after_transition")
+        S["shots"] = SHOTS
+        finish(True, "done")
+        return None
+    return 0.25
+
+
+bpy.app.timers.register(tick, first_interval=0.5)
+"""
+
+
+def test_gui_sidebar_after_a_transition(box, ext_zip, samples, tmp_path):
+    install(box, ext_zip)
+    head = GUI_SCRIPT[: GUI_SCRIPT.index("\ndef tick():")]
+    tick = GUI_SCRIPT[GUI_SCRIPT.index("\ndef tick():"): GUI_SCRIPT.index("\ndef step():")]
+    helpers = GUI_DIALOG_STEPS[: GUI_DIALOG_STEPS.index("\ndef step():")]
+    script = box.root / "gui_sidebar_script.py"
+    script.write_text(head + tick + helpers + GUI_SIDEBAR_STEPS)
+    params = box.root / "gui_params.json"
+    factor = time_factor()
+    params.write_text(json.dumps({"out": str(box.out), "saved": "", "armature": "Humanoid",
+                                  "timeout": limit(GUI_TIMEOUT - 20, factor), "factor": factor,
+                                  "module": MODULE}))
+    w, h = GUI_DIALOG_SCREEN
+    proc = run(["bash", CHROOT_SH, "run", "--", "xvfb-run", "-a", "-s", f"-screen 0 {w}x{h}x24",
+                "blender", WALK_WAVE, "--python-exit-code", "1", "--python", script, "--", params],
+               box.env, timeout=GUI_TIMEOUT)
+    log_text = proc.stdout + proc.stderr
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    for name in ("sidebar_after_transition.png", "status.json"):
+        if (box.out / name).is_file():
+            shutil.copy2(box.out / name, ARTIFACTS / f"gui_sidebar_{name}")
+    assert (box.out / "status.json").is_file(), f"exit {proc.returncode}\n{log_text[-4000:]}"
+    status = json.loads((box.out / "status.json").read_text())
+    print("\n".join(status["log"]))
+    assert status["ok"], f"{status['why']}\n" + "\n".join(status["log"]) + "\n" + log_text[-3000:]
+    assert "Traceback" not in log_text, log_text[-5000:]
+    assert status["transition"] == ["FINISHED"]
+    assert status["last_result"].startswith("Transition Walk to Wave as Walk>Wave: cut at frame "), status
+    assert status["last_action"] == "Walk>Wave"
+    assert [n for n, _ in status["markers"]] == ["Blend end", "Cut"], status["markers"]
+    assert status["fps_preset"] == "30"
+    print("hints", status["hints"], "last result", status["last_result"])
+    assert (ARTIFACTS / "gui_sidebar_sidebar_after_transition.png").is_file()
+
+
 # --------------------------------------------------------------------------- d. files across versions
 
 @pytest.fixture(scope="module")

@@ -25,6 +25,7 @@ from .contacts import Contacts, contact_spans, ground_velocities
 from .transforms import QuatWXYZ, Vector3
 
 CM = 100.0                 # centimetres per metre (the seam's numbers)
+TIGHT = 0.95               # a slide's frames: the shortest pair of frames at least this share of the farthest
 
 
 def body_height(positions: Vector3, up: Vector3) -> float:
@@ -45,36 +46,46 @@ def foot_slide(positions: Vector3, fps: float, up: Vector3, contacts: Contacts) 
 
 @dataclass(frozen=True)
 class Slide:
-    """The longest slide of a planted foot: how far it moved over the ground in one planted span."""
+    """How far a planted foot slid: the largest distance over the ground between two of its frames
+    in one planted span, and those frames."""
     foot: int                  # joint id
     distance: float            # the positions' units, relative to the ground
-    first: int                 # first and last frame of the span (inclusive)
+    first: int                 # the two frames (first < last)
     last: int
 
 
 def worst_slide(positions: Vector3, fps: float, up: Vector3, feet: list[int], planted: np.ndarray,
                 ground: np.ndarray) -> Slide | None:
-    """The planted span in which a foot travels furthest over the ground, or None (no span).
+    """The largest slide of a planted foot, or None (no span of two frames or more).
 
     ``planted`` (F, len(feet)): where each foot should stay put (the clip it comes from plants it
     there); ``ground`` (F, 3) or (3,): the ground's velocity per second (an in-place cycle's belt).
-    A span's slide is the ground-plane path of the foot relative to the ground, frame to frame: a
-    foot that slides 20 cm and back reports 40 cm (it was seen sliding twice).
+    In each planted span the foot's ground-plane position relative to the ground is compared at
+    every pair of frames: the farthest pair is the slide ("27 cm over frames 229-244"; of the pairs
+    within TIGHT of it, the shortest), so a foot that skates and then stands reports the skate, not
+    its capture jitter over the whole span.
     """
     if not feet or len(positions) < 2:
         return None
     up = np.asarray(up, float) / np.linalg.norm(up)
-    step = np.diff(np.asarray(positions, float)[:, feet], axis=0)             # (F-1, K, 3)
-    g = np.broadcast_to(np.asarray(ground, float), (len(positions), 3))
-    step -= (0.5 * (g[1:] + g[:-1]) / fps)[:, None, :]
-    step -= (step @ up)[..., None] * up
-    moved = np.linalg.norm(step, axis=-1)                                    # (F-1, K)
+    p = np.asarray(positions, float)[:, feet]                                  # (F, K, 3)
+    g = np.broadcast_to(np.asarray(ground, float), (len(p), 3))
+    # Where the ground carried a point standing on it: its velocity integrated frame to frame.
+    carried = np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (g[1:] + g[:-1]) / fps, axis=0)])
+    rel = p - carried[:, None, :]
+    rel -= (rel @ up)[..., None] * up
     worst: Slide | None = None
     for k, foot in enumerate(feet):
         for first, last in contact_spans(planted[:, k], 2):
-            distance = float(moved[first:last, k].sum())
-            if worst is None or distance > worst.distance:
-                worst = Slide(int(foot), distance, int(first), int(last))
+            q = rel[first:last + 1, k]
+            d = np.linalg.norm(q[:, None, :] - q[None, :, :], axis=-1)       # spans are short (the seam's window)
+            # The shortest pair within TIGHT of the farthest: the frames the slide happens over, not the
+            # still frames around it.
+            i, j = np.nonzero(np.triu(d >= TIGHT * d.max()) & (d > 0)) if d.max() > 0 else (np.zeros(1, int),) * 2
+            shortest = int(np.argmin(j - i))
+            i, j = int(i[shortest]), int(j[shortest])
+            if worst is None or d[i, j] > worst.distance:
+                worst = Slide(int(foot), float(d[i, j]), first + int(i), first + int(j))
     return worst
 
 

@@ -1,5 +1,6 @@
 """core.quality on hand-made trajectories: foot slide over the contacts, steps, sign flips, Euler jumps."""
 import numpy as np
+import pytest
 
 from addon.core import Skeleton, contacts, quality
 
@@ -59,3 +60,28 @@ def test_steps_and_sign_flips():
     np.testing.assert_allclose(quality.velocity_steps(p)[:, 0], [0, 0, 0.01, 0.01])
     q = np.array([[1, 0, 0, 0], [0.9, 0.1, 0, 0], [-0.9, -0.1, 0, 0], [-1, 0, 0, 0]], float)[:, None]
     assert quality.sign_flips(q) == 1
+
+
+def test_worst_slide_is_the_farthest_pair_of_planted_frames_relative_to_the_ground():
+    """A foot stands 10 frames, skates 0.3 m along x over 5 frames, stands 10: the slide is 0.3 m over
+    frames 10-15, not the whole span; on a belt moving 1 m/s the same foot carried by the belt
+    (x = t) has slid nothing, and one standing still in the world has slid the belt's travel."""
+    from addon.core.quality import worst_slide
+    fps, up = 30.0, np.array([0.0, 0.0, 1.0])
+    x = np.concatenate([np.zeros(10), np.linspace(0.0, 0.3, 6), np.full(10, 0.3)])
+    p = np.zeros((len(x), 1, 3))
+    p[:, 0, 0] = x
+    planted = np.ones((len(x), 1), bool)
+    s = worst_slide(p, fps, up, [0], planted, np.zeros(3))
+    assert (s.foot, s.first, s.last) == (0, 10, 15)
+    assert s.distance == pytest.approx(0.3)
+    t = np.arange(30) / fps
+    belt = np.zeros((30, 1, 3))
+    belt[:, 0, 0] = t                                    # carried at 1 m/s
+    assert worst_slide(belt, fps, up, [0], np.ones((30, 1), bool), np.array([1.0, 0, 0])).distance == \
+        pytest.approx(0.0, abs=1e-9)
+    still = np.zeros((30, 1, 3))
+    s = worst_slide(still, fps, up, [0], np.ones((30, 1), bool), np.array([1.0, 0, 0]))
+    # A steady drift: the shortest pair of frames within 95 % of the whole travel (29 frames, 0.967 m).
+    assert (s.last - s.first, s.distance) == (28, pytest.approx(28 / fps))
+    assert worst_slide(p, fps, up, [0], np.zeros((len(x), 1), bool), np.zeros(3)) is None

@@ -516,17 +516,17 @@ def test_a_clip_spanning_more_keys_than_an_edit_writes_is_refused_before_it_is_r
     assert ob.animation_data.action.name == "A"
 
 
-def _ground_path(bpy, ob, bone, frames):
-    """The ground-plane path length (world metres) of ``bone``'s head over whole ``frames``, as Blender
+def _ground_distance(bpy, ob, bone, first, last):
+    """The ground-plane distance (world metres) between ``bone``'s head at two frames, as Blender
     plays the armature (frame_set + pose bone matrices)."""
-    heads = world_pose(bpy, ob, frames)[:, [b.name for b in ob.data.bones].index(bone), :3, 3]
-    return float(np.linalg.norm(np.diff(heads[:, :2], axis=0), axis=-1).sum())
+    heads = world_pose(bpy, ob, [first, last])[:, [b.name for b in ob.data.bones].index(bone), :3, 3]
+    return float(np.linalg.norm(heads[1, :2] - heads[0, :2]))
 
 
 def test_the_worst_foot_slide_near_the_cut_is_said_in_words_and_marked(bpy, mocap_dir, walk):
     """Walk into wave with the automatic cut: the report names the planted foot that slides furthest
-    near the cut, in centimetres over frames (Blender's own evaluation of that bone over those frames
-    gives the same path), and the timeline gets a "Cut" and a "Blend end" marker; a second run
+    near the cut, in centimetres over frames (Blender's own evaluation of that bone at those two frames
+    gives the same distance), and the timeline gets a "Cut" and a "Blend end" marker; a second run
     replaces them, a marker of the user's (even one named "Cut") stays."""
     from addon.blender.files import import_bvh
     wave = import_bvh(mocap_dir / "cmu-13_26.bvh", scale=CMU_METRES, update_scene=False)
@@ -543,8 +543,9 @@ def test_the_worst_foot_slide_near_the_cut_is_said_in_words_and_marked(bpy, moca
     cm = 100 * slide["m"]
     words = f"{side} foot ({slide['foot']}) slides {cm:.0f} cm over {slide['frames']:g} frames"
     assert words in result.message, (words, result.message)
-    frames = np.arange(slide["first_frame"], slide["last_frame"] + 1)
-    assert _ground_path(bpy, walk, slide["foot"], frames) == pytest.approx(slide["m"], rel=0.05, abs=0.005)
+    assert slide["first_frame"] >= d["cut_a"] - 120 and slide["last_frame"] <= d["cut_a"] + d["blend_frames"] + 120
+    assert _ground_distance(bpy, walk, slide["foot"], slide["first_frame"], slide["last_frame"]) == \
+        pytest.approx(slide["m"], rel=0.02, abs=0.002)
     assert slide["m"] > slide["a_m"] and slide["m"] > slide["b_m"]     # the skate is the edit's, not the capture's
     marks = sorted((m.name, m.frame) for m in scene.timeline_markers)
     blend_end = round(d["cut_a"] + d["blend_frames"])
