@@ -1177,7 +1177,7 @@ def test_gui_sidebar_after_a_transition(box, ext_zip, samples, tmp_path):
     params.write_text(json.dumps({"out": str(box.out), "saved": "", "armature": "Humanoid",
                                   "timeout": limit(GUI_TIMEOUT - 20, factor), "factor": factor,
                                   "module": MODULE}))
-    w, h = GUI_DIALOG_SCREEN
+    w, h = 1400, 2100        # tall enough for every panel and the Last Result box under them
     proc = run(["bash", CHROOT_SH, "run", "--", "xvfb-run", "-a", "-s", f"-screen 0 {w}x{h}x24",
                 "blender", WALK_WAVE, "--python-exit-code", "1", "--python", script, "--", params],
                box.env, timeout=GUI_TIMEOUT)

@@ -168,7 +168,7 @@ def draw_last_result(layout: bpy.types.UILayout, message: str, width: int | None
 
 
 LAST_RESULT_WIDTH = 34     # characters a line in a sidebar of the default width
-CHAR_PIXELS = 6.5          # the UI font's mean character width at scale 1 (pixels)
+CHAR_PIXELS = 7.5          # pixels a character of the UI font takes at scale 1, rounded up (capitals, ">")
 
 
 def last_result_shown(scene: bpy.types.Scene) -> bool:
