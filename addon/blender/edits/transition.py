@@ -157,15 +157,21 @@ def transition_action(obj: bpy.types.Object, options: TransitionOptions, context
                                                                    placed))
     new = write.write_channels(obj, f"{clip_a.action.name}>{clip_b.action.name}", frames, values)
     clip_a.source.release()
-    if options.set_scene:
-        scene.frame_start, scene.frame_end = int(np.floor(frames[0])), int(np.ceil(frames[-1]))
-    context.mark("write", 0.9)
     cut_frame = float(grid_a[cut.a])
+    _set_scene(scene, options.set_scene, frames, cut_frame, cut_frame + blend * step)
+    context.mark("write", 0.9)
     report = _quality(obj, scene, (a, b, out), local, blend, new, lambda i: cut_frame + i * step)
     clip_a.warnings += placing + _seam_warning(report["seam"])
-    markers.place(scene, [(CUT_MARKER, round(cut_frame)), (BLEND_END_MARKER, round(cut_frame + blend * step))])
     context.mark("core", 1.0)
     return _result(obj, new, (clip_a, clip_b, cut_frame, a.fps), cut, blend * step, options, frames, report)
+
+
+def _set_scene(scene: bpy.types.Scene, frame_range: bool, frames: np.ndarray, cut: float, blend_end: float) -> None:
+    """The scene's frame range set to the result's (``frame_range``: Set Scene Range), and the timeline
+    markers at the cut and at the end of the blend (replacing the last run's)."""
+    if frame_range:
+        scene.frame_start, scene.frame_end = int(np.floor(frames[0])), int(np.ceil(frames[-1]))
+    markers.place(scene, [(CUT_MARKER, round(cut)), (BLEND_END_MARKER, round(blend_end))])
 
 
 def _few_bones(clip_a: _Clip, clip_b: _Clip, allowed: bool) -> list[str]:

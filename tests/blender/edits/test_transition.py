@@ -96,7 +96,7 @@ def test_a_smaller_subject_is_scaled_to_a_s_size(bpy, mocap_dir, walk):
     result = run_edit("transition", walk, to_action=wave.animation_data.action.name, cut=(400.0, 900.0),
                       blend=24.0)
     (warning,) = [w for w in result.warnings if "differ in size" in w]
-    assert f"legs 1.064 m in {walk.animation_data.action.name}, 1.166 m in cmu-13_26 (ratio 0.913)" in warning
+    assert "legs 1.064 m in cmu_12_01_walk, 1.166 m in cmu-13_26 (ratio 0.913)" in warning
     ratio = float(re.search(r"ratio ([0-9.]+)", warning).group(1))
     k = np.arange(424, 524, 5)
     p_out = world_pose(bpy, walk, k)[:, 0, :3, 3]
