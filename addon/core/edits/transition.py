@@ -49,13 +49,15 @@ from ..transforms import Vector3
 from .resample import MAX_KEYS
 
 METHOD_CHOICES = (Choice("inertialize", "Inertialize",
-                         "Play B unchanged and decay the difference at the cut to zero over the blend"),
-                  Choice("crossfade", "Crossfade", "Keep playing A past the cut and fade it into B"))
-ALIGN_CHOICES = (Choice("ground", "Ground", "Move B on the ground so that it starts where A is, facing A's way"),
-                 Choice("none", "None", "Keep B where it was recorded"))
-SCALE_ROOT_CHOICES = (Choice("auto", "Auto", "Scale B's root translation by the ratio of the leg lengths and put "
-                                             "its feet on A's floor when the bodies' sizes differ"),
-                      Choice("none", "None", "Keep B's root translation as it is"))
+                         "Play the To clip unchanged and decay the difference at the cut to zero over the blend"),
+                  Choice("crossfade", "Crossfade", "Keep playing the From clip past the cut and fade it into the "
+                                                   "To clip"))
+ALIGN_CHOICES = (Choice("ground", "Ground", "Move the To clip on the ground so that it starts where the From clip "
+                                            "is, facing its way"),
+                 Choice("none", "None", "Keep the To clip where it was recorded"))
+SCALE_ROOT_CHOICES = (Choice("auto", "Auto", "Scale the To clip's root translation by the ratio of the leg lengths "
+                                             "and put its feet on the From clip's floor when the bodies' sizes differ"),
+                      Choice("none", "None", "Keep the To clip's root translation as it is"))
 DEFAULT_BLEND_SECONDS = 0.2
 MAX_BLEND_SECONDS = 1.0  # the longest blend chosen from the offset at the cut
 DECAY_PEAK = 15.0 / 8.0  # the quintic decay's peak speed, times x0 / T, when it starts at rest
