@@ -22,10 +22,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .arrays import Floats
-from .contacts import Contacts, ground_velocities
+from .contacts import Contacts, contact_spans, ground_velocities
 from .transforms import QuatWXYZ, Vector3
 
 CM = 100.0                 # centimetres per metre (the seam's numbers)
+TIGHT = 0.95               # a slide's frames: the shortest pair of frames at least this share of the farthest
 
 
 def body_height(positions: Vector3, up: Vector3) -> float:
@@ -42,6 +43,51 @@ def foot_slide(positions: Vector3, fps: float, up: Vector3, contacts: Contacts) 
     up = np.asarray(up, float) / np.linalg.norm(up)
     v = ground_velocities(np.asarray(positions, float)[:, contacts.feet], fps, up) - contacts.ground_velocity
     return float(np.linalg.norm(v, axis=-1)[contacts.mask].mean())
+
+
+@dataclass(frozen=True)
+class Slide:
+    """How far a planted foot slid: the largest distance over the ground between two of its frames
+    in one planted span, and those frames."""
+    foot: int                  # joint id
+    distance: float            # the positions' units, relative to the ground
+    first: int                 # the two frames (first < last)
+    last: int
+
+
+def worst_slide(positions: Vector3, fps: float, up: Vector3, feet: list[int], planted: np.ndarray,
+                ground: np.ndarray) -> Slide | None:
+    """The largest slide of a planted foot, or None (no span of two frames or more).
+
+    ``planted`` (F, len(feet)): where each foot should stay put (the clip it comes from plants it
+    there); ``ground`` (F, 3) or (3,): the ground's velocity per second (an in-place cycle's belt).
+    In each planted span the foot's ground-plane position relative to the ground is compared at
+    every pair of frames: the farthest pair is the slide ("27 cm over frames 229-244"; of the pairs
+    within TIGHT of it, the shortest), so a foot that skates and then stands reports the skate, not
+    its capture jitter over the whole span.
+    """
+    if not feet or len(positions) < 2:
+        return None
+    up = np.asarray(up, float) / np.linalg.norm(up)
+    p = np.asarray(positions, float)[:, feet]                                  # (F, K, 3)
+    g = np.broadcast_to(np.asarray(ground, float), (len(p), 3))
+    # Where the ground carried a point standing on it: its velocity integrated frame to frame.
+    carried = np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (g[1:] + g[:-1]) / fps, axis=0)])
+    rel = p - carried[:, None, :]
+    rel -= (rel @ up)[..., None] * up
+    worst: Slide | None = None
+    for k, foot in enumerate(feet):
+        for first, last in contact_spans(planted[:, k], 2):
+            q = rel[first:last + 1, k]
+            d = np.linalg.norm(q[:, None, :] - q[None, :, :], axis=-1)       # spans are short (the seam's window)
+            # The shortest pair within TIGHT of the farthest: the frames the slide happens over, not the
+            # still frames around it.
+            i, j = np.nonzero(np.triu(d >= TIGHT * d.max()) & (d > 0)) if d.max() > 0 else (np.zeros(1, int),) * 2
+            shortest = int(np.argmin(j - i))
+            i, j = int(i[shortest]), int(j[shortest])
+            if worst is None or d[i, j] > worst.distance:
+                worst = Slide(int(foot), float(d[i, j]), first + int(i), first + int(j))
+    return worst
 
 
 def steps(positions: Vector3) -> Floats:

@@ -25,7 +25,7 @@ def test_transition_operator_runs_with_a_manual_cut(bpy, addon, capfd):
     new = ob.animation_data.action
     assert new.name == "Walk>Run" and new.frame_range[:] == (1.0, 30.0 + (40 - 5))
     out = capfd.readouterr()
-    assert "Info: Transition Walk to Run at 30/5 (inertialize, 6 frames) as Walk>Run: seam" in out.out + out.err
+    assert "Info: Transition Walk to Run as Walk>Run: cut at frame 30 of Walk, frame 5 of Run; blended over 6 frames" in out.out + out.err
     # Before the cut the pose is Walk's, as Blender plays it.
     bpy.context.scene.frame_set(12)
     got = [tuple(pb.rotation_quaternion) for pb in ob.pose.bones]
@@ -68,8 +68,9 @@ def test_the_panel_shows_the_chosen_cut_and_seam_after_a_run(bpy, addon):
     assert settings.last_result == ""
     assert bpy.ops.motion.transition(to_action="Run", use_cut=True, cut_a=30, cut_b=5) == {"FINISHED"}
     # The default blend: 0.2 s at 24 fps, 4.8 frames, rounded.
-    assert settings.last_result.startswith("Transition Walk to Run at 30/5 (inertialize, 5 frames) as Walk>Run: seam ")
-    assert "foot slide" in settings.last_result
+    assert settings.last_result.startswith("Transition Walk to Run as Walk>Run: cut at frame 30 of Walk, frame 5 of "
+                                           "Run; blended over 5 frames (inertialize); ")
+    assert "join" in settings.last_result
     from addon.ui.panels import draw_last_result
 
     class Layout:        # records what draw_last_result draws
@@ -83,7 +84,48 @@ def test_the_panel_shows_the_chosen_cut_and_seam_after_a_run(bpy, addon):
             self.lines.append(text)
     layout = Layout()
     draw_last_result(layout, settings.last_result)
-    assert layout.lines[0] == "Transition Walk to Run at 30/5"           # wrapped to the sidebar's width
+    assert layout.lines[:2] == ["Transition Walk to Run as", "Walk>Run:"]     # wrapped to the sidebar's width
     assert max(len(line) for line in layout.lines) <= 34
     assert " ".join(layout.lines).startswith(settings.last_result.partition(": ")[0])
-    assert any(line.startswith("seam ") for line in layout.lines) and layout.lines[-1].startswith("foot slide")
+    assert "cut at frame 30 of Walk, frame 5" in layout.lines
+    assert "smooth join (at most 96.0 cm a" in layout.lines      # a random rig: the clips' own steps are big
+    tab = bpy.context.scene.motion_toolkit            # the tab's one box: this run's, until its action goes
+    assert (tab.last_result, tab.last_action) == (settings.last_result, ob.animation_data.action.name)
+    from addon.ui.panels import last_result_shown
+    assert last_result_shown(bpy.context.scene)
+    bpy.data.actions.remove(ob.animation_data.action)
+    assert not last_result_shown(bpy.context.scene)
+
+
+def test_a_long_list_of_bones_is_summarised_in_the_last_result_box():
+    from addon.ui.panels import names_summary, summarised
+    bones = [f"Bone{i}" for i in range(31)]
+    message = f"Froze {', '.join(bones)} in Walk (WORLD, the rest pose) as Walk_frozen"
+    assert summarised(message) == "Froze Bone0, Bone1 and 29 more in Walk (WORLD, the rest pose) as Walk_frozen"
+    assert summarised("Froze Hips, Spine in Walk (LOCAL, the mean pose)") == \
+        "Froze Hips, Spine in Walk (LOCAL, the mean pose)"
+    assert names_summary(["LeftArm", "RightArm", "Head"]) == "LeftArm, RightArm, Head"
+
+
+def test_undo_takes_the_cut_markers_back_with_the_edit(bpy, addon):
+    """The run places "Cut" and "Blend end"; undo restores the timeline as it was (the user's own marker),
+    and the next run replaces the markers of the one before, never the user's."""
+    ob, walk, run = rig_with_two_actions(bpy)
+    scene = bpy.context.scene
+    scene.timeline_markers.new("Cut", frame=2)                 # the user's
+    bpy.ops.ed.undo_push(message="before")
+
+    def marks():
+        return sorted((m.name, m.frame) for m in bpy.context.scene.timeline_markers)
+    assert bpy.ops.motion.transition(to_action="Run", use_cut=True, cut_a=30, cut_b=5, use_blend=True,
+                                     blend=6.0) == {"FINISHED"}
+    assert marks() == [("Blend end", 36), ("Cut", 2), ("Cut", 30)]
+    bpy.ops.ed.undo_push(message="after")     # as the operator's own step in a window (background pushes none)
+    bpy.ops.ed.undo()
+    assert marks() == [("Cut", 2)]
+    assert bpy.context.object.animation_data.action.name == "Walk"
+    assert bpy.ops.motion.transition(to_action="Run", use_cut=True, cut_a=20, cut_b=5, use_blend=True,
+                                     blend=6.0) == {"FINISHED"}
+    assert bpy.ops.motion.transition(to_action="Run", use_cut=True, cut_a=25, cut_b=5, use_blend=True,
+                                     blend=6.0) == {"FINISHED"}
+    assert marks() == [("Blend end", 31), ("Cut", 2), ("Cut", 25)]

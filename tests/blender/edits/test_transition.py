@@ -96,7 +96,7 @@ def test_a_smaller_subject_is_scaled_to_a_s_size(bpy, mocap_dir, walk):
     result = run_edit("transition", walk, to_action=wave.animation_data.action.name, cut=(400.0, 900.0),
                       blend=24.0)
     (warning,) = [w for w in result.warnings if "differ in size" in w]
-    assert "legs 1.064 m in A, 1.166 m in B (ratio 0.913)" in warning
+    assert "legs 1.064 m in cmu_12_01_walk, 1.166 m in cmu-13_26 (ratio 0.913)" in warning
     ratio = float(re.search(r"ratio ([0-9.]+)", warning).group(1))
     k = np.arange(424, 524, 5)
     p_out = world_pose(bpy, walk, k)[:, 0, :3, 3]
@@ -288,7 +288,7 @@ def test_a_smaller_body_walks_on_a_s_floor_at_a_s_scale(bpy, tmp_path, scale_roo
     result = run_edit("transition", a, to_action=b.animation_data.action.name, cut=(30.0, 10.0), blend=6.0,
                       scale_root=scale_root)
     (warning,) = [w for w in result.warnings if "differ in size" in w]
-    assert "legs 0.962 m in A, 0.769 m in B (ratio 1.250)" in warning
+    assert "legs 0.962 m in a, 0.769 m in b (ratio 1.250)" in warning
     k = np.arange(37, 61)
     floor_out = np.median(_lowest_heights(bpy, a, k))
     speed_out = np.linalg.norm(np.diff(_hips_world(bpy, a, [40, 55]), axis=0)[0, :2]) / 0.5
@@ -514,3 +514,43 @@ def test_a_clip_spanning_more_keys_than_an_edit_writes_is_refused_before_it_is_r
                                          r"than the 100,000,000 an edit writes"):
         run_edit("transition", ob, to_action="Long")
     assert ob.animation_data.action.name == "A"
+
+
+def _ground_distance(bpy, ob, bone, first, last):
+    """The ground-plane distance (world metres) between ``bone``'s head at two frames, as Blender
+    plays the armature (frame_set + pose bone matrices)."""
+    heads = world_pose(bpy, ob, [first, last])[:, [b.name for b in ob.data.bones].index(bone), :3, 3]
+    return float(np.linalg.norm(heads[1, :2] - heads[0, :2]))
+
+
+def test_the_worst_foot_slide_near_the_cut_is_said_in_words_and_marked(bpy, mocap_dir, walk):
+    """Walk into wave with the automatic cut: the report names the planted foot that slides furthest
+    near the cut, in centimetres over frames (Blender's own evaluation of that bone at those two frames
+    gives the same distance), and the timeline gets a "Cut" and a "Blend end" marker; a second run
+    replaces them, a marker of the user's (even one named "Cut") stays."""
+    from addon.blender.files import import_bvh
+    wave = import_bvh(mocap_dir / "cmu-13_26.bvh", scale=CMU_METRES, update_scene=False)
+    bpy.context.view_layer.objects.active = walk
+    scene = bpy.context.scene
+    scene.timeline_markers.new("Cut", frame=5)              # the user's own
+    result = run_edit("transition", walk, to_action=wave.animation_data.action.name)
+    slide = result.to_json()["quality"]["worst_slide"]
+    d = result.to_json()
+    assert f"cut at frame {d['cut_a']:g} of {d['from_action']}, frame {d['cut_b']:g} of {d['to_action']}" \
+        in result.message
+    assert slide["foot"] in ("LeftToeBase", "RightToeBase", "LeftFoot", "RightFoot"), slide
+    side = "left" if slide["foot"].startswith("Left") else "right"
+    cm = 100 * slide["m"]
+    words = f"{side} foot ({slide['foot']}) slides {cm:.0f} cm over {slide['frames']:g} frames"
+    assert words in result.message, (words, result.message)
+    assert slide["first_frame"] >= d["cut_a"] - 120 and slide["last_frame"] <= d["cut_a"] + d["blend_frames"] + 120
+    assert _ground_distance(bpy, walk, slide["foot"], slide["first_frame"], slide["last_frame"]) == \
+        pytest.approx(slide["m"], rel=0.02, abs=0.002)
+    assert slide["m"] > slide["a_m"] and slide["m"] > slide["b_m"]     # the skate is the edit's, not the capture's
+    marks = sorted((m.name, m.frame) for m in scene.timeline_markers)
+    blend_end = round(d["cut_a"] + d["blend_frames"])
+    assert marks == sorted([("Cut", 5), ("Cut", round(d["cut_a"])), ("Blend end", blend_end)])
+    again = run_edit("transition", walk, to_action=wave.animation_data.action.name, cut=(300.0, 100.0))
+    marks = sorted((m.name, m.frame) for m in scene.timeline_markers)
+    blend_end = 300 + round(again.to_json()["blend_frames"])
+    assert marks == sorted([("Cut", 5), ("Cut", 300), ("Blend end", blend_end)]), marks
