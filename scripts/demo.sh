@@ -28,6 +28,12 @@ motion transition "$S/humanoid_walk_wave.blend" --from Walk --to Wave -o "$OUT/w
 echo "== blend half of the wave into the walk's upper body (the walk's timing, the legs untouched)"
 motion blend "$S/humanoid_walk_wave.blend" --action Walk --with Wave --root-bone Spine1 --weight 0.5 --timing a \
     -o "$OUT/walk_half_wave.blend"
+echo "== lock the walk's feet where they land (legs by IK; the contacts are listed with --json)"
+motion footlock "$S/humanoid_walk_wave.blend" --action Walk -o "$OUT/walk_feet_locked.blend"
+echo "== the walk as a seamless loop (range found, wrap repaired, Cycles modifiers so it plays on)"
+motion loop "$S/humanoid_walk_wave.blend" --action Walk -o "$OUT/walk_loop.blend"
+echo "== the wave mirrored left to right (waving with the other hand)"
+motion mirror "$S/humanoid_walk_wave.blend" --action Wave -o "$OUT/wave_mirrored.blend"
 echo "== joint positions of the result"
 motion positions "$OUT/walk_and_wave.blend" --out "$OUT/walk_and_wave_positions.npz"
 rm -f "$OUT/last-stderr.log"

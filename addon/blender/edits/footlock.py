@@ -141,7 +141,7 @@ def _message(source: str, new: str, details: FootlockDetails) -> str:
 def _warnings(details: FootlockDetails) -> list[str]:
     out = []
     if details.dropped_frames:
-        out.append(f"the pelvis ({details.pelvis}) dropped by up to {details.pelvis_drop_m:.4g} on "
+        out.append(f"the pelvis ({details.pelvis}) dropped by up to {details.pelvis_drop_m * 100:.1f} cm on "
                    f"{details.dropped_frames} frames so that the legs reach their pins")
     if details.unreached:
         shown = ", ".join(f"{a:g}-{b:g}" for a, b in details.unreached[:5])

@@ -150,7 +150,8 @@ def _result(obj: bpy.types.Object, new: bpy.types.Action, plan: _Plan, options: 
     a, b = float(frames[0]), float(frames[-1])
     how = "found" if plan.found else "given"
     message = (f"Looped {clip.action.name} frames {a:g}..{b:g} ({how}, {n} frames, {options.root_motion}) as {new.name}: "
-               f"repaired by {report.repair}, largest offset {report.largest_offset * metres * 100:.2g} cm")
+               + (f"repaired by {report.repair}, largest offset {report.largest_offset * metres * 100:.2g} cm"
+                  if report.largest_offset * metres >= 1e-5 else "the ends already meet (nothing moved 0.01 mm)"))
     details = LoopDetails([a, b], plan.found, plan.range.cost, report.repair, report.largest_offset * metres,
                           {sk.names[j]: float(moved[j] * metres) for j in range(sk.n_joints)}, options.root_motion,
                           [float(v) for v in travel], cyclic)
