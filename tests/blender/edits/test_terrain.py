@@ -197,3 +197,23 @@ def test_the_command_line_and_its_json_keys(bpy, first_walk, tmp_path):
                           "off_ground_frames", "quality", "output", "warnings", "command", "options"]
     assert data["floor_m"] == pytest.approx(floor) and data["ground"] == "Slope"
     assert data["options"]["ground"] == "Slope" and (tmp_path / "out.blend").is_file()
+
+
+def test_a_y_up_scaled_armature_walks_the_stairs_like_the_z_up_one(bpy, first_walk):
+    """The walk made Y-up and scaled as a Mixamo download is (the object rotated 90 deg about X at scale
+    0.01, the armature's own space Y-up): the same contacts and, in the world, the same climb within the
+    issue's 1 mm (measured 0.11 mm: the Y-up keys are float32 at 100x the numbers, and near-straight knees
+    turn that rounding into tenths of a millimetre)."""
+    from addon.blender import compat
+    from tests.builders import make_y_up
+    walk, heads, frames, floor, origin, d = first_walk
+    Ground("stairs", origin, d, floor).mesh(bpy)
+    z_up = run_edit("terrain", walk, ground="Ground")
+    z_heads = world_heads(bpy, walk, frames)
+    compat.assign_action(walk, bpy.data.actions[z_up.sources[0].name])
+    make_y_up(bpy, walk)
+    assert abs(walk.matrix_world.to_scale()[0] - 0.01) < 1e-9
+    y_up = run_edit("terrain", walk, ground="Ground")
+    assert y_up.details.contacts == z_up.details.contacts
+    assert abs(y_up.details.floor_m - z_up.details.floor_m) < 1e-6
+    assert np.abs(world_heads(bpy, walk, frames) - z_heads).max() < 1e-3
