@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import re
-from collections.abc import Collection, Iterator, Mapping
+from collections.abc import Collection, Iterator, Mapping, Sequence
 
 import bpy
 import numpy as np
@@ -146,6 +146,7 @@ SOURCE_KEY = "motion_toolkit_source"     # ... and the name of the user's action
 # (the Action editor's duplicate button, action.copy()) but a copy has another name: a marker that
 # does not name its action is on the user's copy (or a result the user renamed), which is the user's.
 RESULT_NAME_KEY = "motion_toolkit_result_name"
+STEM_KEY = "motion_toolkit_stem"         # ... and what names made from it start with (``result_name``)
 STASH_TRACK = "[Action Stash]"           # Blender's own name for the NLA track of a stashed action
 _NUMBERED = re.compile(r"\.\d{3,}$")
 
@@ -155,15 +156,40 @@ def is_result(action: bpy.types.Action | None) -> bool:
     return action is not None and bool(action.get(RESULT_KEY)) and action.get(RESULT_NAME_KEY) == action.name
 
 
-def mark_result(action: bpy.types.Action, edit: str, source: bpy.types.Action | None) -> None:
-    """Mark ``action`` as made by ``edit`` from ``source`` (the user's action at the start of a chain).
+def mark_result(action: bpy.types.Action, edit: str, sources: Sequence[bpy.types.Action]) -> None:
+    """Mark ``action`` as made by ``edit`` from ``sources`` (the first: the user's action at the start
+    of a chain).
 
-    Call it once the action has its final name: the marker records that name.
+    Call it once the action has its final name: the marker records that name. Its stem, what the
+    names of results made from it start with: a join of clips (Walk+Wave, Walk>Wave) is its own stem,
+    the result of one clip has its source's (Walk_x2 and Walk_x2_frozen: Walk).
     """
     action[RESULT_KEY] = edit
     action[RESULT_NAME_KEY] = action.name
-    if source is not None:
+    if sources:
+        source = sources[0]
         action[SOURCE_KEY] = str(source.get(SOURCE_KEY) or source.name) if is_result(source) else source.name
+        action[STEM_KEY] = _NUMBERED.sub("", action.name) if len(sources) > 1 else stem(source)
+
+
+def stem(action: bpy.types.Action) -> str:
+    """What the names of results made from ``action`` start with (``mark_result``): a user's action, its name."""
+    if not is_result(action):
+        return action.name
+    return str(action.get(STEM_KEY) or action.get(SOURCE_KEY) or action.name)
+
+
+def result_name(name: str, sources: Sequence[bpy.types.Action]) -> str:
+    """``name`` made from the chain's first actions: each source that is itself a result is named by its
+    stem (``mark_result``: Walk_30fps_frozen -> Walk_frozen, Walk+Wave_x2_frozen -> Walk+Wave_frozen,
+    Walk_frozen>Wave -> Walk>Wave), so names say the clips and the last edit instead of every edit on
+    the way. Blender numbers a name that is taken (Walk_frozen.001)."""
+    for source in sources:
+        if is_result(source) and source.name in name:
+            name = name.replace(source.name, stem(source), 1)
+    first = sources[0] if sources else None
+    # A user's action named like a result (a copy, Walk_frozen): its repeated suffix is dropped.
+    return unstacked_name(first.name, name) if first is not None and not is_result(first) else name
 
 
 def unstacked_name(source_name: str, name: str) -> str:

@@ -75,6 +75,28 @@ def test_a_replaced_result_is_stashed_plays_nothing_and_survives_save(bpy, tmp_p
     assert [a.name for a in write.unused_results()] == ["Walk_frozen"]
 
 
+def test_results_are_named_from_the_chains_first_action_and_the_last_edit(bpy):
+    """Resample, then freeze the result, then a transition from that to a copy's mirror: each name says the
+    user's actions and the last edit only (issue 22 item 7: names chained every edit on the way)."""
+    from addon.blender import compat
+    from tests.builders import run_edit
+    rng = np.random.default_rng(4)
+    ob = random_tree(bpy, 8, rng)
+    walk = animate_randomly(bpy, ob, rng, frames=np.arange(1, 21), scale_sigma=0.0, action_name="Walk")
+    bones = [pb.name for pb in ob.pose.bones]
+    slow = run_edit("resample", ob, target="FACTOR", factor=0.5).action
+    assert slow.name == "Walk_x0.5"
+    frozen = run_edit("freeze", ob, bones=(bones[1],), frame=5.0).action
+    assert frozen.name == "Walk_frozen" and frozen["motion_toolkit_source"] == "Walk"
+    again = run_edit("freeze", ob, bones=(bones[2],), frame=9.0).action
+    assert again.name == "Walk_frozen.001"           # taken: Blender numbers it
+    other = walk.copy()
+    other.name = "Run"
+    compat.assign_action(ob, again)
+    joined = run_edit("transition", ob, to_action="Run").action
+    assert joined.name == "Walk>Run"
+
+
 def test_a_copy_or_rename_of_a_result_is_the_users(bpy):
     from addon.blender import write
     ob, walk, first, second = chain_of_results(bpy)

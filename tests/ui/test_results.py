@@ -104,13 +104,13 @@ def test_clean_up_keeps_results_in_use_with_a_fake_user_or_copied_and_removes_wh
     from addon.blender import write
     ob, (spliced, faster, frozen, transition) = chain(bpy)
     names = [a.name for a in (spliced, faster, frozen, transition)]
-    assert names == ["Walk+Wave", "Walk+Wave_x2", "Walk+Wave_x2_frozen", "Walk>Wave"]
+    assert names == ["Walk+Wave", "Walk+Wave_x2", "Walk+Wave_frozen", "Walk>Wave"]
     assert len(ob.animation_data.nla_tracks) == 3          # the three replaced results, stashed
     faster.use_fake_user = True                             # the user protects this one
     copy = spliced.copy()                                   # ... and duplicates this one (0 users)
     copy_name = copy.name
     listed = dialog_lines(bpy)
-    assert listed[:2] == ["Walk+Wave", "Walk+Wave_x2_frozen"] and len(listed) == 3      # + what it keeps
+    assert listed[:2] == ["Walk+Wave", "Walk+Wave_frozen"] and len(listed) == 3      # + what it keeps
     capfd.readouterr()
     assert bpy.ops.anim.motion_clean_up_results("INVOKE_DEFAULT") == {"FINISHED"}   # headless: runs at once
     said = capfd.readouterr()
@@ -129,7 +129,7 @@ def test_clean_up_removes_only_what_its_dialog_listed(bpy, addon):
     # Listed: the first result only. Another unused one is not removed behind the user's back.
     assert bpy.ops.anim.motion_clean_up_results(listed=json.dumps(["Walk+Wave", "Walk>Wave"])) == {"FINISHED"}
     left = {a.name for a in bpy.data.actions}
-    assert "Walk+Wave" not in left and {"Walk+Wave_x2", "Walk+Wave_x2_frozen", "Walk>Wave"} <= left
+    assert "Walk+Wave" not in left and {"Walk+Wave_x2", "Walk+Wave_frozen", "Walk>Wave"} <= left
     # From a script, without a list: every unused result at once.
     assert bpy.ops.anim.motion_clean_up_results() == {"FINISHED"}
     assert sorted(a.name for a in bpy.data.actions) == ["Walk", "Walk>Wave", "Wave"]

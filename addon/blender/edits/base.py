@@ -207,8 +207,9 @@ class Edit:
     def steps(self, obj: bpy.types.Object, options: Options, context: EditContext | None = None) -> Steps:
         """The edit as steps: validates, then runs ``run`` one phase per ``next``.
 
-        The new action is marked as this edit's result (``write.mark_result``) and a
-        suffix repeated from its source is dropped (Walk_frozen, not Walk_frozen_frozen). When the
+        The new action is marked as this edit's result (``write.mark_result``) and named from the
+        chain's first action and this edit (``write.result_name``: Walk_frozen, not Walk_30fps_frozen
+        or Walk_frozen_frozen). When the
         object's previous action was a result and is now kept in an NLA stash, the message says where.
         """
         options = options.validate()
@@ -218,12 +219,12 @@ class Edit:
         result = out if isinstance(out, EditResult) else (yield from out)
         source = result.sources[0] if result.sources else None
         if source is not None:
-            name = write.unstacked_name(source.name, result.action.name)
+            name = write.result_name(result.action.name, result.sources)
             if name != result.action.name:
                 old = result.action.name
                 result.action.name = name
                 result.message = result.message.replace(old, result.action.name)
-        write.mark_result(result.action, self.name, source)
+        write.mark_result(result.action, self.name, result.sources)
         kept = write.where_kept(obj, previous)      # an earlier result stashed so that it survives saving
         if kept:
             result.message += f"; {kept}"
