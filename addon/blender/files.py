@@ -624,6 +624,21 @@ def remove_temporary(ids: Iterable[bpy.types.ID], keep: Iterable[bpy.types.Actio
             bpy.data.actions.remove(action)
 
 
+def append_action(path: str | os.PathLike, action_name: str | None = None,
+                  bvh_scale: float = 1.0) -> tuple[bpy.types.Action, bpy.types.Object | None]:
+    """An action of another file brought in to stay, as File > Import or Append would: the action (with
+    a fake user) and the armature it plays on, linked to this scene (its rest pose is what the action's
+    rotations mean); a .blend's other objects and its scene are not kept. For the sidebar's file button."""
+    action, owner, _fps, temporary = load_action_file(Path(path), action_name or None, bvh_scale)
+    remove_temporary([t for t in temporary if t is not owner and not _is_import_result(t, owner)], keep=[action])
+    return action, owner
+
+
+def _is_import_result(idb: bpy.types.ID, owner: bpy.types.Object | None) -> bool:
+    """Whether ``idb`` belongs with the armature an importer made (its meshes, parented to it)."""
+    return owner is not None and isinstance(idb, bpy.types.Object) and idb.parent == owner
+
+
 _ACTION_FILE = re.compile(r"^(?P<path>.+?\.(?:blend|bvh|fbx|glb|gltf))(?::(?P<action>.+))?$", re.IGNORECASE)
 
 

@@ -330,7 +330,11 @@ class UiAction(UiKind):
 
     def draw(self, layout: bpy.types.UILayout, owner: Any, f: Field, panel: bool, ob: bpy.types.Object | None) -> None:
         if panel:
-            layout.prop(owner, f.name)
+            row = layout.row(align=True)
+            row.prop(owner, f.name)
+            # An action of another file (the CLI's FILE:ACTION): anim.motion_append_action sets this picker.
+            op = row.operator("anim.motion_append_action", text="", icon="FILEBROWSER")
+            op.settings, op.field = owner.path_from_id(), f.name
         else:
             layout.prop_search(owner, f.name, bpy.data, "actions")
 

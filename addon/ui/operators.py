@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any
 import bpy
 from bpy.props import BoolProperty
 
-from ..blender import write
+from ..blender import files, write
 from ..blender.armature import edit_problem
 from ..blender.bones import selected_bones
 from ..blender.edits import EDITS, Edit, EditContext, EditResult
@@ -364,6 +364,45 @@ class MOTION_OT_clean_up_results(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class MOTION_OT_append_action(bpy.types.Operator):
+    """The file button beside a sidebar's action picker: an action from another file (.blend, .bvh,
+    .fbx, .glb/.gltf), brought in with the armature it plays on and set in that picker."""
+    bl_idname = "anim.motion_append_action"
+    bl_label = "Action from File"
+    bl_description = ("Bring in an action from another file (.blend, .bvh, .fbx, .glb, .gltf) with the armature "
+                      "it plays on, and pick it")
+    bl_options = {"REGISTER", "UNDO"}
+
+    filepath: bpy.props.StringProperty(subtype="FILE_PATH", options={"SKIP_SAVE"})  # pyright: ignore[reportInvalidTypeForm]
+    filter_glob: bpy.props.StringProperty(default="*.blend;*.bvh;*.fbx;*.glb;*.gltf",  # pyright: ignore[reportInvalidTypeForm]
+                                          options={"HIDDEN"})
+    action_name: bpy.props.StringProperty(  # pyright: ignore[reportInvalidTypeForm]
+        name="Action", description="The action's name in the file (empty: the action of its only animated armature)",
+        options={"SKIP_SAVE"})
+    # Which picker to set: the settings' path in the scene (scene.motion_toolkit.<edit>) and the field.
+    settings: bpy.props.StringProperty(options={"HIDDEN", "SKIP_SAVE"})  # pyright: ignore[reportInvalidTypeForm]
+    field: bpy.props.StringProperty(options={"HIDDEN", "SKIP_SAVE"})  # pyright: ignore[reportInvalidTypeForm]
+
+    def invoke(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        try:
+            owner = context.scene.path_resolve(self.settings) if self.settings else None
+            if owner is not None and not hasattr(owner, self.field):
+                raise InputError(f"no picker {self.field!r} in {self.settings!r}")
+            action, armature = files.append_action(self.filepath, self.action_name)
+        except (InputError, ValueError) as exc:
+            self.report({"ERROR"}, sources.capitalised(str(exc)))
+            return {"CANCELLED"}
+        if owner is not None:
+            setattr(owner, self.field, action)
+        with_armature = f" with its armature {armature.name}" if armature is not None else ""
+        self.report({"INFO"}, f"Brought in {action.name}{with_armature} from {bpy.path.basename(self.filepath)}")
+        return {"FINISHED"}
+
+
 class MOTION_MT_edit(bpy.types.Menu):
     bl_idname = "MOTION_MT_edit"
     bl_label = "Motion Toolkit"
@@ -385,7 +424,7 @@ def _menu_entry(self: bpy.types.Menu, context: bpy.types.Context) -> None:
 # Object > Animation, which the Pose menu also shows as its Animation submenu: one place in both modes.
 MENUS = ("VIEW3D_MT_object_animation",)
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(
-    OPERATORS + (MOTION_OT_clean_up_results, MOTION_MT_edit))
+    OPERATORS + (MOTION_OT_clean_up_results, MOTION_OT_append_action, MOTION_MT_edit))
 
 
 def register() -> None:

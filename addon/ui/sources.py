@@ -165,7 +165,12 @@ def capitalised(message: str) -> str:
     """A message as Blender's UI shows one: first letter capitalised, without the command line's
     flag hints ("(--to)", "(--rest, --mean ...)")."""
     message = _CLI_HINT.sub("", message)
+    if _FILE_FIRST.match(message):          # a file's name keeps its spelling (greeting.blend has no ...)
+        return message
     return message[:1].upper() + message[1:]
+
+
+_FILE_FIRST = re.compile(r"^\S+\.(?:blend|bvh|fbx|glb|gltf)\b", re.IGNORECASE)
 
 
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory((MotionToolkitSources,))
