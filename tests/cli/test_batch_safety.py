@@ -154,7 +154,13 @@ def test_a_second_batch_on_the_same_out_dir_is_refused(takes, tmp_path, mocap_di
                 break
         lock = out / ".motion-batch.lock"
         assert lock.read_text().split()[0] == str(first.pid)
-        line = usage_error(batch(takes, "--out-dir", out, *RESAMPLE))
+        # The first batch is paused while the second starts (it holds its lock, stopped): an idle machine
+        # finished the 40 s take before a second Python came up, and the second found every output made.
+        os.kill(first.pid, signal.SIGSTOP)
+        try:
+            line = usage_error(batch(takes, "--out-dir", out, *RESAMPLE))
+        finally:
+            os.kill(first.pid, signal.SIGCONT)
         assert f"another batch (pid {first.pid} on " in line and str(out) in line
         rest = first.stderr.read()
         assert first.wait(timeout=300) == 0, rest
