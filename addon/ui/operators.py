@@ -379,7 +379,9 @@ class MOTION_OT_append_action(bpy.types.Operator):
     action_name: bpy.props.StringProperty(  # pyright: ignore[reportInvalidTypeForm]
         name="Action", description="The action's name in the file (empty: the action of its only animated armature)",
         options={"SKIP_SAVE"})
-    # Which picker to set: the settings' path in the scene (scene.motion_toolkit.<edit>) and the field.
+    # Which picker to set: the settings' path in the object named (its per-armature pickers,
+    # object.motion_toolkit) or else in the scene (scene.motion_toolkit.<edit>), and the field.
+    object: bpy.props.StringProperty(options={"HIDDEN", "SKIP_SAVE"})  # pyright: ignore[reportInvalidTypeForm]
     settings: bpy.props.StringProperty(options={"HIDDEN", "SKIP_SAVE"})  # pyright: ignore[reportInvalidTypeForm]
     field: bpy.props.StringProperty(options={"HIDDEN", "SKIP_SAVE"})  # pyright: ignore[reportInvalidTypeForm]
 
@@ -389,7 +391,10 @@ class MOTION_OT_append_action(bpy.types.Operator):
 
     def execute(self, context: bpy.types.Context) -> set[str]:
         try:
-            owner = context.scene.path_resolve(self.settings) if self.settings else None
+            holder = bpy.data.objects.get(self.object) if self.object else context.scene
+            if holder is None:
+                raise InputError(f"no object named {self.object!r}")
+            owner = holder.path_resolve(self.settings) if self.settings else None
             if owner is not None and not hasattr(owner, self.field):
                 raise InputError(f"no picker {self.field!r} in {self.settings!r}")
             action, armature = files.append_action(self.filepath, self.action_name)

@@ -94,7 +94,12 @@ class MotionPanel(MotionPanelBase):
             if not f.kind.holds_action or not f.spec.in_panel:
                 continue
             if view.sources is not None:
-                body.prop(view.sources, sources.source_prop(self.edit, f), text=f.spec.label)
+                row = body.row(align=True)
+                prop = sources.source_prop(self.edit, f)
+                row.prop(view.sources, prop, text=f.spec.label)
+                # A clip of another file (the command line's FILE:ACTION), brought in and set in this picker.
+                op = row.operator("anim.motion_append_action", text="", icon="FILEBROWSER")
+                op.object, op.settings, op.field = ob.name, view.sources.path_from_id(), prop
                 if first and view.get(f) is None:
                     ad = ob.animation_data
                     row = body.row()

@@ -43,6 +43,16 @@ def test_an_action_of_another_blend_is_brought_in_and_picked(bpy, addon, tmp_pat
     assert bpy.data.objects["Humanoid"].animation_data.action.name == "Walk>Greeting"
 
 
+def test_the_sidebar_picker_of_the_armature_is_set(bpy, addon, tmp_path):
+    """The panel's pickers are remembered per armature (object.motion_toolkit.<edit>_<field>): the button
+    beside one sets that one."""
+    path = other_file(bpy, tmp_path)
+    ob = open_sample(bpy)
+    assert bpy.ops.anim.motion_append_action(filepath=str(path), action_name="Greeting", object=ob.name,
+                                             settings="motion_toolkit", field="blend_with_action") == {"FINISHED"}
+    assert ob.motion_toolkit.blend_with_action.name == "Greeting"
+
+
 def test_a_bvh_is_imported_and_picked(bpy, addon, mocap_dir):
     open_sample(bpy)
     assert bpy.ops.anim.motion_append_action(filepath=str(mocap_dir / "02_01.bvh"), settings="motion_toolkit.blend",
