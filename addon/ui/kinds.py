@@ -333,7 +333,7 @@ class UiAction(UiKind):
             row = layout.row(align=True)
             row.prop(owner, f.name)
             # An action of another file (the CLI's FILE:ACTION): anim.motion_append_action sets this picker.
-            op = row.operator("anim.motion_append_action", text="", icon="FILEBROWSER")
+            op = row.operator("anim.motion_append_action", text="", icon="FILEBROWSER", emboss=False)
             op.settings, op.field = owner.path_from_id(), f.name
         else:
             layout.prop_search(owner, f.name, bpy.data, "actions")

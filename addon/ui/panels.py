@@ -98,7 +98,7 @@ class MotionPanel(MotionPanelBase):
                 prop = sources.source_prop(self.edit, f)
                 row.prop(view.sources, prop, text=f.spec.label)
                 # A clip of another file (the command line's FILE:ACTION), brought in and set in this picker.
-                op = row.operator("anim.motion_append_action", text="", icon="FILEBROWSER")
+                op = row.operator("anim.motion_append_action", text="", icon="FILEBROWSER", emboss=False)
                 op.object, op.settings, op.field = ob.name, view.sources.path_from_id(), prop
                 if first and view.get(f) is None:
                     ad = ob.animation_data
