@@ -3,18 +3,7 @@
 one message and nothing brought in."""
 import pytest
 
-from tests.conftest import REPO
-
-WALK_WAVE = REPO / "sample_blends" / "humanoid_walk_wave.blend"
-
-
-def open_sample(bpy):
-    if not WALK_WAVE.is_file():
-        pytest.skip(f"{WALK_WAVE.name} missing (run scripts/make_samples.py)")
-    bpy.ops.wm.open_mainfile(filepath=str(WALK_WAVE), load_ui=False)
-    ob = bpy.data.objects["Humanoid"]
-    bpy.context.view_layer.objects.active = ob
-    return ob
+from tests.ui.test_results import open_sample
 
 
 def other_file(bpy, tmp_path):
